@@ -1,0 +1,146 @@
+"""The robot: names and indices in the MJCF, and physical parameters read from the compiled MjModel.
+
+The MJCF (`assets/twowheel.xml`) is the one source of truth: the analytic model, the LQR and the
+environments all take their numbers from here, so they cannot drift apart.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+MJCF_PATH = Path(__file__).parent / "assets" / "twowheel.xml"
+
+WHEEL_JOINTS = ("wheel_L", "wheel_R")
+LEG_JOINTS = ("leg_L", "leg_R")
+WHEEL_ACTUATORS = ("wheel_L", "wheel_R")
+LEG_ACTUATORS = ("leg_L", "leg_R")
+UPPER_BODIES = ("base", "leg_L", "leg_R")  # rigid above the wheel axles while the legs are held
+CONTROL_DT = 0.02  # s, the controller's period (50 Hz), a property of the robot's electronics
+
+
+@functools.cache
+def load_model(path: str | Path = MJCF_PATH) -> mujoco.MjModel:
+    """Compiled MjModel of the robot (cached; copy it before changing fields)."""
+    return mujoco.MjModel.from_xml_path(str(path))
+
+
+@dataclasses.dataclass(frozen=True)
+class Layout:
+    """Addresses of the robot's joints and actuators in qpos, qvel and ctrl."""
+
+    wheel_qpos: np.ndarray  # [2] L, R
+    wheel_qvel: np.ndarray  # [2]
+    leg_qpos: np.ndarray  # [2]
+    leg_qvel: np.ndarray  # [2]
+    wheel_act: np.ndarray  # [2]
+    leg_act: np.ndarray  # [2]
+    base_body: int
+    wheel_bodies: np.ndarray  # [2]
+
+    @classmethod
+    def of(cls, model: mujoco.MjModel) -> Layout:
+        def jnt(names, table):
+            return np.array([table[model.joint(n).id] for n in names])
+
+        return cls(
+            wheel_qpos=jnt(WHEEL_JOINTS, model.jnt_qposadr),
+            wheel_qvel=jnt(WHEEL_JOINTS, model.jnt_dofadr),
+            leg_qpos=jnt(LEG_JOINTS, model.jnt_qposadr),
+            leg_qvel=jnt(LEG_JOINTS, model.jnt_dofadr),
+            wheel_act=np.array([model.actuator(n).id for n in WHEEL_ACTUATORS]),
+            leg_act=np.array([model.actuator(n).id for n in LEG_ACTUATORS]),
+            base_body=model.body("base").id,
+            wheel_bodies=np.array([model.body(n).id for n in WHEEL_JOINTS]),
+        )
+
+
+@dataclasses.dataclass(frozen=True)
+class Params:
+    """Lumped parameters of the legs-held (3-DOF) model at one leg extension. SI units."""
+
+    leg: float  # slide-joint position of both legs [m]
+    g: float  # gravity [m/s^2]
+    wheel_radius: float  # r [m]
+    track_width: float  # d, distance between the wheel contact points [m]
+    wheel_mass: float  # m_w, each wheel [kg]
+    wheel_inertia_axle: float  # I_w,yy about the axle [kg m^2]
+    wheel_inertia_diam: float  # I_w,zz about a diameter [kg m^2]
+    wheel_damping: float  # viscous friction of each wheel joint [N m s/rad]
+    body_mass: float  # m_B, base and both legs [kg]
+    com_height: float  # l, axle to the centre of mass of base + legs [m]
+    body_inertia: tuple[float, float, float]  # I_B xx, yy, zz about that COM, base frame [kg m^2]
+    torque_limit: float  # wheel motor peak torque [N m]
+    base_height: float  # axle to base-frame origin [m]
+
+    def as_dict(self) -> dict[str, float]:
+        d = dataclasses.asdict(self)
+        d["body_inertia_xx"], d["body_inertia_yy"], d["body_inertia_zz"] = d.pop("body_inertia")
+        return d
+
+
+def upright_qpos(model: mujoco.MjModel, leg: float) -> np.ndarray:
+    """qpos standing upright at the origin with both legs at `leg`, wheels touching the floor."""
+    layout = Layout.of(model)
+    qpos = model.qpos0.copy()
+    qpos[layout.leg_qpos] = leg
+    data = mujoco.MjData(model)
+    data.qpos[:] = qpos
+    mujoco.mj_kinematics(model, data)
+    wheel_z = data.xpos[layout.wheel_bodies, 2].mean()
+    radius = model.geom_size[model.geom(WHEEL_JOINTS[0]).id, 0]
+    qpos[2] += radius - wheel_z
+    return qpos
+
+
+def leg_range(model: mujoco.MjModel) -> tuple[float, float]:
+    """Travel of the leg slide joints [m]."""
+    lo, hi = model.jnt_range[model.joint(LEG_JOINTS[0]).id]
+    return float(lo), float(hi)
+
+
+def params_at(model: mujoco.MjModel, leg: float) -> Params:
+    """Lumped parameters of the model with both legs at slide position `leg` [m]."""
+    lo, hi = leg_range(model)
+    leg = float(np.clip(leg, lo, hi))  # soft joint limits let a loaded leg sit a little past them
+    layout = Layout.of(model)
+    data = mujoco.MjData(model)
+    data.qpos[:] = upright_qpos(model, leg)
+    mujoco.mj_kinematics(model, data)
+
+    # Composite mass, COM and inertia (about the COM, world frame = base frame when upright).
+    bodies = [model.body(n).id for n in UPPER_BODIES]
+    masses = model.body_mass[bodies]
+    coms = data.xipos[bodies]
+    com = masses @ coms / masses.sum()
+    inertia = np.zeros((3, 3))
+    for b, m, c in zip(bodies, masses, coms, strict=True):
+        rot = data.ximat[b].reshape(3, 3)
+        r = c - com
+        inertia += rot @ np.diag(model.body_inertia[b]) @ rot.T + m * (r @ r * np.eye(3) - np.outer(r, r))
+
+    wheel = layout.wheel_bodies[0]
+    wheel_rot = data.ximat[wheel].reshape(3, 3)
+    wheel_inertia = wheel_rot @ np.diag(model.body_inertia[wheel]) @ wheel_rot.T
+    axle = data.xpos[layout.wheel_bodies].mean(axis=0)
+    wheel_jnt = model.joint(WHEEL_JOINTS[0]).id
+    act = model.actuator(WHEEL_ACTUATORS[0]).id
+    return Params(
+        leg=float(leg),
+        g=float(-model.opt.gravity[2]),
+        wheel_radius=float(model.geom_size[model.geom(WHEEL_JOINTS[0]).id, 0]),
+        track_width=float(np.ptp(data.xpos[layout.wheel_bodies, 1])),
+        wheel_mass=float(model.body_mass[wheel]),
+        wheel_inertia_axle=float(wheel_inertia[1, 1]),
+        wheel_inertia_diam=float(wheel_inertia[2, 2]),
+        wheel_damping=float(model.dof_damping[model.jnt_dofadr[wheel_jnt]]),
+        body_mass=float(masses.sum()),
+        com_height=float(com[2] - axle[2]),
+        body_inertia=(float(inertia[0, 0]), float(inertia[1, 1]), float(inertia[2, 2])),
+        torque_limit=float(model.actuator_ctrlrange[act, 1] * model.actuator_gear[act, 0]),
+        base_height=float(data.xpos[layout.base_body, 2] - axle[2]),
+    )
