@@ -29,6 +29,7 @@ from envs.robot import leg_range, params_at
 
 MAX_DEVIATION = {"x": 0.10, "pitch": 0.05, "yaw": 0.10, "v": 0.5, "pitch_rate": 0.5, "yaw_rate": 0.5}
 MAX_TORQUE = 1.5  # N m, Bryson scale of each wheel torque
+TRACTION_MU = 0.7  # friction the LQR's torque cap assumes (the envs randomize 0.7..1.2)
 
 
 def weights() -> tuple[np.ndarray, np.ndarray]:
@@ -94,3 +95,72 @@ class GainSchedule:
         """Saturated wheel torques (L, R) [N m] for reduced state and reference (order STATE)."""
         u = -self.gain(leg) @ (np.asarray(state) - np.asarray(ref))
         return np.clip(u, -self.torque_limit, self.torque_limit)
+
+
+@dataclasses.dataclass(frozen=True)
+class LQRPolicy:
+    """The LQR as a policy: scaled observation [..., OBS_SIZE] -> action [..., 4] in [-1, 1].
+
+    It sees exactly what a learned policy sees (noise and latency included) and estimates the
+    reduced state from it: pitch from the gravity direction, forward speed from wheel speeds plus
+    pitch rate, position and heading errors from the task's references. Legs follow the height
+    command. Written against an array namespace, so it runs in numpy (C MuJoCo) and jax (MJX).
+    """
+
+    schedule: GainSchedule
+    obs_scale: np.ndarray  # [OBS_SIZE]
+    leg_mid: float
+    leg_half: float
+    max_action: float  # wheel torque cap / motor limit: the traction limit (see build)
+
+    @classmethod
+    def build(cls, model: mujoco.MjModel, ctrl_dt: float, traction_mu: float = TRACTION_MU) -> LQRPolicy:
+        """The scheduled LQR, its wheel torques capped at what `traction_mu` can put on the floor.
+
+        More torque than mu * (weight / 2) * r per wheel only spins the wheel: the LQR, which
+        assumes rolling, then loses the robot. Capping at the traction of a cautious mu keeps it
+        rolling on the floors the envs randomize over (tests/test_mjx_env.py).
+        """
+        from envs.task import TaskSpec
+        from envs.tasks.common import base_config
+
+        spec = TaskSpec.build(base_config(), model)
+        sched = GainSchedule.design(model, ctrl_dt)
+        p = params_at(model, spec.leg_lo)
+        traction = traction_mu * (p.body_mass + 2 * p.wheel_mass) * p.g / 2 * p.wheel_radius
+        return cls(
+            sched, spec.obs_scale, spec.leg_mid, spec.leg_half, min(1.0, traction / sched.torque_limit)
+        )
+
+    def act(self, xp, obs):
+        from envs.task import obs_slices
+
+        s = obs_slices()
+        raw = obs / xp.asarray(self.obs_scale, dtype=obs.dtype)
+        gyro, cmd = raw[..., s["gyro"]], raw[..., s["command"]]
+        pitch = xp.arcsin(xp.clip(raw[..., s["gravity"]][..., 0], -1.0, 1.0))
+        speed = self.schedule.wheel_radius * (raw[..., s["wheel_speed"]].mean(axis=-1) + gyro[..., 1])
+        error = xp.stack(
+            [
+                raw[..., s["pos_error"]][..., 0],
+                pitch,
+                raw[..., s["heading_error"]][..., 0],
+                speed - cmd[..., 0],
+                gyro[..., 1],
+                gyro[..., 2] - cmd[..., 1],
+            ],
+            axis=-1,
+        )
+        leg = self.leg_mid + self.leg_half * raw[..., s["leg_pos"]].mean(axis=-1)
+        flat = self.schedule.gains.reshape(len(self.schedule.legs), -1)
+        gain = xp.stack(
+            [
+                xp.interp(leg, xp.asarray(self.schedule.legs), xp.asarray(flat[:, i]))
+                for i in range(flat.shape[1])
+            ],
+            axis=-1,
+        ).reshape(leg.shape + (2, 6))
+        torque = -(gain @ error[..., None])[..., 0]
+        wheels = xp.clip(torque / self.schedule.torque_limit, -self.max_action, self.max_action)
+        legs = xp.stack([cmd[..., 2], cmd[..., 2]], axis=-1)
+        return xp.concatenate([wheels, legs], axis=-1)

@@ -16,7 +16,7 @@
 -->
 <mujoco model="twowheel">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.005" iterations="4" ls_iterations="8" cone="pyramidal">
+  <option timestep="0.005" iterations="4" ls_iterations="8" cone="elliptic">
     <flag eulerdamp="disable"/>
   </option>
 

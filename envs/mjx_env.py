@@ -1,0 +1,164 @@
+"""The MJX environment: brax's `Env` API over mujoco.mjx, jit- and vmap-able.
+
+One env = one robot. Each episode draws its own start, command, latency and model parameters
+(envs/randomize.py); they live in `state.info`, so a vmapped batch is a batch of differently
+randomized robots, and `wrappers.wrap_for_training` resets finished episodes with fresh draws.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import mujoco
+from brax.envs.base import Env, State
+from mujoco import mjx
+
+from envs import randomize, task
+from envs.robot import load_model
+
+
+class TwoWheelEnv(Env):
+    """Balance or drive on MJX; `config` is a resolved env config (envs.default_config)."""
+
+    def __init__(self, config: dict, model: mujoco.MjModel | None = None):
+        self.cfg = config
+        self.mj_model = model if model is not None else load_model()
+        self.spec = task.TaskSpec.build(config, self.mj_model)
+        self.mjx_model = mjx.put_model(self.mj_model)
+        self._data0 = mjx.make_data(self.mj_model)
+        self._nominal = {k: jnp.asarray(v) for k, v in randomize.nominal(self.mj_model).items()}
+        dt = config["ctrl_dt"]
+        self._push_steps = max(1, round(config["push_interval_s"] / dt)) if config["push_interval_s"] else 0
+        self._cmd_steps = round(config["command_resample_s"] / dt)
+        self._body_mass = float(self.mj_model.body_mass[self.spec.layout.base_body])
+
+    @property
+    def observation_size(self) -> int:
+        return task.OBS_SIZE
+
+    @property
+    def action_size(self) -> int:
+        return len(task.ACTIONS)
+
+    @property
+    def backend(self) -> str:
+        return "mjx"
+
+    def _countdown(self, rng, period: int):
+        """Steps until the next event, U(0.5, 1.5) x period (0 if events are off)."""
+        if period == 0:
+            return jnp.int32(-1)
+        return jax.random.randint(rng, (), period // 2, period + period // 2 + 1)
+
+    def reset(self, rng: jax.Array) -> State:
+        rng, k_start, k_cmd, k_model, k_push, k_resample, k_noise = jax.random.split(rng, 7)
+        m = self.mj_model
+        u = jax.random.uniform(k_start, (task.RESET_UNIFORMS,))
+        qpos, qvel, leg, latency = task.reset_state(jnp, self.spec, m.nq, m.nv, jnp.asarray(m.qpos0), u)
+        command = task.sample_command(jnp, self.spec, jax.random.uniform(k_cmd, (task.COMMAND_UNIFORMS,)))
+        if self.cfg["command_speed"] == 0 and self.cfg["command_yaw_rate"] == 0:
+            command = command.at[2].set(leg)  # balance: hold the height it starts at
+        fields = randomize.randomized(
+            jnp, m, self._nominal, self.cfg, jax.random.uniform(k_model, (randomize.UNIFORMS,))
+        )
+        data = self._data0.replace(qpos=qpos, qvel=qvel)
+        _, _, yaw = task.sensors.pitch_roll_yaw(jnp, qpos[3:7])
+        last_action = jnp.zeros(self.action_size)
+        info = {
+            "rng": rng,
+            "command": command,
+            "pos_ref": jnp.float32(0.0),  # reset_state starts the odometry at 0
+            "yaw_ref": yaw,
+            "last_action": last_action,
+            "last_ctrl": task.action_to_ctrl(
+                jnp, self.spec, last_action.at[2:].set((leg - self.spec.leg_mid) / self.spec.leg_half)
+            ),
+            "latency": latency.astype(jnp.int32),
+            "push_countdown": self._countdown(k_push, self._push_steps),
+            "command_countdown": self._countdown(k_resample, self._cmd_steps),
+            "model": fields,
+        }
+        obs = self._observe(data, info, k_noise)
+        zero = jnp.float32(0.0)
+        metrics = {f"reward/{k}": zero for k in self.cfg["reward_scales"]}
+        metrics["nonfinite"] = zero
+        return State(data, obs, zero, zero, metrics, info)
+
+    def _observe(self, data: mjx.Data, info: dict, rng: jax.Array) -> jax.Array:
+        noise = jax.random.normal(rng, (task.OBS_SIZE,))
+        return task.observe(
+            jnp,
+            self.spec,
+            data.qpos,
+            data.qvel,
+            info["command"],
+            info["pos_ref"],
+            info["yaw_ref"],
+            info["last_action"],
+            noise,
+        )
+
+    def step(self, state: State, action: jax.Array) -> State:
+        info = dict(state.info)
+        rng, k_push, k_dir, k_cmd, k_noise, k_next = jax.random.split(info["rng"], 6)
+        model = self.mjx_model.replace(**info["model"])
+        ctrl = task.action_to_ctrl(jnp, self.spec, action)
+
+        def substep(data, i):
+            data = data.replace(ctrl=jnp.where(i < info["latency"], info["last_ctrl"], ctrl))
+            return mjx.step(model, data), None
+
+        data, _ = jax.lax.scan(substep, state.pipeline_state, jnp.arange(self.spec.substeps))
+
+        if self._push_steps:  # a velocity kick to the base, in a random horizontal direction
+            push_now = info["push_countdown"] == 0
+            angle = jax.random.uniform(k_dir, (), maxval=2 * jnp.pi)
+            size = jax.random.uniform(k_push, (), maxval=self.cfg["push_speed"])
+            kick = jnp.where(push_now, size, 0.0) * jnp.stack([jnp.cos(angle), jnp.sin(angle)])
+            data = data.replace(qvel=data.qvel.at[:2].add(kick))
+            info["push_countdown"] = jnp.where(
+                push_now, self._countdown(k_push, self._push_steps), info["push_countdown"] - 1
+            )
+        if self._cmd_steps:
+            resample = info["command_countdown"] == 0
+            new_cmd = task.sample_command(jnp, self.spec, jax.random.uniform(k_cmd, (task.COMMAND_UNIFORMS,)))
+            info["command"] = jnp.where(resample, new_cmd, info["command"])
+            info["command_countdown"] = jnp.where(
+                resample, self._countdown(k_cmd, self._cmd_steps), info["command_countdown"] - 1
+            )
+
+        info["pos_ref"], info["yaw_ref"] = task.references(
+            jnp, self.spec, info["pos_ref"], info["yaw_ref"], info["command"]
+        )
+        finite = jnp.isfinite(data.qpos).all() & jnp.isfinite(data.qvel).all()
+        # A blown-up env ends its episode; its state is replaced by the next reset.
+        data = jax.tree.map(lambda new, old: jnp.where(finite, new, old), data, state.pipeline_state)
+        fell = task.fallen(jnp, self.spec, data.qpos) | ~finite
+        terms = task.reward_terms(
+            jnp,
+            self.spec,
+            data.qpos,
+            data.qvel,
+            info["command"],
+            info["pos_ref"],
+            info["yaw_ref"],
+            action,
+            info["last_action"],
+            fell,
+        )
+        scales = self.cfg["reward_scales"]
+        metrics = {f"reward/{k}": scales[k] * v for k, v in terms.items()}
+        metrics["nonfinite"] = (~finite).astype(jnp.float32)
+        reward = jnp.where(finite, sum(metrics[f"reward/{k}"] for k in terms), -scales["fall"])
+        info["last_action"] = jnp.clip(action, -1.0, 1.0)
+        info["last_ctrl"] = ctrl
+        info["rng"] = k_next
+        obs = self._observe(data, info, k_noise)
+        return state.replace(
+            pipeline_state=data,
+            obs=obs,
+            reward=reward,
+            done=fell.astype(jnp.float32),
+            metrics=metrics,
+            info=info,
+        )

@@ -1,0 +1,57 @@
+"""Domain randomization: the model fields that differ per episode, drawn from uniform samples."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from envs.robot import Layout
+
+Array = Any
+FIELDS = ("body_mass", "body_inertia", "body_ipos", "pair_friction", "actuator_gainprm", "actuator_biasprm")
+UNIFORMS = 6  # mass, com x, com y, friction, motor strength, leg stiffness
+
+
+def nominal(model: mujoco.MjModel) -> dict[str, np.ndarray]:
+    """The randomized fields' nominal values (copies)."""
+    return {f: np.array(getattr(model, f)) for f in FIELDS}
+
+
+def _scale_rows(xp, arr, rows, cols, factor):
+    mask = np.zeros(arr.shape, dtype=bool)
+    mask[np.ix_(rows, cols)] = True
+    return xp.where(mask, arr * factor, arr)
+
+
+def randomized(xp, model: mujoco.MjModel, fields: dict[str, Array], cfg: dict, u: Array) -> dict:
+    """Fields for one episode from `UNIFORMS` uniform samples; nominal values if not cfg['randomize']."""
+    if not cfg["randomize"]:
+        return dict(fields)
+    lay = Layout.of(model)
+    base = np.array([lay.base_body])
+    mass = 1 + cfg["mass_scale"] * (2 * u[0] - 1)
+    shift = cfg["com_shift"] * (2 * u[1:3] - 1)
+    friction = cfg["friction"][0] + (cfg["friction"][1] - cfg["friction"][0]) * u[3]
+    strength = cfg["motor_strength"][0] + (cfg["motor_strength"][1] - cfg["motor_strength"][0]) * u[4]
+    stiff = cfg["leg_stiffness"][0] + (cfg["leg_stiffness"][1] - cfg["leg_stiffness"][0]) * u[5]
+    wheel_pairs = np.array([model.pair(f"{w}_floor").id for w in ("wheel_L", "wheel_R")])
+    ipos_shift = np.zeros(fields["body_ipos"].shape)
+    ipos_shift[lay.base_body, :2] = 1.0
+    friction_mask = np.zeros(fields["pair_friction"].shape, dtype=bool)
+    friction_mask[wheel_pairs, :2] = True  # both tangential directions
+    return {
+        "body_mass": _scale_rows(xp, fields["body_mass"][:, None], base, [0], mass)[:, 0],
+        "body_inertia": _scale_rows(xp, fields["body_inertia"], base, [0, 1, 2], mass),
+        "body_ipos": fields["body_ipos"] + ipos_shift * xp.concatenate([shift, xp.zeros(1)]),
+        "pair_friction": xp.where(friction_mask, friction, fields["pair_friction"]),
+        "actuator_gainprm": _scale_rows(
+            xp,
+            _scale_rows(xp, fields["actuator_gainprm"], lay.wheel_act, [0], strength),
+            lay.leg_act,
+            [0],
+            stiff,
+        ),
+        "actuator_biasprm": _scale_rows(xp, fields["actuator_biasprm"], lay.leg_act, [1, 2], stiff),
+    }

@@ -1,0 +1,243 @@
+"""The task, defined once for both simulators: observation, action map, reward, termination, resets.
+
+Functions take `xp` (numpy or jax.numpy) and uniform/normal samples drawn by the caller, so the
+MJX env (jax.random) and the Gymnasium env (numpy Generator) run the very same definitions; the
+parity test in tests/test_parity.py proves it. Balance and drive differ only in their configs
+(envs/tasks/): command ranges, reward scales, pushes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from envs import sensors
+from envs.robot import Layout, leg_range, params_at
+
+Array = Any
+
+# Observation layout: (name, size). Travels with every exported policy.
+OBS_FIELDS = (
+    ("gravity", 3),  # IMU: gravity direction in the base frame
+    ("gyro", 3),  # IMU: body rates [rad/s]
+    ("wheel_speed", 2),  # encoders, L R [rad/s] relative to the legs
+    ("leg_pos", 2),  # leg drives, L R, mapped to [-1, 1] over the travel
+    ("leg_vel", 2),  # [m/s]
+    ("pos_error", 1),  # odometry minus the commanded position [m], clipped to +-1
+    ("heading_error", 1),  # IMU heading minus the commanded heading [rad], wrapped
+    ("command", 3),  # forward speed [m/s], yaw rate [rad/s], height (leg target, [-1, 1])
+    ("last_action", 4),
+)
+OBS_SIZE = sum(n for _, n in OBS_FIELDS)
+ACTIONS = ("wheel_L", "wheel_R", "leg_L", "leg_R")  # [-1, 1]: torque / limit, leg target over travel
+# Per-field multiplier applied after offsets, so every entry is O(1) for the policy.
+_OBS_SCALE = {"gyro": 0.25, "wheel_speed": 0.05, "leg_vel": 0.5, "pos_error": 2.0, "command": (1, 0.5, 1)}
+RESET_UNIFORMS = 7  # pitch, pitch rate, speed, yaw, yaw rate, leg, latency
+COMMAND_UNIFORMS = 4  # stand-still coin, speed, yaw rate, height
+
+
+def obs_slices() -> dict[str, slice]:
+    """Where each observation field sits in the vector."""
+    out, i = {}, 0
+    for name, n in OBS_FIELDS:
+        out[name] = slice(i, i + n)
+        i += n
+    return out
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskSpec:
+    """Everything the task functions need, resolved from a config and the MjModel."""
+
+    cfg: dict
+    layout: Layout
+    substeps: int
+    wheel_radius: float
+    track_width: float
+    base_height0: float  # axle to base origin with the legs at 0 [m]
+    torque_limit: float
+    leg_lo: float
+    leg_hi: float
+    obs_scale: np.ndarray  # [OBS_SIZE]
+    noise_std: np.ndarray  # [OBS_SIZE], in scaled units
+
+    @classmethod
+    def build(cls, cfg: dict, model: mujoco.MjModel) -> TaskSpec:
+        lo, hi = leg_range(model)
+        p = params_at(model, lo)
+        scale = np.ones(OBS_SIZE)
+        noise = np.zeros(OBS_SIZE)
+        for name, sl in obs_slices().items():
+            scale[sl] = _OBS_SCALE.get(name, 1.0)
+            noise[sl] = cfg["obs_noise"].get(name, 0.0) * scale[sl]
+        return cls(
+            cfg=cfg,
+            layout=Layout.of(model),
+            substeps=round(cfg["ctrl_dt"] / model.opt.timestep),
+            wheel_radius=p.wheel_radius,
+            track_width=p.track_width,
+            base_height0=p.base_height - lo,
+            torque_limit=p.torque_limit,
+            leg_lo=lo,
+            leg_hi=hi,
+            obs_scale=scale,
+            noise_std=noise,
+        )
+
+    @property
+    def leg_mid(self) -> float:
+        return 0.5 * (self.leg_lo + self.leg_hi)
+
+    @property
+    def leg_half(self) -> float:
+        return 0.5 * (self.leg_hi - self.leg_lo)
+
+
+def _lerp(lo, hi, u):
+    return lo + (hi - lo) * u
+
+
+def reset_state(xp, spec: TaskSpec, nq: int, nv: int, qpos0: Array, u: Array):
+    """(qpos, qvel, leg, latency) of a random start: tilted about the axle, rolling, turning."""
+    c = spec.cfg
+    pitch = xp.deg2rad(c["init_pitch_deg"]) * (2 * u[0] - 1)
+    pitch_rate = c["init_pitch_rate"] * (2 * u[1] - 1)
+    speed = c["init_speed"] * (2 * u[2] - 1)
+    yaw = xp.pi * (2 * u[3] - 1)
+    yaw_rate = c["init_yaw_rate"] * (2 * u[4] - 1)
+    leg = _lerp(c["leg_range"][0], c["leg_range"][1], u[5])
+    latency = xp.floor(u[6] * (c["latency_substeps_max"] + 1 - 1e-6))
+
+    h = spec.base_height0 + leg  # axle to base origin
+    cy, sy, cp, sp_ = xp.cos(yaw), xp.sin(yaw), xp.cos(pitch), xp.sin(pitch)
+    lay = spec.layout
+    base = xp.stack([h * sp_ * cy, h * sp_ * sy, spec.wheel_radius + h * cp])
+    # q = q_yaw * q_pitch (rotate about the heading's y axis, then about world z)
+    quat = xp.stack(
+        [
+            xp.cos(yaw / 2) * xp.cos(pitch / 2),
+            -xp.sin(yaw / 2) * xp.sin(pitch / 2),
+            xp.cos(yaw / 2) * xp.sin(pitch / 2),
+            xp.sin(yaw / 2) * xp.cos(pitch / 2),
+        ]
+    )
+    fwd = speed + h * cp * pitch_rate  # base origin velocity, heading frame
+    lin = xp.stack([fwd * cy, fwd * sy, -h * sp_ * pitch_rate])
+    # Angular velocity in the base frame: R^T (pitch_rate * y_heading + yaw_rate * z_world).
+    ang = xp.stack([-yaw_rate * sp_, pitch_rate, yaw_rate * cp])
+    half = 0.5 * spec.track_width
+    wheel_l = (speed - yaw_rate * half) / spec.wheel_radius - pitch_rate
+    wheel_r = (speed + yaw_rate * half) / spec.wheel_radius - pitch_rate
+
+    qpos = _assemble(
+        xp,
+        qpos0,
+        [
+            (slice(0, 3), base),
+            (slice(3, 7), quat),
+            (lay.leg_qpos, xp.stack([leg, leg])),
+            (lay.wheel_qpos, xp.stack([-pitch, -pitch])),
+        ],
+    )
+    qvel = _assemble(
+        xp,
+        xp.zeros(nv),
+        [(slice(0, 3), lin), (slice(3, 6), ang), (lay.wheel_qvel, xp.stack([wheel_l, wheel_r]))],
+    )
+    return qpos, qvel, leg, latency
+
+
+def _assemble(xp, base: Array, parts: list) -> Array:
+    """`base` with parts[i] = (index, values) written in; works for numpy and jax alike."""
+    out = base
+    for idx, val in parts:
+        if hasattr(out, "at"):
+            out = out.at[idx].set(val)
+        else:
+            out = out.copy()
+            out[idx] = val
+    return out
+
+
+def sample_command(xp, spec: TaskSpec, u: Array) -> Array:
+    """[3] command (speed, yaw rate, leg height in m); a share of commands is 'stand still'."""
+    c = spec.cfg
+    moving = u[0] >= c["command_still_prob"]
+    speed = xp.where(moving, c["command_speed"] * (2 * u[1] - 1), 0.0)
+    yaw_rate = xp.where(moving, c["command_yaw_rate"] * (2 * u[2] - 1), 0.0)
+    height = _lerp(c["leg_range"][0], c["leg_range"][1], u[3])
+    return xp.stack([speed, yaw_rate, height])
+
+
+def references(xp, spec: TaskSpec, pos_ref: Array, yaw_ref: Array, command: Array):
+    """Commanded position and heading, advanced by one control period."""
+    dt = spec.cfg["ctrl_dt"]
+    return pos_ref + command[0] * dt, sensors.wrap_angle(xp, yaw_ref + command[1] * dt)
+
+
+def observe(xp, spec: TaskSpec, qpos, qvel, command, pos_ref, yaw_ref, last_action, noise) -> Array:
+    """[OBS_SIZE] scaled observation; `noise` is a standard normal sample of the same size."""
+    lay = spec.layout
+    quat = qpos[3:7]
+    _, _, yaw = sensors.pitch_roll_yaw(xp, quat)
+    pos_err = sensors.odometry(xp, qpos, lay, spec.wheel_radius) - pos_ref
+    leg = (qpos[lay.leg_qpos] - spec.leg_mid) / spec.leg_half
+    cmd = xp.stack([command[0], command[1], (command[2] - spec.leg_mid) / spec.leg_half])
+    raw = xp.concatenate(
+        [
+            sensors.gravity_in_body(xp, quat),
+            qvel[3:6],
+            qvel[lay.wheel_qvel],
+            leg,
+            qvel[lay.leg_qvel],
+            xp.clip(pos_err, -1.0, 1.0)[None],
+            sensors.wrap_angle(xp, yaw - yaw_ref)[None],
+            cmd,
+            last_action,
+        ]
+    )
+    return raw * spec.obs_scale + noise * spec.noise_std
+
+
+def action_to_ctrl(xp, spec: TaskSpec, action: Array) -> Array:
+    """[nu] actuator commands from [-1, 1] actions (order ACTIONS, actuator order in the MJCF)."""
+    a = xp.clip(action, -1.0, 1.0)
+    torque = a[:2] * spec.torque_limit
+    leg = spec.leg_mid + a[2:] * spec.leg_half
+    ctrl = xp.concatenate([torque, leg])
+    order = np.concatenate([spec.layout.wheel_act, spec.layout.leg_act])
+    return ctrl[np.argsort(order)]
+
+
+def fallen(xp, spec: TaskSpec, qpos: Array) -> Array:
+    """True once the body tips past the fall angle (or rolls over)."""
+    pitch, roll, _ = sensors.pitch_roll_yaw(xp, qpos[3:7])
+    limit = xp.deg2rad(spec.cfg["fall_deg"])
+    return (xp.abs(pitch) > limit) | (xp.abs(roll) > limit)
+
+
+def reward_terms(xp, spec: TaskSpec, qpos, qvel, command, pos_ref, yaw_ref, action, last_action, fell):
+    """Named, unscaled reward terms; the reward is sum(scale[k] * term[k])."""
+    lay = spec.layout
+    pitch, roll, yaw = sensors.pitch_roll_yaw(xp, qpos[3:7])
+    speed = sensors.forward_speed(xp, qvel, lay, spec.wheel_radius)
+    pos_err = sensors.odometry(xp, qpos, lay, spec.wheel_radius) - pos_ref
+    yaw_err = sensors.wrap_angle(xp, yaw - yaw_ref)
+    leg = qpos[lay.leg_qpos]
+    return {
+        "alive": xp.ones_like(pitch),
+        "speed": xp.exp(-(((speed - command[0]) / 0.25) ** 2)),
+        "yaw_rate": xp.exp(-(((qvel[5] - command[1]) / 0.25) ** 2)),
+        "position": xp.exp(-((pos_err / 0.1) ** 2)),
+        "heading": xp.exp(-((yaw_err / 0.2) ** 2)),
+        "height": xp.exp(-(((leg.mean() - command[2]) / 0.02) ** 2)),
+        "pitch": -(pitch**2),
+        "pitch_rate": -(qvel[4] ** 2),
+        "roll": -(roll**2),
+        "torque": -xp.mean(action[:2] ** 2),
+        "action_rate": -xp.mean((action - last_action) ** 2),
+        "fall": -xp.asarray(fell, dtype=pitch.dtype),
+    }

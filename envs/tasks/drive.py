@@ -1,0 +1,18 @@
+"""Drive: track commanded forward speed, yaw rate and body height, resampled during an episode."""
+
+from envs.tasks.common import base_config
+
+
+def default_config() -> dict:
+    """Commands change every few seconds; a fifth of them say 'stand still'."""
+    cfg = base_config()
+    cfg.update(
+        init_pitch_deg=10.0,
+        command_speed=1.0,
+        command_yaw_rate=1.5,
+        command_still_prob=0.2,
+        command_resample_s=4.0,
+        episode_s=12.0,
+    )
+    cfg["reward_scales"].update(speed=1.5, yaw_rate=0.75, position=0.3, heading=0.2)
+    return cfg

@@ -1,0 +1,48 @@
+"""Training wrappers: brax's Vmap and Episode wrappers plus a reset that redraws the episode.
+
+brax's own AutoResetWrapper puts a finished env back to its very first state, so every env
+would replay one start, one command and one randomized model for the whole run. Our reset is
+cheap (no mjx.forward: the next mjx.step recomputes everything from qpos and qvel), so finished
+envs get a genuinely new episode instead.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+from brax.envs.base import Env, State, Wrapper
+from brax.envs.wrappers.training import EpisodeWrapper, VmapWrapper
+
+
+class RedrawResetWrapper(Wrapper):
+    """Replaces finished envs (done) with a fresh reset drawn from their own rng."""
+
+    def step(self, state: State, action: jax.Array) -> State:
+        if "steps" in state.info:  # brax's EpisodeWrapper counts from the previous done
+            state.info.update(steps=jnp.where(state.done, 0, state.info["steps"]))
+        state = state.replace(done=jnp.zeros_like(state.done))
+        state = self.env.step(state, action)
+        fresh = self.env.reset(jax.vmap(lambda k: jax.random.fold_in(k, 1))(state.info["rng"]))
+
+        def pick(new, old):
+            done = jnp.reshape(state.done, state.done.shape + (1,) * (old.ndim - state.done.ndim))
+            return jnp.where(done > 0, new, old)
+
+        info = jax.tree.map(pick, fresh.info, state.info)
+        # PPO bootstraps from the stepped transition: keep its truncation flag and step count.
+        info["truncation"] = state.info["truncation"]
+        info["steps"] = state.info["steps"]
+        return state.replace(
+            pipeline_state=jax.tree.map(pick, fresh.pipeline_state, state.pipeline_state),
+            obs=pick(fresh.obs, state.obs),
+            info=info,
+        )
+
+
+def wrap_for_training(
+    env: Env, episode_length: int = 1000, action_repeat: int = 1, randomization_fn=None
+) -> Wrapper:
+    """brax's `wrap` with our reset; randomization is per episode inside the env (randomization_fn unused)."""
+    if randomization_fn is not None:
+        raise ValueError("twowheel envs randomize per episode themselves; pass no randomization_fn")
+    return RedrawResetWrapper(EpisodeWrapper(VmapWrapper(env), episode_length, action_repeat))

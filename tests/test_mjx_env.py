@@ -1,0 +1,104 @@
+"""The MJX env: agreement with C MuJoCo, determinism, no NaN, and the LQR through the policy interface."""
+
+import gymnasium
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import envs
+from envs import sensors, task
+from train.lqr import LQRPolicy
+
+CLEAN = {  # no randomization, pushes, latency or noise: the two sims must then agree
+    "randomize": False,
+    "push_interval_s": 0.0,
+    "latency_substeps_max": 0,
+    "obs_noise": {k: 0.0 for k in envs.default_config("balance")["obs_noise"]},
+}
+
+
+@pytest.fixture(scope="module")
+def lqr():
+    return LQRPolicy.build(envs.robot.load_model(), envs.default_config("balance")["ctrl_dt"])
+
+
+@pytest.fixture(scope="module")
+def clean_env():
+    env = envs.make("balance", **CLEAN)
+    return env, jax.jit(env.reset), jax.jit(env.step)
+
+
+def test_mjx_agrees_with_c_mujoco_under_the_same_controller(clean_env, lqr):
+    """Same start, LQR closing the loop in each sim: 2 s of trajectory within 1 cm and 0.5 deg."""
+    env, reset, step = clean_env
+    gym_env = gymnasium.make("TwoWheel-Balance-v0", **CLEAN).unwrapped
+    obs_c, _ = gym_env.reset(seed=1)
+    state = reset(jax.random.PRNGKey(0))
+    info = dict(state.info)
+    info.update(
+        command=jnp.asarray(gym_env.command, jnp.float32),
+        pos_ref=jnp.float32(gym_env.pos_ref),
+        yaw_ref=jnp.float32(gym_env.yaw_ref),
+        last_ctrl=jnp.asarray(gym_env.last_ctrl, jnp.float32),
+    )
+    data = state.pipeline_state.replace(
+        qpos=jnp.asarray(gym_env.data.qpos, jnp.float32), qvel=jnp.asarray(gym_env.data.qvel, jnp.float32)
+    )
+    state = state.replace(pipeline_state=data, obs=jnp.asarray(obs_c), info=info)
+    worst_pos = worst_pitch = 0.0
+    for _ in range(100):
+        obs_c, *_ = gym_env.step(lqr.act(np, obs_c.astype(np.float64)))
+        state = step(state, lqr.act(jnp, state.obs))
+        q_c, q_j = gym_env.data.qpos, np.asarray(state.pipeline_state.qpos)
+        worst_pos = max(worst_pos, np.abs(q_c[:2] - q_j[:2]).max())
+        worst_pitch = max(
+            worst_pitch,
+            abs(sensors.pitch_roll_yaw(np, q_c[3:7])[0] - sensors.pitch_roll_yaw(np, q_j[3:7])[0]),
+        )
+    assert worst_pos < 0.01 and worst_pitch < np.deg2rad(0.5), (worst_pos, worst_pitch)
+
+
+@pytest.fixture(scope="module")
+def batch_rollout():
+    """Jitted: 16 envs with every robustness feature on, 500 steps (a full 10 s episode)."""
+    env = envs.make("balance", init_pitch_deg=10.0)
+    pol = LQRPolicy.build(env.mj_model, env.cfg["ctrl_dt"])
+
+    @jax.jit
+    def run(rng, random_actions):
+        state = jax.vmap(env.reset)(jax.random.split(rng, 16))
+
+        def one(state, key):
+            lqr_action = pol.act(jnp, state.obs)
+            noise = jax.random.uniform(key, lqr_action.shape, minval=-1, maxval=1)
+            action = jnp.where(random_actions, noise, lqr_action)
+            state = jax.vmap(env.step)(state, action)
+            return state, (state.done, state.reward, state.obs, state.metrics["nonfinite"])
+
+        return jax.lax.scan(one, state, jax.random.split(rng, 500))[1]
+
+    return run
+
+
+def test_lqr_keeps_the_vectorized_env_upright_from_10_degrees(batch_rollout):
+    done, reward, obs, nonfinite = batch_rollout(jax.random.PRNGKey(0), False)
+    assert float(done.sum()) == 0.0  # none of 16 robots fell in 10 s, with pushes, noise, latency
+    # Upright, not just not fallen: the mean lean over the last 2 s (pushes, shifted COMs) is small.
+    assert float(jnp.abs(obs[-100:, :, 0]).mean()) < np.sin(np.deg2rad(3))
+
+
+def test_random_actions_give_no_nan_and_the_same_seed_the_same_episode(batch_rollout):
+    a = batch_rollout(jax.random.PRNGKey(1), True)
+    b = batch_rollout(jax.random.PRNGKey(1), True)
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    done, reward, obs, nonfinite = a
+    assert np.isfinite(np.asarray(obs)).all() and np.isfinite(np.asarray(reward)).all()
+    assert float(nonfinite.sum()) == 0.0
+    assert float(done.sum()) > 0  # random actions do fall over
+
+
+def test_env_api_sizes():
+    env = envs.make("drive")
+    assert env.observation_size == task.OBS_SIZE == 21 and env.action_size == 4

@@ -1,0 +1,452 @@
+"""The run directory (`checkpoints/<run>/`): resolved config, atomic checkpoints, metrics, curve.
+
+    run = RunDir.create(path, cfg, resume=args.resume)     # RunDirError: refuses to clobber a run
+    ckpt = run.latest_checkpoint()                          # resume from here (None: from scratch)
+    metrics = run.metrics()                                 # on resume, drops lines past ckpt.step
+    run.save_checkpoint(step, payload_bytes, {"obs_layout": ..., "action_size": 2, "model_sha256": ...})
+    metrics.log(step, {"reward": r, "reward/alive": a})
+    plot_curves(run.path)
+
+    meta, payload = RunDir.open(path).load_checkpoint(expected={"obs_layout": ..., "model_sha256": ...})
+
+Layout:
+    config.yaml            the fully resolved config (`twowheel train config.yaml` reruns it)
+    ckpt/<step:012d>/      payload.bin (the trainer's bytes) + meta.json (sizes, sha256, layout)
+    metrics.jsonl          one JSON object per log step: step (env steps), wall_time, reward, ...
+    training_curve.png     reward and each reward/<term> against env steps
+    policy.pt, eval/       the exported policy and the eval report, written at the end
+
+A checkpoint is written to `ckpt/.tmp-XXXX/`, fsynced, then renamed into place, so a crash leaves
+either a complete checkpoint or a temp dir that is ignored. Nothing here imports torch or jax.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import re
+import shutil
+import tempfile
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+from train.config import LENGTH_KEYS, Config, ConfigError, load_config, save_config
+
+CONFIG = "config.yaml"
+CKPT = "ckpt"
+META = "meta.json"
+PAYLOAD = "payload.bin"
+METRICS = "metrics.jsonl"
+CURVE = "training_curve.png"
+_RESERVED = ("step", "saved_at", "payload_size", "payload_sha256")
+
+
+class RunDirError(Exception):
+    """A run directory that can't be used as asked (exists, mismatched, damaged); one-line message."""
+
+
+@dataclass(frozen=True)
+class Checkpoint:
+    """One complete checkpoint directory and its meta.json."""
+
+    path: Path
+    step: int
+    meta: dict
+
+
+def is_run_dir(path: str | Path) -> bool:
+    """Whether `path` holds a run (a config.yaml)."""
+    return (Path(path) / CONFIG).is_file()
+
+
+def default_run_dir(
+    config_path: str | Path, root: str | Path = "checkpoints", now: datetime | None = None
+) -> Path:
+    """`<root>/<config stem>-<YYYYmmdd-HHMMSS>`, with -2, -3, ... if that name is taken."""
+    base = Path(root) / f"{Path(config_path).stem}-{(now or datetime.now()):%Y%m%d-%H%M%S}"
+    path, n = base, 1
+    while path.exists():
+        n += 1
+        path = base.with_name(f"{base.name}-{n}")
+    return path
+
+
+def latest_run_dir(config_path: str | Path, root: str | Path = "checkpoints") -> Path | None:
+    """The newest run made from this config's default names (`<root>/<stem>-<time>`), or None."""
+    stem = Path(config_path).stem
+    runs = [p for p in Path(root).glob(f"{stem}-*") if is_run_dir(p) and _stamp(p.name, stem) is not None]
+    return max(runs, key=lambda p: _stamp(p.name, stem), default=None)
+
+
+def _stamp(name: str, stem: str) -> tuple[str, int] | None:
+    """(time stamp, collision number) of a default run name, for ordering; None if not one."""
+    m = re.fullmatch(r"(\d{8}-\d{6})(?:-(\d+))?", name[len(stem) + 1 :])
+    return (m.group(1), int(m.group(2) or 1)) if m else None
+
+
+class RunDir:
+    """A run directory: its config, checkpoints and metrics (see the module docstring for layout)."""
+
+    def __init__(self, path: str | Path, config: Config, keep: int = 3):
+        self.path = Path(path)
+        self.config = config
+        self.keep = keep  # complete checkpoints kept, newest first
+        self.resumed = False  # set by create(resume=True)
+        self.resume_from: Checkpoint | None = None  # the checkpoint a resumed run continues from
+        self.config_path = self.path / CONFIG
+        self.ckpt_dir = self.path / CKPT
+        self.metrics_path = self.path / METRICS
+        self.curve_path = self.path / CURVE
+        self.policy_path = self.path / "policy.pt"
+        self.eval_dir = self.path / "eval"
+
+    @classmethod
+    def create(cls, path: str | Path, cfg: Config, resume: bool = False, keep: int = 3) -> RunDir:
+        """Start a new run in `path`, or with `resume` continue the run there (same config but length)."""
+        path = Path(path)
+        if path.exists() and not path.is_dir():
+            raise RunDirError(f"{path} is a file, not a run directory")
+        if not resume:
+            if is_run_dir(path):
+                raise RunDirError(
+                    f"{path} already holds a run; "
+                    "pass --resume to continue it or --run-dir to start a new one"
+                )
+            if path.exists() and any(path.iterdir()):
+                raise RunDirError(
+                    f"{path} is not empty and holds no run ({CONFIG}); refusing to write into it"
+                )
+            (path / CKPT).mkdir(parents=True, exist_ok=True)
+            save_config(cfg, path / CONFIG)
+            return cls(path, cfg, keep)
+        if not is_run_dir(path):
+            raise RunDirError(f"{path} holds no run to resume (no {CONFIG}); drop --resume to start one")
+        old = _load_run_config(path)
+        key = _first_difference(old.to_dict(), cfg.to_dict(), skip=LENGTH_KEYS)
+        if key is not None:
+            was, now = _show(_get(old.to_dict(), key)), _show(_get(cfg.to_dict(), key))
+            raise RunDirError(
+                f"{path}: --resume needs the run's own config, but {key} is {was} in {path / CONFIG} "
+                f"and {now} now (only the training length may change)"
+            )
+        if old.timesteps != cfg.timesteps:
+            save_config(cfg, path / CONFIG)
+        (path / CKPT).mkdir(exist_ok=True)
+        run = cls(path, cfg, keep)
+        run._remove_temps()
+        run.resumed, run.resume_from = True, run.latest_checkpoint()
+        return run
+
+    @classmethod
+    def open(cls, path: str | Path) -> RunDir:
+        """An existing run, for eval and export."""
+        path = Path(path)
+        if not is_run_dir(path):
+            raise RunDirError(f"{path} is not a run directory (no {CONFIG})")
+        return cls(path, _load_run_config(path))
+
+    # --- checkpoints ---
+
+    def save_checkpoint(self, step: int, payload: bytes, meta: Mapping[str, Any] | None = None) -> Checkpoint:
+        """Write `payload` (the trainer's bytes) and its meta atomically as ckpt/<step>; keep the newest N."""
+        if not isinstance(payload, bytes | bytearray | memoryview):
+            raise TypeError(f"payload must be bytes, got {type(payload).__name__}")
+        meta = dict(meta or {})
+        if clash := [k for k in _RESERVED if k in meta]:
+            raise ValueError(f"meta keys {clash} are written by save_checkpoint")
+        payload = bytes(payload)
+        meta = {
+            "step": int(step),
+            "saved_at": time.time(),  # unix time of the save
+            "payload_size": len(payload),
+            "payload_sha256": hashlib.sha256(payload).hexdigest(),
+            **meta,
+        }
+        self.ckpt_dir.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=".tmp-", dir=self.ckpt_dir))
+        try:
+            _write_synced(tmp / PAYLOAD, payload)  # payload first: meta.json marks it complete
+            _write_synced(tmp / META, json.dumps(meta, indent=1, default=_jsonable).encode())
+            _fsync_dir(tmp)
+            final = self.ckpt_dir / f"{int(step):012d}"
+            if final.exists():  # the same step again (e.g. after a resume): swap, then drop the old one
+                old = Path(tempfile.mkdtemp(prefix=".tmp-old-", dir=self.ckpt_dir))
+                os.replace(final, old / "ckpt")
+                os.replace(tmp, final)
+                shutil.rmtree(old, ignore_errors=True)
+            else:
+                os.replace(tmp, final)
+            _fsync_dir(self.ckpt_dir)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+        self._prune()
+        return Checkpoint(final, int(step), meta)
+
+    def checkpoints(self) -> list[Checkpoint]:
+        """Complete checkpoints, oldest first (partial and truncated ones are skipped)."""
+        if not self.ckpt_dir.is_dir():
+            return []
+        found = (_complete(d) for d in self.ckpt_dir.iterdir() if d.is_dir() and d.name.isdigit())
+        return sorted((c for c in found if c is not None), key=lambda c: c.step)
+
+    def latest_checkpoint(self) -> Checkpoint | None:
+        """The newest complete checkpoint, or None."""
+        complete = self.checkpoints()
+        return complete[-1] if complete else None
+
+    def load_checkpoint(
+        self, ckpt: Checkpoint | str | Path | None = None, expected: Mapping[str, Any] | None = None
+    ) -> tuple[dict, bytes]:
+        """(meta, payload) of `ckpt` (default: the newest complete one); see `load_checkpoint`."""
+        if ckpt is None:
+            ckpt = self.latest_checkpoint()
+            if ckpt is None:
+                raise RunDirError(f"{self.path} holds no complete checkpoint")
+        return load_checkpoint(ckpt, expected)
+
+    def _prune(self) -> None:
+        complete = self.checkpoints()
+        for c in complete[: max(len(complete) - self.keep, 0)]:
+            shutil.rmtree(c.path, ignore_errors=True)
+        newest = complete[-1].step if complete else -1
+        kept = {c.path.name for c in complete}
+        for d in self.ckpt_dir.iterdir():  # step dirs that never completed, older than the newest
+            if d.is_dir() and d.name.isdigit() and d.name not in kept and int(d.name) < newest:
+                shutil.rmtree(d, ignore_errors=True)
+        self._remove_temps()
+
+    def _remove_temps(self) -> None:
+        for d in self.ckpt_dir.glob(".tmp-*"):
+            shutil.rmtree(d, ignore_errors=True)
+
+    # --- metrics ---
+
+    def metrics(self, resume_step: int | None = None) -> MetricsLog:
+        """The metrics log; a resumed run drops lines past the checkpoint it continues from."""
+        if resume_step is None and self.resumed:
+            resume_step = self.resume_from.step if self.resume_from else 0
+        return MetricsLog(self.metrics_path, resume_step)
+
+
+def load_checkpoint(
+    ckpt: Checkpoint | str | Path, expected: Mapping[str, Any] | None = None
+) -> tuple[dict, bytes]:
+    """(meta, payload) of one checkpoint dir, verified: size and sha256 match meta, and every key of
+    `expected` (obs layout, model hash, ...) equals meta's. Otherwise RunDirError, one line."""
+    path = Path(ckpt.path if isinstance(ckpt, Checkpoint) else ckpt)
+    meta = _read_meta(path)
+    if meta is None:
+        raise RunDirError(f"{path}: damaged checkpoint: {META} is missing or unreadable")
+    try:
+        payload = (path / PAYLOAD).read_bytes()
+    except OSError:
+        raise RunDirError(f"{path}: damaged checkpoint: {PAYLOAD} is missing or unreadable") from None
+    if len(payload) != meta.get("payload_size"):
+        raise RunDirError(
+            f"{path}: damaged checkpoint: {PAYLOAD} has {len(payload)} bytes, {META} says "
+            f"{meta.get('payload_size')} (truncated?)"
+        )
+    if hashlib.sha256(payload).hexdigest() != meta.get("payload_sha256"):
+        raise RunDirError(f"{path}: damaged checkpoint: {PAYLOAD} does not match the sha256 in {META}")
+    for key, want in (expected or {}).items():
+        have = meta.get(key)
+        if _normal(have) != _normal(want):
+            raise RunDirError(
+                f"{path}: checkpoint {key} is {_show(have)} but this env has {_show(want)} "
+                "(trained on another robot model or observation layout?)"
+            )
+    return meta, payload
+
+
+def _complete(d: Path) -> Checkpoint | None:
+    """The checkpoint in `d` if its meta.json parses and the payload has the size meta says."""
+    meta = _read_meta(d)
+    if meta is None or not isinstance(meta.get("step"), int):
+        return None
+    try:
+        if (d / PAYLOAD).stat().st_size != meta.get("payload_size"):
+            return None
+    except OSError:
+        return None
+    return Checkpoint(d, meta["step"], meta)
+
+
+def _read_meta(d: Path) -> dict | None:
+    try:
+        meta = json.loads((d / META).read_text())
+    except (OSError, ValueError):
+        return None
+    return meta if isinstance(meta, dict) else None
+
+
+def _write_synced(path: Path, data: bytes) -> None:
+    with open(path, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def _fsync_dir(path: Path) -> None:
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # some file systems can't fsync a directory
+        pass
+    finally:
+        os.close(fd)
+
+
+def _load_run_config(path: Path) -> Config:
+    try:
+        return load_config(path / CONFIG)
+    except ConfigError as e:
+        raise RunDirError(str(e)) from None
+
+
+def _first_difference(a: dict, b: dict, skip: tuple[str, ...] = (), prefix: str = "") -> str | None:
+    """The first dotted key whose value differs between two nested dicts (keys in `skip` ignored)."""
+    missing = object()
+    for key in list(a) + [k for k in b if k not in a]:
+        dotted = f"{prefix}{key}"
+        if dotted in skip:
+            continue
+        va, vb = a.get(key, missing), b.get(key, missing)
+        if isinstance(va, dict) and isinstance(vb, dict):
+            found = _first_difference(va, vb, skip, dotted + ".")
+            if found is not None:
+                return found
+        elif va != vb:
+            return dotted
+    return None
+
+
+def _get(d: dict, dotted: str) -> Any:
+    for part in dotted.split("."):
+        d = d.get(part) if isinstance(d, dict) else None
+    return d
+
+
+def _show(value: Any) -> str:
+    text = json.dumps(value, default=_jsonable)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _normal(value: Any) -> Any:
+    """JSON's view of a value (tuples as lists), so a dict from meta.json compares with a live one."""
+    return json.loads(json.dumps(value, default=_jsonable))
+
+
+def _jsonable(value: Any) -> Any:
+    """numpy / jax scalars and arrays as plain Python numbers and lists."""
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    if hasattr(value, "item"):
+        return value.item()
+    raise TypeError(f"{type(value).__name__} is not JSON serializable")
+
+
+# --- metrics -------------------------------------------------------------------------------------
+
+
+def read_metrics(path: str | Path) -> list[dict]:
+    """The records of a metrics.jsonl (a run dir or the file); unparseable lines are skipped."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / METRICS
+    if not path.exists():
+        return []
+    records = []
+    for line in path.read_text().splitlines():
+        try:
+            rec = json.loads(line)
+        except ValueError:
+            continue
+        if isinstance(rec, dict) and isinstance(rec.get("step"), int | float):
+            records.append(rec)
+    return records
+
+
+class MetricsLog:
+    """Appends one JSON object per line to metrics.jsonl, flushed and fsynced line by line."""
+
+    def __init__(self, path: str | Path, resume_step: int | None = None):
+        """Open for appending; with `resume_step`, first drop lines past it (and any torn last line)."""
+        self.path = Path(path)
+        kept = read_metrics(self.path)
+        if resume_step is not None:
+            kept = [r for r in kept if r["step"] <= resume_step]
+        if self.path.exists() and (resume_step is not None or not self.path.read_bytes().endswith(b"\n")):
+            text = "".join(json.dumps(r) + "\n" for r in kept)
+            fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", dir=self.path.parent)
+            with os.fdopen(fd, "wb") as f:
+                f.write(text.encode())
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, self.path)
+        last_wall = kept[-1].get("wall_time") if kept else None
+        self._wall_offset = float(last_wall) if isinstance(last_wall, int | float) else 0.0
+        self._t0 = time.monotonic()
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = open(self.path, "a")  # noqa: SIM115 - closed by close()
+
+    def log(self, step: int, values: Mapping[str, Any] = (), **more: Any) -> dict:
+        """Append {step, wall_time, **values}; wall_time continues across resumes. Returns the record."""
+        record = {"step": int(step), "wall_time": round(self._wall_offset + time.monotonic() - self._t0, 3)}
+        for key, value in {**dict(values), **more}.items():
+            record[key] = _jsonable(value) if hasattr(value, "item") or hasattr(value, "tolist") else value
+        self._file.write(json.dumps(record) + "\n")
+        self._file.flush()
+        os.fsync(self._file.fileno())
+        return record
+
+    def close(self) -> None:
+        self._file.close()
+
+    def __enter__(self) -> MetricsLog:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def plot_curves(run_dir: str | Path) -> Path | None:
+    """Write training_curve.png: reward and each reward/<term> against env steps, in a grid.
+
+    Returns the PNG's path, or None when metrics.jsonl has no reward yet."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    run_dir = Path(run_dir)
+    records = read_metrics(run_dir)
+    seen = {k for r in records for k in r}
+    keys = [k for k in ["reward", *sorted(k for k in seen if k.startswith("reward/"))] if k in seen]
+    if not keys:
+        return None
+    cols = math.ceil(math.sqrt(len(keys)))
+    rows = math.ceil(len(keys) / cols)
+    fig = Figure(figsize=(4.0 * cols, 2.8 * rows), layout="constrained")
+    FigureCanvasAgg(fig)
+    for i, key in enumerate(keys):
+        ax = fig.add_subplot(rows, cols, i + 1)
+        points = [(r["step"], r[key]) for r in records if isinstance(r.get(key), int | float)]
+        if points:
+            ax.plot(*zip(*points), lw=1.5 if key == "reward" else 1.0)
+        ax.set_title(key, fontsize=10)
+        ax.set_xlabel("env steps", fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.grid(alpha=0.3)
+    out = run_dir / CURVE
+    tmp = run_dir / f".{CURVE}.tmp"
+    fig.savefig(tmp, dpi=100, format="png")
+    os.replace(tmp, out)
+    return out
