@@ -10,7 +10,7 @@ checkpoint_every: 5_000_000   # env steps between checkpoints in <run>/ckpt/ (ta
 env: {}
 
 train:
-  num_timesteps: 100_000_000   # env steps in total: tracking takes longer to learn than standing
+  num_timesteps: 80_000_000    # env steps in total: tracking takes longer to learn than standing
   num_envs: 4096               # parallel MJX envs
   batch_size: 1024             # batch_size * num_minibatches must be a multiple of num_envs
   num_minibatches: 16
@@ -26,8 +26,8 @@ train:
   max_grad_norm: 1.0
   policy_hidden: [128, 128, 128, 128]
   value_hidden: [256, 256, 256, 256, 256]
-  num_evals: 20                # progress points (metrics.jsonl lines, checkpoints)
-  episode_length: 1000         # env steps (20 s at 50 Hz)
+  num_evals: 10                # progress points (metrics.jsonl lines, checkpoints)
+  episode_length: 600          # env steps (12 s at 50 Hz)
   action_repeat: 1
 
 eval:

@@ -37,20 +37,25 @@ class TwoWheelGymEnv(gymnasium.Env):
         return int(self.np_random.integers(period // 2, period + period // 2 + 1)) if period else -1
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Random episode; `options` may fix `start`, `model` (uniform draws) and `command` (eval)."""
         super().reset(seed=seed)
         rng = self.np_random
-        fields = randomize.randomized(
-            np, self.model, self._nominal, self.cfg, rng.uniform(size=randomize.UNIFORMS)
+        options = options or {}
+        start = options.get("start", rng.uniform(size=task.RESET_UNIFORMS))
+        model_u = options.get("model", rng.uniform(size=randomize.UNIFORMS))
+        command = options.get(
+            "command", task.sample_command(np, self.task_spec, rng.uniform(size=task.COMMAND_UNIFORMS))
         )
+        fields = randomize.randomized(np, self.model, self._nominal, self.cfg, np.asarray(model_u))
         for name, value in fields.items():
             getattr(self.model, name)[:] = value
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         qpos, qvel, leg, latency = task.reset_state(
-            np, self.task_spec, m.nq, m.nv, m.qpos0.copy(), rng.uniform(size=task.RESET_UNIFORMS)
+            np, self.task_spec, m.nq, m.nv, m.qpos0.copy(), np.asarray(start)
         )
         d.qpos[:], d.qvel[:] = qpos, qvel
-        self.command = task.sample_command(np, self.task_spec, rng.uniform(size=task.COMMAND_UNIFORMS))
+        self.command = np.array(command, dtype=np.float64)
         if self.cfg["command_speed"] == 0 and self.cfg["command_yaw_rate"] == 0:
             self.command[2] = leg  # balance: hold the height it starts at
         self.pos_ref = 0.0
@@ -58,7 +63,6 @@ class TwoWheelGymEnv(gymnasium.Env):
         self.last_action = np.zeros(len(task.ACTIONS))
         self.last_action[2:] = (leg - self.task_spec.leg_mid) / self.task_spec.leg_half
         self.last_ctrl = task.action_to_ctrl(np, self.task_spec, self.last_action)
-        self.last_action[2:] = 0.0
         self.latency = int(latency)
         self.push_countdown = self._countdown(self._push_steps)
         self.command_countdown = self._countdown(self._cmd_steps)

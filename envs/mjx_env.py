@@ -51,28 +51,33 @@ class TwoWheelEnv(Env):
         return jax.random.randint(rng, (), period // 2, period + period // 2 + 1)
 
     def reset(self, rng: jax.Array) -> State:
-        rng, k_start, k_cmd, k_model, k_push, k_resample, k_noise = jax.random.split(rng, 7)
+        rng, k_start, k_cmd, k_model = jax.random.split(rng, 4)
+        return self.reset_with(
+            rng,
+            jax.random.uniform(k_start, (task.RESET_UNIFORMS,)),
+            jax.random.uniform(k_model, (randomize.UNIFORMS,)),
+            task.sample_command(jnp, self.spec, jax.random.uniform(k_cmd, (task.COMMAND_UNIFORMS,))),
+        )
+
+    def reset_with(self, rng: jax.Array, start: jax.Array, model_u: jax.Array, command: jax.Array) -> State:
+        """Reset to a chosen start (task.reset_state's uniforms), model draw and command (eval)."""
+        rng, k_push, k_resample, k_noise = jax.random.split(rng, 4)
         m = self.mj_model
-        u = jax.random.uniform(k_start, (task.RESET_UNIFORMS,))
-        qpos, qvel, leg, latency = task.reset_state(jnp, self.spec, m.nq, m.nv, jnp.asarray(m.qpos0), u)
-        command = task.sample_command(jnp, self.spec, jax.random.uniform(k_cmd, (task.COMMAND_UNIFORMS,)))
+        qpos, qvel, leg, latency = task.reset_state(jnp, self.spec, m.nq, m.nv, jnp.asarray(m.qpos0), start)
         if self.cfg["command_speed"] == 0 and self.cfg["command_yaw_rate"] == 0:
             command = command.at[2].set(leg)  # balance: hold the height it starts at
-        fields = randomize.randomized(
-            jnp, m, self._nominal, self.cfg, jax.random.uniform(k_model, (randomize.UNIFORMS,))
-        )
+        fields = randomize.randomized(jnp, m, self._nominal, self.cfg, model_u)
         data = self._data0.replace(qpos=qpos, qvel=qvel)
         _, _, yaw = task.sensors.pitch_roll_yaw(jnp, qpos[3:7])
-        last_action = jnp.zeros(self.action_size)
+        # The legs start held where they are: that is the last action the policy sees.
+        last_action = jnp.zeros(self.action_size).at[2:].set((leg - self.spec.leg_mid) / self.spec.leg_half)
         info = {
             "rng": rng,
             "command": command,
             "pos_ref": jnp.float32(0.0),  # reset_state starts the odometry at 0
             "yaw_ref": yaw,
             "last_action": last_action,
-            "last_ctrl": task.action_to_ctrl(
-                jnp, self.spec, last_action.at[2:].set((leg - self.spec.leg_mid) / self.spec.leg_half)
-            ),
+            "last_ctrl": task.action_to_ctrl(jnp, self.spec, last_action),
             "latency": latency.astype(jnp.int32),
             "push_countdown": self._countdown(k_push, self._push_steps),
             "command_countdown": self._countdown(k_resample, self._cmd_steps),
@@ -147,9 +152,10 @@ class TwoWheelEnv(Env):
             fell,
         )
         scales = self.cfg["reward_scales"]
-        metrics = {f"reward/{k}": scales[k] * v for k, v in terms.items()}
-        metrics["nonfinite"] = (~finite).astype(jnp.float32)
-        reward = jnp.where(finite, sum(metrics[f"reward/{k}"] for k in terms), -scales["fall"])
+        scaled = {f"reward/{k}": scales[k] * v for k, v in terms.items()}
+        reward = jnp.where(finite, sum(scaled.values()), -scales["fall"])
+        # Keep keys that wrappers added (brax's EvalWrapper puts 'reward' in at reset).
+        metrics = {**state.metrics, **scaled, "nonfinite": (~finite).astype(jnp.float32)}
         info["last_action"] = jnp.clip(action, -1.0, 1.0)
         info["last_ctrl"] = ctrl
         info["rng"] = k_next

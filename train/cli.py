@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -53,6 +54,75 @@ def _model(args: argparse.Namespace) -> None:
     print(f"  |z| max = {np.abs(poles).max():.4f} (stable if < 1)")
 
 
+def _train(args: argparse.Namespace) -> None:
+    from train.config import ConfigError, load_config
+    from train.runs import RunDir, RunDirError, default_run_dir, latest_run_dir
+
+    try:
+        cfg = load_config(args.config, args.overrides)  # validated before anything compiles
+        path = args.run_dir
+        if path is None and args.resume:
+            path = latest_run_dir(args.config)
+            if path is None:
+                raise UsageError(
+                    f"--resume: no earlier run of {args.config} under checkpoints/; pass --run-dir"
+                )
+        run = RunDir.create(path or default_run_dir(args.config), cfg, resume=args.resume)
+    except (ConfigError, RunDirError) as e:
+        raise UsageError(str(e)) from None
+    from train import launch
+
+    launch.train(cfg, run)
+
+
+def _controllers(args_list: list[str]) -> list:
+    from train.controllers import ControllerError, load
+
+    try:
+        ctrls = [load(a) for a in args_list]
+    except ControllerError as e:
+        raise UsageError(str(e)) from None
+    seen: dict[str, int] = {}
+    for c in ctrls:  # report columns need distinct names
+        seen[c.name] = seen.get(c.name, 0) + 1
+        if seen[c.name] > 1:
+            c.name = f"{c.name}#{seen[c.name]}"
+    return ctrls
+
+
+def _fresh_dir(path: Path, flag: str) -> None:
+    """Refuse to write into a directory that already holds files (nothing is overwritten)."""
+    if path.exists() and (not path.is_dir() or any(path.iterdir())):
+        raise UsageError(f"{flag} {path}: already exists and is not empty; choose a new directory")
+
+
+def _eval(args: argparse.Namespace) -> None:
+    import time
+
+    if args.episodes < 1:
+        raise UsageError(f"--episodes {args.episodes}: must be at least 1")
+    out = Path(args.out or f"reports/eval-{time.strftime('%Y%m%d-%H%M%S')}")
+    _fresh_dir(out, "--out")
+    ctrls = _controllers(args.controllers)
+    from train.evaluate import evaluate
+
+    evaluate(ctrls, args.suite, args.sim, args.episodes, out, video=args.video)
+
+
+def _export(args: argparse.Namespace) -> None:
+    from train.controllers import ControllerError, export
+
+    (ctrl,) = _controllers([args.run_dir])
+    if ctrl.kind == "exported":
+        raise UsageError(f"{args.run_dir}: already an exported policy")
+    out = Path(args.out) if args.out else (Path(args.run_dir) / "policy.pt" if ctrl.run else Path("lqr.pt"))
+    try:
+        meta = export(ctrl, out)
+    except ControllerError as e:
+        raise UsageError(str(e)) from None
+    print(f"[export] {ctrl.name} ({meta['kind']}) -> {out} (+ {out}.json)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="twowheel", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -60,6 +130,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--leg", type=float, help="leg slide-joint position [m] (default: mid-range)")
     p.add_argument("--json", action="store_true", help="print one JSON object to stdout")
     p.set_defaults(func=_model)
+
+    p = sub.add_parser("train", help="train from a YAML config; writes a run directory")
+    p.add_argument("config", help="YAML config, e.g. configs/balance.yaml")
+    p.add_argument("overrides", nargs="*", metavar="KEY=VALUE", help="override any config field")
+    p.add_argument("--run-dir", help="run directory (default: checkpoints/<config>-<time>)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --run-dir (or the latest)")
+    p.set_defaults(func=_train)
+
+    p = sub.add_parser("eval", help="run controllers on the same scenarios; writes a side-by-side report")
+    p.add_argument("controllers", nargs="+", metavar="CONTROLLER", help="run directory, policy.pt, or lqr")
+    p.add_argument("--suite", choices=("balance", "drive", "all"), default="balance")
+    p.add_argument("--sim", choices=("mjx", "mujoco"), default="mjx")
+    p.add_argument("--episodes", type=int, default=8, help="episodes per swept value (default 8)")
+    p.add_argument("--out", help="report directory (default: reports/eval-<time>)")
+    p.add_argument("--video", action="store_true", help="also render MP4s (headless)")
+    p.set_defaults(func=_eval)
+
+    p = sub.add_parser("export", help="write a torch policy that needs nothing but torch")
+    p.add_argument("run_dir", metavar="RUN_DIR", help="run directory (or lqr)")
+    p.add_argument("--out", help="output path (default: RUN_DIR/policy.pt)")
+    p.set_defaults(func=_export)
     return parser
 
 

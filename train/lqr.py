@@ -29,6 +29,7 @@ from envs.robot import leg_range, params_at
 
 MAX_DEVIATION = {"x": 0.10, "pitch": 0.05, "yaw": 0.10, "v": 0.5, "pitch_rate": 0.5, "yaw_rate": 0.5}
 MAX_TORQUE = 1.5  # N m, Bryson scale of each wheel torque
+LEG_SPEED = 0.25  # m/s, how fast the LQR's leg controller moves the legs to a new height
 TRACTION_MU = 0.7  # friction the LQR's torque cap assumes (the envs randomize 0.7..1.2)
 
 
@@ -112,6 +113,7 @@ class LQRPolicy:
     leg_mid: float
     leg_half: float
     max_action: float  # wheel torque cap / motor limit: the traction limit (see build)
+    leg_rate: float  # largest leg action change per control step (LEG_SPEED)
 
     @classmethod
     def build(cls, model: mujoco.MjModel, ctrl_dt: float, traction_mu: float = TRACTION_MU) -> LQRPolicy:
@@ -128,8 +130,14 @@ class LQRPolicy:
         sched = GainSchedule.design(model, ctrl_dt)
         p = params_at(model, spec.leg_lo)
         traction = traction_mu * (p.body_mass + 2 * p.wheel_mass) * p.g / 2 * p.wheel_radius
+        leg_rate = LEG_SPEED * ctrl_dt / spec.leg_half
         return cls(
-            sched, spec.obs_scale, spec.leg_mid, spec.leg_half, min(1.0, traction / sched.torque_limit)
+            sched,
+            spec.obs_scale,
+            spec.leg_mid,
+            spec.leg_half,
+            min(1.0, traction / sched.torque_limit),
+            leg_rate,
         )
 
     def act(self, xp, obs):
@@ -162,5 +170,8 @@ class LQRPolicy:
         ).reshape(leg.shape + (2, 6))
         torque = -(gain @ error[..., None])[..., 0]
         wheels = xp.clip(torque / self.schedule.torque_limit, -self.max_action, self.max_action)
-        legs = xp.stack([cmd[..., 2], cmd[..., 2]], axis=-1)
+        # Legs follow the height command at a bounded rate (a step would jolt the body off the floor).
+        last_legs = obs[..., s["last_action"]][..., 2:]
+        target = xp.stack([cmd[..., 2], cmd[..., 2]], axis=-1)
+        legs = last_legs + xp.clip(target - last_legs, -self.leg_rate, self.leg_rate)
         return xp.concatenate([wheels, legs], axis=-1)

@@ -1,0 +1,263 @@
+"""Brax-PPO backend on a tiny MJX pendulum: train, checkpoints, resume, inference, numpy export, shims."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+from brax.envs.base import Env, State
+from mujoco import mjx
+
+from train import brax_ppo
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# One hinge, one motor, no contacts: real MJX physics that compiles in seconds.
+PENDULUM_XML = """
+<mujoco model="pendulum">
+  <option timestep="0.02"/>
+  <worldbody>
+    <body name="pole">
+      <joint name="hinge" type="hinge" axis="0 1 0" damping="0.05"/>
+      <geom type="capsule" fromto="0 0 0 0 0 0.5" size="0.04" mass="1"/>
+    </body>
+  </worldbody>
+  <actuator><motor joint="hinge" gear="2" ctrlrange="-1 1" ctrllimited="true"/></actuator>
+</mujoco>
+"""
+
+
+class Pendulum(Env):
+    """Inverted pendulum on brax's Env API over MJX, with `reward/<term>` metrics like the real envs."""
+
+    def __init__(self) -> None:
+        self._model = mjx.put_model(mujoco.MjModel.from_xml_string(PENDULUM_XML))
+
+    @property
+    def observation_size(self) -> int:
+        return 3
+
+    @property
+    def action_size(self) -> int:
+        return 1
+
+    @property
+    def backend(self) -> str:
+        return "mjx"
+
+    def _obs(self, d: mjx.Data) -> jax.Array:
+        return jnp.concatenate([jnp.cos(d.qpos), jnp.sin(d.qpos), d.qvel])
+
+    def reset(self, rng: jax.Array) -> State:
+        d = mjx.make_data(self._model)
+        d = d.replace(qpos=jax.random.uniform(rng, (1,), minval=-0.3, maxval=0.3))
+        d = mjx.forward(self._model, d)
+        zero = jnp.zeros((), jnp.float32)
+        metrics = {"reward/upright": zero, "reward/effort": zero}
+        return State(d, self._obs(d), zero, zero, metrics, {})
+
+    def step(self, state: State, action: jax.Array) -> State:
+        d = mjx.step(self._model, state.pipeline_state.replace(ctrl=action))
+        terms = {"reward/upright": jnp.cos(d.qpos[0]), "reward/effort": -0.01 * jnp.sum(action**2)}
+        done = (jnp.abs(d.qpos[0]) > 1.0).astype(jnp.float32)
+        # keep keys added by wrappers (brax's EvalWrapper puts 'reward' into metrics)
+        metrics = {**state.metrics, **terms}
+        return state.replace(
+            pipeline_state=d, obs=self._obs(d), reward=sum(terms.values()), done=done, metrics=metrics
+        )
+
+
+EPISODE = 20
+# 2 training epochs of 8 envs x unroll 4 x (8*2/8) scans = 64 env steps each, evals on 4 envs.
+HP = brax_ppo.PPOConfig(
+    num_timesteps=128,
+    num_envs=8,
+    batch_size=8,
+    num_minibatches=2,
+    unroll_length=4,
+    num_updates_per_batch=1,
+    num_evals=3,
+    policy_hidden=(8, 8),
+    value_hidden=(8,),
+    num_eval_envs=4,
+)
+
+
+@pytest.fixture(scope="module")
+def run() -> dict:
+    """One tiny training run, with every callback recorded."""
+    ckpts: list[tuple[int, dict]] = []
+    progress: list[dict] = []
+    result = brax_ppo.train(
+        Pendulum(),
+        HP,
+        seed=0,
+        episode_length=EPISODE,
+        checkpoint_cb=lambda step, p: ckpts.append((step, p)),
+        progress_cb=progress.append,
+    )
+    return {"result": result, "ckpts": ckpts, "progress": progress}
+
+
+@pytest.mark.slow
+def test_train_reports_and_checkpoints(run: dict) -> None:
+    result, ckpts, progress = run["result"], run["ckpts"], run["progress"]
+    assert result.step >= HP.num_timesteps
+    assert [s for s, _ in ckpts] == [64, 128]
+    leaves = jax.tree.leaves(ckpts[-1][1])
+    assert leaves and all(isinstance(x, np.ndarray) for x in leaves)
+    assert [p["step"] for p in progress] == [0, 64, 128]
+    last = progress[-1]
+    for key in (
+        "wall_s",
+        "compile_s",
+        "train_s",
+        "steps_per_s",
+        "eta_s",
+        "eval/episode_reward",
+        "eval/episode_reward/upright",
+        "eval/episode_reward/effort",
+    ):
+        assert key in last, key
+    assert last["steps_per_s"] > 0 and last["compile_s"] > 0 and last["eta_s"] == 0
+    assert np.isfinite(last["eval/episode_reward"])
+    print(
+        f"\ncompile_s={result.compile_s:.1f} train_s={result.train_s:.2f} wall_s={result.wall_s:.1f} "
+        f"steps_per_s={last['steps_per_s']:.0f}"
+    )
+
+
+@pytest.mark.slow
+def test_resume_continues_step_count(run: dict) -> None:
+    step, params = run["ckpts"][0]
+    ckpts: list[int] = []
+    progress: list[dict] = []
+    result = brax_ppo.train(
+        Pendulum(),
+        HP,
+        seed=0,
+        episode_length=EPISODE,
+        restore={"step": step, "params": params},
+        checkpoint_cb=lambda s, _: ckpts.append(s),
+        progress_cb=progress.append,
+    )
+    assert ckpts == [128] and result.step == 128
+    assert [p["step"] for p in progress] == [64, 128]
+    # the resumed run starts from the saved normalizer, not a fresh one
+    assert int(result.params["normalizer"]["count"]) > int(params["normalizer"]["count"])
+    # resuming a finished run trains nothing and hands the params back
+    done = brax_ppo.train(
+        Pendulum(),
+        HP,
+        seed=0,
+        episode_length=EPISODE,
+        restore={"step": 128, "params": result.params},
+        checkpoint_cb=lambda s, _: ckpts.append(s),
+        progress_cb=progress.append,
+    )
+    assert done.step == 128 and ckpts == [128] and len(progress) == 2
+    np.testing.assert_array_equal(done.params["normalizer"]["mean"], result.params["normalizer"]["mean"])
+
+
+@pytest.mark.slow
+def test_inference_matches_brax_and_numpy(run: dict) -> None:
+    result = run["result"]
+    obs = np.random.default_rng(0).normal(size=(16, 3)).astype(np.float32) * 2.0
+    act = brax_ppo.make_inference_fn(3, 1, HP, result.params)
+    ours = np.asarray(act(jnp.asarray(obs)))
+    brax_policy = result.make_policy(brax_ppo.params_to_brax(result.params), deterministic=True)
+    theirs = np.asarray(brax_policy(jnp.asarray(obs), jax.random.PRNGKey(0))[0])
+    assert ours.shape == (16, 1)
+    np.testing.assert_allclose(ours, theirs, atol=1e-6)
+    desc = brax_ppo.policy_to_numpy(result.params)
+    assert desc["activation"] == "swish" and desc["act_size"] == 1
+    np.testing.assert_allclose(brax_ppo.numpy_policy(desc, obs), ours, atol=1e-5)
+
+
+def _python(code: str, **env: str) -> str:
+    """Run code in a fresh interpreter (XLA flags and jax patches must precede `import jax`)."""
+    out = subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(code)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={
+            **os.environ,
+            "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
+            **env,
+        },
+    )
+    assert out.returncode == 0, out.stdout + out.stderr
+    return out.stdout
+
+
+def test_device_put_replicated_shim_matches_jax() -> None:
+    out = _python(
+        """
+        import warnings
+        import jax, jax.numpy as jnp
+        from train import jax_compat
+        devs = jax.local_devices()
+        tree = {"a": jnp.arange(6.0).reshape(2, 3), "b": jnp.int32(7), "c": 1.5}
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            native = getattr(jax, "device_put_replicated", None)  # gone in jax >= 0.10
+        want = native(tree, devs) if native else jax.tree.map(lambda x: jnp.stack([x] * len(devs)), tree)
+        pmapped = jax.pmap(lambda t: t, axis_name="i")(want)
+        orig = jax.__getattr__
+        def removed(name):  # what jax >= 0.10 does: its deprecation table raises AttributeError
+            if name in ("device_put_replicated", "device_put_sharded"):
+                raise AttributeError(name)
+            return orig(name)
+        jax.__getattr__ = removed  # delattr won't do: jax 0.9 serves these from __getattr__
+        assert not hasattr(jax, "device_put_replicated")
+        assert jax_compat.install() == ["device_put_replicated", "device_put_sharded"]
+        assert jax_compat.install() == []
+        got = jax.device_put_replicated(tree, devs)
+        for k in tree:
+            g, w, p = got[k], want[k], pmapped[k]
+            assert g.shape == w.shape == (len(devs),) + jnp.shape(tree[k]), k
+            assert g.dtype == w.dtype and not g.weak_type, k
+            assert (g == w).all(), k
+            assert g.sharding == p.sharding, (g.sharding, p.sharding)  # laid out as pmap returns
+        sh = jax.device_put_sharded([tree] * len(devs), devs)
+        assert sh["a"].sharding == pmapped["a"].sharding and (sh["a"] == want["a"]).all()
+        print("ok", len(devs), bool(native))
+    """,
+        XLA_FLAGS="--xla_force_host_platform_device_count=2",
+        JAX_PLATFORMS="cpu",
+    )
+    assert out.split()[:2] == ["ok", "2"]
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(
+    tuple(int(v) for v in jax.__version__.split(".")[:2]) >= (0, 10),
+    reason="jaxlib 0.11.2's XLA:CPU segfaults compiling pmap(vmap(mjx.forward)) on forced host devices",
+)
+def test_train_on_two_host_devices() -> None:
+    out = _python(
+        """
+        import jax
+        from tests.test_brax_ppo import HP, EPISODE, Pendulum
+        from train import brax_ppo
+        import dataclasses
+        assert jax.local_device_count() == 2
+        hp = dataclasses.replace(HP, num_timesteps=64, num_evals=1)
+        r = brax_ppo.train(Pendulum(), hp, seed=1, episode_length=EPISODE, checkpoint_cb=None,
+                           progress_cb=None)
+        print("step", r.step)
+    """,
+        XLA_FLAGS="--xla_force_host_platform_device_count=2",
+        JAX_PLATFORMS="cpu",
+    )
+    assert "step 64" in out

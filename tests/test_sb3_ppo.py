@@ -1,0 +1,170 @@
+"""SB3-PPO backend on the real balance env (C MuJoCo): train, checkpoints, resume, numpy policy, learning."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from train import sb3_ppo
+from train.config import SB3PPO
+
+TINY = SB3PPO(
+    total_timesteps=1024,
+    n_envs=2,
+    n_steps=64,  # a rollout is 128 env steps
+    batch_size=64,
+    n_epochs=2,
+    log_every=256,
+    net_arch=(16, 16),
+)
+KEYS = {"step", "wall_s", "compile_s", "train_s", "steps_per_s", "eta_s", "eval/episodes"}
+
+
+def _train(hp, restore=None, checkpoint_every=512, vec_env="dummy", seed=0):
+    ckpts, progress = [], []
+    result = sb3_ppo.train(
+        "balance",
+        {},
+        hp,
+        seed=seed,
+        checkpoint_every=checkpoint_every,
+        checkpoint_cb=lambda step, payload: ckpts.append((step, payload)),
+        progress_cb=progress.append,
+        restore=restore,
+        vec_env=vec_env,
+    )
+    return result, ckpts, progress
+
+
+@pytest.fixture(scope="module")
+def tiny_run():
+    return _train(TINY)
+
+
+def test_tiny_train_finishes_with_progress_and_checkpoints(tiny_run):
+    result, ckpts, progress = tiny_run
+    assert result.step == 1024 and result.model.num_timesteps == 1024
+    assert result.compile_s == 0.0 and result.train_s > 0 and result.wall_s >= result.train_s
+    # every log_every steps (up to one vec step late), the last at the end
+    steps = [p["step"] for p in progress]
+    assert steps == [256, 512, 768, 1024]
+    for p in progress:
+        assert KEYS <= set(p), set(p)
+        assert p["compile_s"] == 0.0 and p["steps_per_s"] > 0
+    last = progress[-1]
+    assert result.metrics == last and last["eta_s"] == 0
+    # episodes of a barely trained policy are short: each window has some
+    assert all(p["eval/episodes"] > 0 for p in progress)
+    assert {"eval/episode_reward", "eval/episode_length", "eval/episode_reward/alive"} <= set(last)
+    terms = sum(v for k, v in last.items() if k.startswith("eval/episode_reward/"))
+    assert terms == pytest.approx(last["eval/episode_reward"], abs=1e-3)  # reward = sum of terms
+    assert last["eval/episode_reward/alive"] == pytest.approx(last["eval/episode_length"])  # 1 a step
+    assert any(k.startswith("training/") for k in last)  # losses of the last PPO update
+    # checkpoints at rollout boundaries past each multiple of checkpoint_every, and at the end
+    assert [s for s, _ in ckpts] == [512, 1024]
+    assert ckpts[-1][1] == result.payload
+    for step, payload in ckpts:
+        assert isinstance(payload, bytes)
+        assert sb3_ppo.load_policy(payload).num_timesteps == step
+
+
+def test_resume_continues_the_step_count(tiny_run):
+    _, ckpts, _ = tiny_run
+    step0, payload = ckpts[0]
+    hp = dataclasses.replace(TINY, total_timesteps=1536)
+    result, new_ckpts, progress = _train(hp, restore=payload)
+    assert result.step == 1536
+    assert [p["step"] for p in progress] == [768, 1024, 1280, 1536]
+    assert [s for s, _ in new_ckpts] == [1024, 1536]
+    assert sb3_ppo.load_policy(result.payload).num_timesteps == 1536
+    # steps_per_s counts this call's steps only
+    assert progress[-1]["steps_per_s"] == pytest.approx((1536 - step0) / progress[-1]["train_s"])
+    # the restored params are where training started: the resumed model moved away from them
+    before = sb3_ppo.load_policy(payload).policy.state_dict()
+    after = result.model.policy.state_dict()
+    assert any(not torch.equal(before[k], after[k]) for k in before)
+
+
+def test_resume_with_nothing_left_returns_the_checkpoint(tiny_run):
+    result0, _, _ = tiny_run
+    result, ckpts, progress = _train(TINY, restore=result0.payload)
+    assert result.step == 1024 and result.payload == result0.payload
+    assert ckpts == [] and progress == []
+
+
+def test_numpy_policy_matches_predict(tiny_run):
+    result, _, _ = tiny_run
+    model = sb3_ppo.load_policy(result.payload)
+    rng = np.random.default_rng(0)
+    obs = rng.normal(0, 2, (1000, model.observation_space.shape[0])).astype(np.float32)
+    desc = sb3_ppo.policy_to_numpy(result.payload)
+    assert desc["activation"] == "tanh" and desc["act_size"] == model.action_space.shape[0]
+    assert [layer["kernel"].shape[1] for layer in desc["layers"]] == [16, 16, desc["act_size"]]
+    want = sb3_ppo.deterministic_action(model, obs)
+    np.testing.assert_allclose(sb3_ppo.numpy_policy(desc, obs), want, atol=1e-5, rtol=0)
+    one = sb3_ppo.deterministic_action(model, obs[0])
+    assert one.shape == (desc["act_size"],)
+    np.testing.assert_allclose(one, want[0], atol=1e-6)
+    # blow the action head up so that predict's clip to [-1, 1] is exercised too
+    with torch.no_grad():
+        model.policy.action_net.weight.mul_(300.0)
+    want = sb3_ppo.deterministic_action(model, obs)
+    assert (np.abs(want) == 1.0).mean() > 0.3
+    np.testing.assert_allclose(
+        sb3_ppo.numpy_policy(sb3_ppo.policy_to_numpy(model), obs), want, atol=1e-5, rtol=0
+    )
+
+
+def test_subproc_vec_env_trains():
+    """The path `vec_env='auto'` takes on machines of 4+ cores: env factories pickle, workers run."""
+    hp = dataclasses.replace(TINY, total_timesteps=256)
+    result, ckpts, progress = _train(hp, vec_env="subproc")
+    assert result.step == 256 and [s for s, _ in ckpts] == [256] and progress[-1]["step"] == 256
+
+
+def test_bad_arguments_fail_before_training():
+    with pytest.raises(KeyError, match="no_such_key"):
+        sb3_ppo.train(
+            "balance",
+            {"no_such_key": 1},
+            TINY,
+            seed=0,
+            checkpoint_every=512,
+            checkpoint_cb=None,
+            progress_cb=None,
+        )
+    with pytest.raises(ValueError, match="vec_env"):
+        sb3_ppo.make_vec_env("balance", {}, 2, vec_env="threads")
+
+
+def _random_policy_reward(episodes: int = 64) -> tuple[float, float]:
+    """Mean episode reward and length of uniform random actions on the same env."""
+    venv = sb3_ppo.make_vec_env("balance", {}, 4, vec_env="dummy")
+    venv.seed(123)
+    venv.reset()
+    rng = np.random.default_rng(0)
+    rewards, lengths = [], []
+    while len(rewards) < episodes:
+        _, _, dones, infos = venv.step(rng.uniform(-1, 1, (4, venv.action_space.shape[0])).astype(np.float32))
+        for done, info in zip(dones, infos, strict=True):
+            if done:
+                rewards.append(info["episode"]["r"])
+                lengths.append(info["episode"]["l"])
+    venv.close()
+    return float(np.mean(rewards)), float(np.mean(lengths))
+
+
+def test_a_short_run_beats_a_random_policy():
+    """~16k env steps (15-25 s on the 2-core box): episodes get longer and better than random ones.
+
+    Measured (seed 0): random actions about -4 reward over ~14 steps; this run's last window ~+9
+    over ~22 steps (and ~+26 over ~40 steps after 30k)."""
+    random_reward, random_length = _random_policy_reward()
+    hp = SB3PPO(total_timesteps=16384, n_envs=4, n_steps=256, batch_size=256, n_epochs=10, log_every=4096)
+    _, _, progress = _train(hp, checkpoint_every=10**9)
+    last = progress[-1]
+    assert last["eval/episode_reward"] > random_reward + 5.0, (last, random_reward)
+    assert last["eval/episode_length"] > 1.3 * random_length, (last, random_length)

@@ -1,0 +1,367 @@
+"""Brax-PPO training backend: a thin, typed layer over `brax.training.agents.ppo.train` (0.14.2).
+
+Resume: brax 0.14.2 restores only network parameters (`restore_params`, or
+`restore_checkpoint_path` which loads the same (normalizer, policy, value) tuple); it
+re-initialises the Adam state and always counts env steps from 0. So a resumed run continues from
+the saved params and observation normalizer with a fresh optimizer state, fresh environments and
+a seed derived from (seed, step); this module adds the saved step to every step it reports.
+Checkpoints go through `policy_params_fn` (brax's own `save_checkpoint_path` is not used).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import threading
+import time
+from collections.abc import Callable
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from brax.training import acting
+from brax.training import types as brax_types
+from brax.training.acme import running_statistics
+from brax.training.agents.ppo import networks as ppo_networks
+from brax.training.agents.ppo import train as ppo
+
+from train import jax_compat
+
+Params = dict[str, Any]  # numpy pytree: {'normalizer': {...}, 'policy': {...}, 'value': {...}}
+ProgressCb = Callable[[dict[str, Any]], None]
+CheckpointCb = Callable[[int, Params], None]
+
+
+@dataclasses.dataclass(frozen=True)
+class PPOConfig:
+    """Hyperparameters of one Brax-PPO run (any object with these attributes works too)."""
+
+    num_timesteps: int = 1_000_000
+    num_envs: int = 1024
+    batch_size: int = 256
+    num_minibatches: int = 8
+    unroll_length: int = 20
+    num_updates_per_batch: int = 4
+    learning_rate: float = 3e-4
+    entropy_cost: float = 1e-3
+    discounting: float = 0.97
+    gae_lambda: float = 0.95
+    clipping_epsilon: float = 0.2
+    reward_scaling: float = 1.0
+    normalize_observations: bool = True
+    max_grad_norm: float | None = 1.0
+    policy_hidden: tuple[int, ...] = (32, 32, 32, 32)
+    value_hidden: tuple[int, ...] = (256, 256, 256, 256, 256)
+    num_evals: int = 10
+    action_repeat: int = 1
+    num_eval_envs: int = 128  # optional on other hp objects (default 128, as brax's)
+    deterministic_eval: bool = True  # optional; True judges the policy that gets exported
+
+
+@dataclasses.dataclass
+class TrainResult:
+    """What `train` returns: final params (numpy) and the run's timing."""
+
+    params: Params
+    step: int  # env steps, counting those of the restored run
+    metrics: dict[str, Any]  # the last progress dict
+    compile_s: float  # seconds spent tracing/compiling (all of it, training and eval)
+    train_s: float  # seconds inside training epochs, compiles excluded
+    wall_s: float
+    make_policy: Callable[..., Any]  # brax's own make_policy(brax_params, deterministic=...)
+
+
+class _CompileClock:
+    """Seconds JAX spent tracing, lowering and compiling, from jax.monitoring durations."""
+
+    _EVENTS = ("jaxpr_trace_duration", "jaxpr_to_mlir_module_duration", "backend_compile_duration")
+    _spans: list[tuple[float, float]] = []
+    _active = 0
+    _lock = threading.Lock()
+    _registered = False
+
+    @classmethod
+    def _listen(cls, event: str, duration: float, **_: Any) -> None:
+        # jax reports a duration as its span ends, so the span is (now - duration, now)
+        if cls._active and event.rsplit("/", 1)[-1] in cls._EVENTS:
+            end = time.time()
+            with cls._lock:
+                cls._spans.append((end - duration, end))
+
+    @classmethod
+    def start(cls) -> None:
+        """Begin collecting spans (listeners cannot be removed cheaply, so register once)."""
+        if not cls._registered:
+            jax.monitoring.register_event_duration_secs_listener(cls._listen)
+            cls._registered = True
+        with cls._lock:
+            if not cls._active:
+                cls._spans = []
+            cls._active += 1
+
+    @classmethod
+    def stop(cls) -> None:
+        """Stop collecting."""
+        with cls._lock:
+            cls._active = max(cls._active - 1, 0)
+
+    @classmethod
+    def seconds(cls, t0: float, t1: float) -> float:
+        """Length of the union of spans inside [t0, t1]: nested traces (jit in jit) count once."""
+        with cls._lock:
+            spans = sorted((max(a, t0), min(b, t1)) for a, b in cls._spans if b > t0 and a < t1)
+        total, end = 0.0, -math.inf
+        for a, b in spans:
+            if b > end:
+                total += b - max(a, end)
+                end = b
+        return total
+
+
+class _Evaluator(acting.Evaluator):
+    """brax's Evaluator with its first eval state committed to a device, as all later ones are."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        # The first state comes uncommitted out of jit(reset); later ones come committed (they
+        # follow the committed params) and jit compiles once per commitment: this saves a compile.
+        self._eval_state_to_donate = jax.device_put(self._eval_state_to_donate, jax.local_devices()[0])
+
+
+def _check(hp: Any, devices: int) -> None:
+    """Raise ValueError for batch shapes brax would reject with a bare assert (or mis-reshape)."""
+    n, b, m = hp.num_envs, hp.batch_size, hp.num_minibatches
+    if n % devices:
+        raise ValueError(f"num_envs={n} must divide by the device count {devices}")
+    if (b * m) % n:
+        raise ValueError(f"batch_size*num_minibatches={b * m} must divide by num_envs={n}")
+    if b % devices:  # each device reshapes its share of the batch into num_minibatches
+        raise ValueError(f"batch_size={b} must divide by the device count {devices}")
+
+
+def _network_factory(hp: Any) -> Callable[..., ppo_networks.PPONetworks]:
+    """brax's make_ppo_networks with the configured hidden sizes (swish, tanh-normal)."""
+    return functools.partial(
+        ppo_networks.make_ppo_networks,
+        policy_hidden_layer_sizes=tuple(hp.policy_hidden),
+        value_hidden_layer_sizes=tuple(hp.value_hidden),
+    )
+
+
+def _networks(obs_size: int, act_size: int, hp: Any) -> ppo_networks.PPONetworks:
+    """The networks `train` builds, rebuilt without the env (brax's checkpoint.load_policy is broken)."""
+    normalize = running_statistics.normalize if hp.normalize_observations else (lambda x, _: x)
+    return _network_factory(hp)(obs_size, act_size, preprocess_observations_fn=normalize)
+
+
+def params_to_numpy(params: tuple[Any, Any, Any]) -> Params:
+    """brax's (normalizer, policy, value) params -> plain dicts of numpy arrays."""
+    norm, policy, value = params
+    return {
+        "normalizer": {
+            "mean": np.asarray(norm.mean),
+            "std": np.asarray(norm.std),
+            "summed_variance": np.asarray(norm.summed_variance),
+            "count": np.asarray(int(norm.count), dtype=np.uint64),
+            "std_eps": np.asarray(norm.std_eps, dtype=np.float32),
+        },
+        "policy": jax.tree.map(np.asarray, policy),
+        "value": jax.tree.map(np.asarray, value),
+    }
+
+
+def params_to_brax(params: Params | tuple[Any, Any, Any]) -> tuple[Any, Any, Any]:
+    """Plain numpy params (from `params_to_numpy` or a checkpoint) -> brax's params tuple."""
+    if not isinstance(params, dict):
+        return tuple(params)  # already brax's
+    n = params["normalizer"]
+    count = int(n["count"])
+    norm = running_statistics.RunningStatisticsState(
+        mean=jnp.asarray(n["mean"], jnp.float32),
+        std=jnp.asarray(n["std"], jnp.float32),
+        summed_variance=jnp.asarray(n["summed_variance"], jnp.float32),
+        count=brax_types.UInt64(hi=count >> 32, lo=count & 0xFFFFFFFF),
+        std_eps=float(n["std_eps"]),
+    )
+    as_jax = functools.partial(jax.tree.map, jnp.asarray)
+    return norm, as_jax(dict(params["policy"])), as_jax(dict(params["value"]))
+
+
+def _floats(metrics: dict[str, Any]) -> dict[str, float]:
+    """brax metrics (0-d arrays) -> Python floats."""
+    return {k: float(np.asarray(v)) for k, v in metrics.items() if np.ndim(v) == 0}
+
+
+def train(
+    env: Any,
+    hp: Any,
+    *,
+    seed: int,
+    episode_length: int,
+    checkpoint_cb: CheckpointCb | None,
+    progress_cb: ProgressCb | None,
+    restore: dict[str, Any] | None = None,
+    wrap_env_fn: Callable[..., Any] | None = None,
+) -> TrainResult:
+    """Train PPO on `env`; call checkpoint_cb(step, numpy params) then progress_cb(dict) per eval.
+
+    Progress dicts hold `step`, `wall_s`, `compile_s`, `train_s`, `steps_per_s` (training time,
+    compiles excluded), `eta_s` and every brax metric as a float (`eval/episode_reward`,
+    `eval/episode_reward/<term>` for each `reward/<term>` in state.metrics, `training/...`).
+    `restore={'step': int, 'params': params}` resumes: see the module docstring for what carries.
+    """
+    # force: jax 0.9's own device_put_replicated lays arrays out on a mesh axis pmap doesn't use,
+    # so brax's training epoch compiled twice (measured); the shim places them as pmap does.
+    jax_compat.install(force=True)
+    devices = jax.local_device_count() * jax.process_count()
+    _check(hp, devices)
+    step0 = int(restore["step"]) if restore else 0
+    total = int(hp.num_timesteps)
+    num_timesteps, num_evals = total, int(hp.num_evals)
+    if restore:
+        # Keep the original run's epoch length (same compiled scan, so the persistent compile
+        # cache hits) and run only the epochs still missing.
+        per_step = hp.batch_size * hp.unroll_length * hp.num_minibatches * hp.action_repeat
+        per_epoch = math.ceil(total / (max(num_evals - 1, 1) * per_step)) * per_step
+        epochs = math.ceil(max(total - step0, 0) / per_epoch)
+        num_timesteps, num_evals = epochs * per_epoch, epochs + 1
+        seed = (seed * 1_000_003 + step0) % 2**31  # fresh rollouts, not a replay of the first run
+
+    t0 = time.time()
+    clock: dict[str, Any] = {"epoch_end": t0, "walltime": 0.0, "train_s": 0.0, "last": {}}
+    box: dict[str, Any] = {"step": step0}
+
+    def report(step: int, metrics: dict[str, Any]) -> None:
+        now = time.time()
+        m = _floats(metrics)
+        if "training/walltime" in m:
+            # brax times each epoch (compile included); its window ends just before on_params ran
+            dt = m["training/walltime"] - clock["walltime"]
+            clock["walltime"] = m["training/walltime"]
+            end = clock["epoch_end"]
+            clock["train_s"] += max(dt - _CompileClock.seconds(end - dt, end), 0.0)
+        train_s, compile_s = clock["train_s"], _CompileClock.seconds(t0, now)
+        left = max(total - step0 - step, 0)
+        out = {
+            "step": step0 + step,
+            "wall_s": now - t0,
+            "compile_s": compile_s,
+            "train_s": train_s,
+            "steps_per_s": step / train_s if step and train_s > 0 else 0.0,
+            "eta_s": left * (now - t0 - compile_s) / step if step else None,  # evals included
+            **m,
+        }
+        clock["last"] = out
+        if progress_cb is not None:
+            progress_cb(out)
+
+    def on_params(step: int, make_policy: Callable[..., Any], params: Any) -> None:
+        clock["epoch_end"] = time.time()
+        box["make_policy"], box["step"] = make_policy, step0 + step
+        if step > 0 and checkpoint_cb is not None:  # step 0: the initial (or restored) params
+            checkpoint_cb(step0 + step, params_to_numpy(params))
+
+    _CompileClock.start()
+    brax_evaluator, acting.Evaluator = acting.Evaluator, _Evaluator  # ppo.train reads acting.Evaluator
+    try:
+        if num_timesteps == 0:
+            params = params_to_brax(restore["params"])  # nothing left to train
+        else:
+            box["make_policy"], params, _ = ppo.train(
+                environment=env,
+                num_timesteps=num_timesteps,
+                num_evals=num_evals,
+                episode_length=episode_length,
+                action_repeat=hp.action_repeat,
+                num_envs=hp.num_envs,
+                batch_size=hp.batch_size,
+                num_minibatches=hp.num_minibatches,
+                unroll_length=hp.unroll_length,
+                num_updates_per_batch=hp.num_updates_per_batch,
+                learning_rate=hp.learning_rate,
+                entropy_cost=hp.entropy_cost,
+                discounting=hp.discounting,
+                gae_lambda=hp.gae_lambda,
+                clipping_epsilon=hp.clipping_epsilon,
+                reward_scaling=hp.reward_scaling,
+                normalize_observations=hp.normalize_observations,
+                max_grad_norm=hp.max_grad_norm,
+                network_factory=_network_factory(hp),
+                num_eval_envs=getattr(hp, "num_eval_envs", 128),
+                deterministic_eval=getattr(hp, "deterministic_eval", True),
+                seed=seed,
+                progress_fn=report,
+                policy_params_fn=on_params,
+                restore_params=params_to_brax(restore["params"]) if restore else None,
+                wrap_env_fn=wrap_env_fn,
+            )
+        wall = time.time() - t0
+        last = clock["last"]
+        return TrainResult(
+            params=params_to_numpy(params),
+            step=box["step"],
+            metrics=last,
+            compile_s=_CompileClock.seconds(t0, time.time()),
+            train_s=last.get("train_s", 0.0),
+            wall_s=wall,
+            make_policy=box.get("make_policy")
+            or ppo_networks.make_inference_fn(_networks(env.observation_size, env.action_size, hp)),
+        )
+    finally:
+        acting.Evaluator = brax_evaluator
+        _CompileClock.stop()
+
+
+def make_inference_fn(
+    obs_size: int, act_size: int, hp: Any, params: Params | tuple[Any, Any, Any]
+) -> Callable[[jax.Array], jax.Array]:
+    """Jitted deterministic policy obs[B, obs] -> tanh(loc)[B, act], no env needed."""
+    nets = _networks(obs_size, act_size, hp)
+    norm, policy, _ = params_to_brax(params)
+
+    @jax.jit
+    def act(obs: jax.Array) -> jax.Array:
+        logits = nets.policy_network.apply(norm, policy, obs)
+        return nets.parametric_action_distribution.mode(logits)
+
+    return act
+
+
+def policy_to_numpy(params: Params | tuple[Any, Any, Any], *, normalize: bool = True) -> dict[str, Any]:
+    """The policy as plain numpy: normalizer, dense layers, activation, how actions are read out.
+
+    Forward (see `numpy_policy`): x = (obs - obs_mean) / obs_std (obs_std is brax's stored
+    clip(sqrt(summed_variance/count + std_eps), 1e-6, 1e6), no clipping of x); x = swish(x @ W + b)
+    for every layer but the last, which is linear; action = tanh(out[..., :act_size]). With
+    `normalize=False` (hp.normalize_observations off) the normalizer is identity.
+    """
+    p = params if isinstance(params, dict) else params_to_numpy(params)
+    layers = p["policy"]["params"]
+    names = sorted(layers, key=lambda k: int(k.rsplit("_", 1)[1]))  # hidden_10 after hidden_9
+    dense = [
+        {"kernel": np.asarray(layers[k]["kernel"]), "bias": np.asarray(layers[k]["bias"])} for k in names
+    ]
+    mean = np.asarray(p["normalizer"]["mean"], np.float32)
+    std = np.asarray(p["normalizer"]["std"], np.float32)
+    if not normalize:
+        mean, std = np.zeros_like(mean), np.ones_like(std)
+    return {
+        "obs_mean": mean,
+        "obs_std": std,
+        "layers": dense,
+        "activation": "swish",  # x * sigmoid(x), brax's default for PPO networks
+        "act_size": dense[-1]["bias"].shape[0] // 2,  # last layer: [loc, scale] of a tanh-normal
+        "action": "tanh(out[..., :act_size])",
+    }
+
+
+def numpy_policy(desc: dict[str, Any], obs: np.ndarray) -> np.ndarray:
+    """Run a `policy_to_numpy` description on obs[B, obs] in numpy (reference for exports)."""
+    x = (np.asarray(obs, np.float32) - desc["obs_mean"]) / desc["obs_std"]
+    for i, layer in enumerate(desc["layers"]):
+        x = x @ layer["kernel"] + layer["bias"]
+        if i < len(desc["layers"]) - 1:
+            x = x * 0.5 * (1.0 + np.tanh(0.5 * x))  # swish; sigmoid via tanh cannot overflow
+    return np.tanh(x[..., : desc["act_size"]])

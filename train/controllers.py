@@ -1,0 +1,112 @@
+"""A CONTROLLER on the command line (run directory, exported policy.pt, or `lqr`) -> one act function.
+
+Every controller becomes `act(obs [B, OBS_SIZE]) -> action [B, 4]` in [-1, 1], the interface the
+envs take, so eval and export have no special cases.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import pickle
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from envs import robot, task
+
+
+class ControllerError(Exception):
+    """A controller argument that names nothing loadable (one line)."""
+
+
+@dataclasses.dataclass
+class Controller:
+    name: str
+    kind: str  # lqr | brax_ppo | sb3_ppo | exported
+    act: Callable[[np.ndarray], np.ndarray]
+    source: object  # what export needs: LQRPolicy, numpy params, SB3 model, or None
+    run: object = None  # the RunDir, for run directories
+
+
+def load(arg: str) -> Controller:
+    """Load `arg`: the word lqr, a run directory, or an exported .pt file."""
+    if arg == "lqr":
+        from train.lqr import LQRPolicy
+
+        pol = LQRPolicy.build(robot.load_model(), robot.CONTROL_DT)
+        return Controller("lqr", "lqr", lambda obs: pol.act(np, np.asarray(obs, np.float64)), pol)
+    path = Path(arg)
+    if path.is_dir():
+        return _load_run(path)
+    if path.is_file():
+        return _load_exported(path)
+    raise ControllerError(f"{arg}: not 'lqr', a run directory or an exported policy file")
+
+
+def _load_run(path: Path) -> Controller:
+    from train.launch import checkpoint_meta
+    from train.runs import RunDir, RunDirError
+
+    try:
+        run = RunDir.open(path)
+        cfg = run.config
+        fmt = "brax-pickle" if cfg.algo == "brax_ppo" else "sb3-zip"
+        if run.latest_checkpoint() is None:
+            raise ControllerError(f"{path}: run directory holds no complete checkpoint yet")
+        _, payload = run.load_checkpoint(expected=checkpoint_meta(cfg, fmt))
+    except RunDirError as e:
+        raise ControllerError(str(e)) from None
+    if cfg.algo == "brax_ppo":
+        import jax.numpy as jnp
+
+        from train import brax_ppo
+
+        params = pickle.loads(payload)
+        fn = brax_ppo.make_inference_fn(task.OBS_SIZE, len(task.ACTIONS), cfg.train, params)
+        return Controller(
+            path.name, "brax_ppo", lambda obs: np.asarray(fn(jnp.asarray(obs, jnp.float32))), params, run
+        )
+    from train import sb3_ppo
+
+    model = sb3_ppo.load_policy(payload)
+    return Controller(path.name, "sb3_ppo", lambda obs: sb3_ppo.deterministic_action(model, obs), model, run)
+
+
+def _load_exported(path: Path) -> Controller:
+    import torch
+
+    from train.export import ExportError, commands_to_actions, load_exported
+
+    try:
+        module, meta = load_exported(path)
+    except ExportError as e:
+        raise ControllerError(f"{path}: {e}") from None
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            commands = module(torch.as_tensor(np.asarray(obs, np.float32))).numpy()
+        return commands_to_actions(meta, commands)
+
+    return Controller(
+        path.stem if path.stem != "policy" else path.parent.name + "/policy.pt", "exported", act, None
+    )
+
+
+def export(ctrl: Controller, out: Path) -> dict:
+    """Write `ctrl` as a torch-only policy file at `out`; returns its metadata."""
+    from train.export import export_controller
+
+    if ctrl.kind == "exported":
+        raise ControllerError(f"{ctrl.name}: already an exported policy")
+    model = robot.load_model()
+    if ctrl.run is not None:
+        cfg = ctrl.run.config
+        spec = task.TaskSpec.build(cfg.env, model)
+        return export_controller(
+            ctrl.kind, ctrl.source, out, ctrl_dt=cfg.env["ctrl_dt"], spec=spec, hp=cfg.train
+        )
+    import envs
+
+    spec = task.TaskSpec.build(envs.default_config("balance"), model)
+    return export_controller("lqr", ctrl.source, out, ctrl_dt=robot.CONTROL_DT, spec=spec)

@@ -1,0 +1,360 @@
+"""The scenario suite: every controller meets the same episodes, seeds and noise, in MJX or C MuJoCo.
+
+A scenario is a list of episodes, each fixed by its start (task.reset_state's uniforms), its model
+draw (randomize's uniforms over the scenario's ranges), a command schedule [T, 3] and an optional
+push (a velocity kick to the base at one step). Both simulators take the same episodes through
+`reset_with` / `reset(options=...)`, so the comparison is exact: same torque limits, control rate,
+sensor noise and latency for the LQR and every policy (the env config is the scenario's, not the
+controller's).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+import numpy as np
+
+import envs
+from envs import sensors, task
+
+Controller = Callable[[np.ndarray], np.ndarray]  # obs [B, OBS_SIZE] -> action [B, 4]
+
+# One env config for the whole suite, so it compiles once: default sensor noise; no random pushes
+# (scenarios push on purpose); randomization ranges wide enough for every robustness variant, each
+# episode picking its point in them (NEUTRAL = the nominal robot); commands as given (tracking).
+SUITE_ENV = {
+    "push_interval_s": 0.0,
+    "randomize": True,
+    "mass_scale": 0.3,
+    "com_shift": 0.02,
+    "friction": [0.3, 1.2],
+    "motor_strength": [1.0, 1.0],
+    "leg_stiffness": [1.0, 1.0],
+    "latency_substeps_max": 2,
+    "init_pitch_deg": 45.0,
+    "init_pitch_rate": 2.0,
+    "init_speed": 0.0,
+    "init_yaw_rate": 0.0,
+    "command_speed": 1.0,
+    "command_yaw_rate": 1.5,
+}
+NEUTRAL = np.array([0.5, 0.5, 0.5, (1.0 - 0.3) / 0.9, 0.5, 0.5])  # nominal mass, COM, friction 1.0
+SETTLE_DEG = 2.0  # settled once |pitch| stays below this
+
+
+@dataclasses.dataclass
+class Episode:
+    label: float  # the swept value: tilt [deg], push [m/s], ...
+    start: np.ndarray  # [RESET_UNIFORMS]
+    model_u: np.ndarray  # [randomize.UNIFORMS]
+    commands: np.ndarray  # [T, 3] speed, yaw rate, leg height
+    push_step: int = -1
+    push: tuple[float, float] = (0.0, 0.0)
+
+
+@dataclasses.dataclass
+class Scenario:
+    name: str
+    kind: str  # tilt | push | tracking | robustness | standing
+    episodes: list[Episode]
+
+
+def _start(pitch_deg=0.0, pitch_rate=0.0, leg=0.08, seed_u=0.5) -> np.ndarray:
+    """Uniforms of task.reset_state for a start at this pitch (init_pitch_deg = 45) and leg."""
+    lo, hi = envs.default_config("balance")["leg_range"]
+    return np.array(
+        [(pitch_deg / 45 + 1) / 2, (pitch_rate / 2 + 1) / 2, 0.5, seed_u, 0.5, (leg - lo) / (hi - lo), 0.0]
+    )
+
+
+def suite(name: str, episodes: int, seed: int = 0) -> list[Scenario]:
+    """The scenarios of `name` (balance | drive | all), `episodes` per swept value."""
+    rng = np.random.default_rng(seed)
+    neutral = NEUTRAL
+    leg = 0.08
+
+    def hold(seconds, cmd=(0.0, 0.0, leg)):
+        return np.tile(np.array(cmd, dtype=float), (round(seconds / 0.02), 1))
+
+    def eps(label, n, **kw):
+        return [
+            Episode(
+                label,
+                start=kw.pop("start", _start(leg=leg, seed_u=rng.uniform())),
+                model_u=kw.pop("model_u", neutral),
+                **kw,
+            )
+            for _ in range(n)
+        ]
+
+    out: list[Scenario] = []
+    if name in ("balance", "all"):
+        tilt = []
+        for deg in range(5, 45, 5):
+            for i in range(episodes):
+                rate = rng.uniform(-0.5, 0.5)
+                tilt += eps(
+                    deg,
+                    1,
+                    start=_start(deg * (1 if i % 2 == 0 else -1), rate, leg, rng.uniform()),
+                    commands=hold(5),
+                )
+        out.append(Scenario("tilt_recovery", "tilt", tilt))
+        for direction, axis in (("forward", (1.0, 0.0)), ("sideways", (0.0, 1.0))):
+            push = []
+            for speed in (0.25, 0.5, 0.75, 1.0, 1.25, 1.5):
+                push += eps(
+                    speed, episodes, commands=hold(5), push_step=50, push=(speed * axis[0], speed * axis[1])
+                )
+            out.append(Scenario(f"push_{direction}", "push", push))
+        # (name, index into the model uniforms, value): the ends of SUITE_ENV's ranges
+        variants = [
+            ("mass_-30%", 0, 0.0),
+            ("mass_+30%", 0, 1.0),
+            ("com_+2cm", 1, 1.0),
+            ("com_-2cm", 1, 0.0),
+            ("friction_0.3", 3, 0.0),
+            ("friction_1.2", 3, 1.0),
+        ]
+        for label, index, u in variants:
+            model_u = neutral.copy()
+            model_u[index] = u
+            out.append(
+                Scenario(
+                    f"robust_{label}",
+                    "robustness",
+                    eps(10.0, episodes, start=_start(10.0, 0.0, leg, 0.5), model_u=model_u, commands=hold(5)),
+                )
+            )
+        late = _start(10.0, 0.0, leg, 0.5)
+        late[6] = 0.99  # the latency uniform: 2 physics steps (10 ms) late
+        out.append(
+            Scenario("robust_latency_10ms", "robustness", eps(10.0, episodes, start=late, commands=hold(5)))
+        )
+        out.append(Scenario("standing_30s", "standing", eps(0.0, episodes, commands=hold(30))))
+    if name in ("drive", "all"):
+        out += _tracking(episodes, rng, leg, neutral)
+    return out
+
+
+def _tracking(episodes: int, rng, leg: float, neutral: np.ndarray) -> list[Scenario]:
+    t = np.arange(round(10 / 0.02)) * 0.02
+    lo, hi = envs.default_config("drive")["leg_range"]
+    profiles = {
+        "speed_step": np.stack([np.where(t > 1, 0.5, 0.0), 0 * t, leg + 0 * t], 1),
+        "speed_ramp": np.stack([np.clip((t - 1) / 4, 0, 1) * 1.0, 0 * t, leg + 0 * t], 1),
+        "yaw_rate_step": np.stack([0 * t, np.where(t > 1, 1.0, 0.0), leg + 0 * t], 1),
+        "height_change": np.stack(
+            [np.where(t > 1, 0.3, 0.0), 0 * t, np.where(t > 3, hi, np.where(t > 1, lo, leg))], 1
+        ),
+    }
+    return [
+        Scenario(
+            f"track_{name}",
+            "tracking",
+            [Episode(0.0, _start(0.0, 0.0, leg, rng.uniform()), neutral, cmd) for _ in range(episodes)],
+        )
+        for name, cmd in profiles.items()
+    ]
+
+
+class MJXSim:
+    """A batch of episodes on the MJX env; one jitted vmapped step per control step."""
+
+    def __init__(self, env_cfg: dict, episodes: list[Episode], seed: int):
+        import jax
+        import jax.numpy as jnp
+
+        self.jnp = jnp
+        self.env = envs.make("balance", **env_cfg)
+        keys = jax.random.split(jax.random.PRNGKey(seed), len(episodes))
+        self.state = jax.jit(jax.vmap(self.env.reset_with))(
+            keys,
+            jnp.asarray(np.stack([e.start for e in episodes]), jnp.float32),
+            jnp.asarray(np.stack([e.model_u for e in episodes]), jnp.float32),
+            jnp.asarray(np.stack([e.commands[0] for e in episodes]), jnp.float32),
+        )
+        self._step = jax.jit(jax.vmap(self._one))
+
+    def _one(self, state, action, command, kick):
+        """One env step with the scenario's command and push applied first."""
+        info = {**state.info, "command": command}
+        data = state.pipeline_state.replace(qvel=state.pipeline_state.qvel.at[:2].add(kick))
+        return self.env.step(state.replace(info=info, pipeline_state=data), action)
+
+    def obs(self) -> np.ndarray:
+        return np.asarray(self.state.obs)
+
+    def step(self, action: np.ndarray, command: np.ndarray, kick: np.ndarray):
+        jnp = self.jnp
+        self.state = self._step(
+            self.state,
+            jnp.asarray(action, jnp.float32),
+            jnp.asarray(command, jnp.float32),
+            jnp.asarray(kick, jnp.float32),
+        )
+        d = self.state.pipeline_state
+        return (
+            np.asarray(d.qpos),
+            np.asarray(d.qvel),
+            np.asarray(self.state.info["pos_ref"]),
+            np.asarray(self.state.done),
+        )
+
+
+class MujocoSim:
+    """The same batch on C MuJoCo Gymnasium envs, stepped one by one."""
+
+    def __init__(self, env_cfg: dict, episodes: list[Episode], seed: int):
+        from envs.gym_env import TwoWheelGymEnv
+
+        self.envs = [TwoWheelGymEnv("balance", **env_cfg) for _ in episodes]
+        self._obs = np.stack(
+            [
+                env.reset(
+                    seed=seed + i, options={"start": e.start, "model": e.model_u, "command": e.commands[0]}
+                )[0]
+                for i, (env, e) in enumerate(zip(self.envs, episodes))
+            ]
+        )
+        self._done = np.zeros(len(episodes), bool)
+
+    def obs(self) -> np.ndarray:
+        return self._obs
+
+    def step(self, action, command, kick):
+        for i, env in enumerate(self.envs):
+            if self._done[i]:
+                continue  # a fallen robot stays where it fell
+            env.command = np.array(command[i], dtype=np.float64)
+            env.data.qvel[:2] += kick[i]
+            self._obs[i], _, done, _, _ = env.step(action[i])
+            self._done[i] |= done
+        qpos = np.stack([e.data.qpos for e in self.envs])
+        qvel = np.stack([e.data.qvel for e in self.envs])
+        pos_ref = np.array([e.pos_ref for e in self.envs])
+        return qpos, qvel, pos_ref, self._done.astype(np.float32)
+
+
+def run_suite(scenarios: list[Scenario], controller: Controller, sim: str, seed: int) -> dict[str, dict]:
+    """Roll every episode of every scenario as ONE batch (one compile); traces [T, B] per scenario.
+
+    Shorter episodes hold their last command until the longest ends; their traces are cut back.
+    """
+    env_cfg = envs.resolve_config("balance", SUITE_ENV)
+    eps = [e for sc in scenarios for e in sc.episodes]
+    batch = (MJXSim if sim == "mjx" else MujocoSim)(env_cfg, eps, seed)
+    spec = task.TaskSpec.build(env_cfg, envs.robot.load_model())
+    steps = max(len(e.commands) for e in eps)
+    commands = np.stack(
+        [np.concatenate([e.commands, np.repeat(e.commands[-1:], steps - len(e.commands), 0)]) for e in eps],
+        axis=1,
+    )  # [T, B, 3]
+    fallen = np.zeros((steps, len(eps)), bool)
+    trace = {k: [] for k in ("pitch", "speed", "yaw_rate", "pos_err", "leg", "torque")}
+    for t in range(steps):
+        kick = np.array([e.push if e.push_step == t else (0.0, 0.0) for e in eps])
+        action = np.asarray(controller(batch.obs()), dtype=np.float64)
+        qpos, qvel, pos_ref, done = batch.step(action, commands[t], kick)
+        fallen[t] = (done > 0) | (fallen[t - 1] if t else False)
+        pitch, _, _ = sensors.pitch_roll_yaw(np, qpos[:, 3:7])
+        trace["pitch"].append(np.where(fallen[t], np.nan, pitch))
+        trace["speed"].append(sensors.forward_speed(np, qvel, spec.layout, spec.wheel_radius))
+        trace["yaw_rate"].append(qvel[:, 5])
+        trace["pos_err"].append(sensors.odometry(np, qpos, spec.layout, spec.wheel_radius) - pos_ref)
+        trace["leg"].append(qpos[:, spec.layout.leg_qpos].mean(axis=1))
+        trace["torque"].append(np.clip(action[:, :2], -1, 1) * spec.torque_limit)
+    full = {k: np.stack(v) for k, v in trace.items()}
+    out, i = {}, 0
+    for sc in scenarios:
+        n, length = len(sc.episodes), len(sc.episodes[0].commands)
+        cut = {k: v[:length, i : i + n] for k, v in full.items()}
+        cut.update(
+            fallen=fallen[length - 1, i : i + n],
+            labels=np.array([e.label for e in sc.episodes]),
+            commands=commands[:length, i : i + n],
+            torque_limit=spec.torque_limit,
+            dt=env_cfg["ctrl_dt"],
+        )
+        out[sc.name] = cut
+        i += n
+    return out
+
+
+def metrics(scenario: Scenario, tr: dict) -> dict:
+    """Success rate, max recoverable tilt / push, settling, tracking, effort, saturation."""
+    ok = ~tr["fallen"]
+    dt, labels = tr["dt"], tr["labels"]
+    torque = np.abs(tr["torque"])
+    out = {
+        "episodes": int(len(ok)),
+        "success_rate": float(ok.mean()),
+        "control_effort": float(
+            (tr["torque"] ** 2).sum(axis=(0, 2)).mean() * dt
+        ),  # integral of tau^2 [N^2 m^2 s]
+        "peak_torque": float(torque.max()),
+        "saturation_fraction": float((torque >= 0.99 * tr["torque_limit"]).any(axis=2).mean()),
+    }
+    if scenario.kind in ("tilt", "push"):
+        by_label = {lab: ok[labels == lab].all() for lab in np.unique(labels)}
+        passed = [lab for lab in sorted(by_label) if by_label[lab]]
+        key = "max_recoverable_tilt_deg" if scenario.kind == "tilt" else "max_recovered_push_m_s"
+        out[key] = float(max(passed)) if passed else 0.0
+        out["success_by_label"] = {f"{lab:g}": float(ok[labels == lab].mean()) for lab in np.unique(labels)}
+    if scenario.kind in ("tilt", "push", "robustness", "standing") and ok.any():
+        big = np.abs(np.nan_to_num(tr["pitch"][:, ok], nan=1.0)) > np.deg2rad(SETTLE_DEG)
+        last = np.where(big.any(axis=0), big.shape[0] - np.argmax(big[::-1], axis=0), 0)
+        out["settling_time_s"] = float(last.mean() * dt)
+    if scenario.kind == "standing" and ok.any():
+        out["drift_m"] = float(np.abs(tr["pos_err"][-1, ok]).mean())
+    if scenario.kind == "tracking" and ok.any():
+        cmd = tr["commands"][:, ok]
+        err_v = tr["speed"][:, ok] - cmd[..., 0]
+        err_w = tr["yaw_rate"][:, ok] - cmd[..., 1]
+        out["speed_rmse_m_s"] = float(np.sqrt(np.mean(err_v**2)))
+        out["yaw_rate_rmse_rad_s"] = float(np.sqrt(np.mean(err_w**2)))
+        out["height_rmse_m"] = float(np.sqrt(np.mean((tr["leg"][:, ok] - cmd[..., 2]) ** 2)))
+        top = np.abs(cmd[..., 0]).max()
+        out["speed_overshoot"] = float(max(0.0, (tr["speed"][:, ok].max() - top) / top)) if top > 0 else 0.0
+    return out
+
+
+def evaluate(
+    controllers: list, suite_name: str, sim: str, episodes: int, out, video: bool = False, seed: int = 0
+) -> dict:
+    """Run every controller on the same suite; write report.json, report.md, plots (and MP4s)."""
+    import time
+    from pathlib import Path
+
+    from train import report
+
+    out = Path(out)
+    scenarios = suite(suite_name, episodes, seed)
+    results, traces = {}, {}
+    for ctrl in controllers:
+        t0 = time.time()
+        traces[ctrl.name] = run_suite(scenarios, ctrl.act, sim, seed)
+        results[ctrl.name] = {sc.name: metrics(sc, traces[ctrl.name][sc.name]) for sc in scenarios}
+        print(
+            f"[eval] {ctrl.name}: {len(scenarios)} scenarios, "
+            f"{sum(len(s.episodes) for s in scenarios)} episodes in {time.time() - t0:.0f}s",
+            flush=True,
+        )
+    meta = {
+        "suite": suite_name,
+        "sim": sim,
+        "episodes": episodes,
+        "seed": seed,
+        "env": SUITE_ENV,
+        "controllers": {c.name: c.kind for c in controllers},
+    }
+    report.write(out, results, meta)
+    report.plots(out, results, traces)
+    if video:
+        tilt = next((s for s in scenarios if s.kind == "tilt"), scenarios[0])
+        hardest = max(tilt.episodes, key=lambda e: e.label * (e.label <= 20))
+        for ctrl in controllers:
+            report.video(out / f"{ctrl.name.replace('/', '_')}.mp4", ctrl.act, hardest)
+    print(f"[eval] report: {out / 'report.md'}", flush=True)
+    return results

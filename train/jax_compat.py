@@ -1,0 +1,72 @@
+"""Shims that let brax 0.14.2 run on jax releases that removed APIs it calls (jax >= 0.10).
+
+brax 0.14.2 calls `jax.device_put_replicated` (ppo/sac/apg train, training/pmap.py); jax 0.10
+removed it and `jax.device_put_sharded`. Nothing else that brax's PPO, acting or evaluator code
+calls is gone in jax 0.11 (it uses `jax.tree.map`/`jax.tree_util`, `jax.pmap`, `addressable_shards`).
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+# brax pmaps with axis_name 'i'; pmap (jit + shard_map since jax 0.8) returns arrays laid out as
+# NamedSharding(Mesh(devices, ('i',)), P('i')). Inputs placed the same way hit the same cache
+# entry as pmap's own outputs, so brax's training epoch compiles once, not twice.
+PMAP_AXIS = "i"
+_NAMES = ("device_put_replicated", "device_put_sharded")
+
+
+def _sharding(devices: Sequence[Any]) -> NamedSharding:
+    """Sharding that brax's pmap gives its outputs."""
+    return NamedSharding(Mesh(np.asarray(list(devices)), (PMAP_AXIS,)), PartitionSpec(PMAP_AXIS))
+
+
+def _strong(leaf: Any) -> jax.Array:
+    """Leaf as an array without weak type (pmap outputs have none; weak inputs recompile)."""
+    leaf = jnp.asarray(leaf)
+    return leaf.astype(leaf.dtype)
+
+
+def device_put_replicated(x: Any, devices: Sequence[Any]) -> Any:
+    """Stack a copy of `x` per device along a new leading axis, placed like a pmap output."""
+    if not devices:
+        raise ValueError("device_put_replicated needs a non-empty sequence of devices")
+    sharding, n = _sharding(devices), len(devices)
+
+    def put(leaf: Any) -> jax.Array:
+        leaf = _strong(leaf)
+        return jax.device_put(jnp.broadcast_to(leaf[None], (n, *leaf.shape)), sharding)
+
+    return jax.tree.map(put, x)
+
+
+def device_put_sharded(shards: Sequence[Any], devices: Sequence[Any]) -> Any:
+    """Stack one pytree per device along a new leading axis, placed like a pmap output."""
+    if len(shards) != len(devices):
+        raise ValueError(f"{len(shards)} shards for {len(devices)} devices")
+    sharding = _sharding(devices)
+    return jax.tree.map(lambda *xs: jax.device_put(jnp.stack([_strong(v) for v in xs]), sharding), *shards)
+
+
+def _has(name: str) -> bool:
+    """Whether jax still provides `name` (deprecated ones warn on access; ignore that here)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return hasattr(jax, name)
+
+
+def install(force: bool = False) -> list[str]:
+    """Install each shim whose jax API is missing (or all with `force`); return the names set."""
+    done = []
+    for name, fn in zip(_NAMES, (device_put_replicated, device_put_sharded)):
+        if force or not _has(name):
+            setattr(jax, name, fn)
+            done.append(name)
+    return done

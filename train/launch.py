@@ -1,0 +1,153 @@
+"""`twowheel train`: config -> run directory -> trained policy, read top to bottom.
+
+1. the config was validated (train/config.py) and the run directory made (train/runs.py) by the CLI;
+2. the backend trains (Brax PPO on MJX, or SB3 PPO on C MuJoCo), handing us checkpoints and
+   progress, which land in ckpt/, metrics.jsonl and the progress line;
+3. at the end: the training curve, the exported torch policy, the eval report against LQR.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import pickle
+import time
+
+from envs import task
+from envs.robot import MJCF_PATH
+from train.config import Config
+from train.runs import RunDir, plot_curves
+
+
+def checkpoint_meta(cfg: Config, fmt: str) -> dict:
+    """What a checkpoint must match to be resumed, evaluated or exported (robot + interface)."""
+    return {
+        "format": fmt,
+        "task": cfg.task,
+        "obs_layout": [list(f) for f in task.OBS_FIELDS],
+        "obs_size": task.OBS_SIZE,
+        "action_size": len(task.ACTIONS),
+        "ctrl_dt": cfg.env["ctrl_dt"],
+        "model_sha256": hashlib.sha256(MJCF_PATH.read_bytes()).hexdigest(),
+    }
+
+
+def _format_s(s: float | None) -> str:
+    if s is None:
+        return "?"
+    m, s = divmod(int(s), 60)
+    return f"{m}m{s:02d}s" if m else f"{s}s"
+
+
+class Progress:
+    """One line per report: env steps, steps/s, reward, ETA; compile time apart from training."""
+
+    def __init__(self, total: int, metrics):
+        self.total, self.metrics = total, metrics
+
+    def __call__(self, p: dict) -> None:
+        reward = p.get("eval/episode_reward")
+        row = {
+            "env_steps": p["step"],
+            "steps_per_s": p.get("steps_per_s"),
+            "reward": reward,
+            "compile_s": p.get("compile_s"),
+            "train_s": p.get("train_s"),
+            "episode_length": p.get("eval/episode_length"),
+        }
+        prefix = "eval/episode_reward/"
+        row.update({f"reward/{k[len(prefix) :]}": v for k, v in p.items() if k.startswith(prefix)})
+        self.metrics.log(p["step"], {k: v for k, v in row.items() if v is not None})
+        pct = 100 * p["step"] / self.total
+        shown = float("nan") if reward is None else reward
+        print(
+            f"[train] {p['step']:>11,d}/{self.total:,d} ({pct:3.0f}%) | "
+            f"{(p.get('steps_per_s') or 0):>9,.0f} steps/s | reward {shown:8.2f} | "
+            f"ETA {_format_s(p.get('eta_s'))} | compile {p.get('compile_s', 0):.0f}s",
+            flush=True,
+        )
+
+
+def train(cfg: Config, run: RunDir) -> None:
+    """Train `cfg` into `run`, resuming from its newest complete checkpoint if it has one."""
+    t0 = time.time()
+    fmt = "brax-pickle" if cfg.algo == "brax_ppo" else "sb3-zip"
+    meta = checkpoint_meta(cfg, fmt)
+    restore = None
+    if run.resume_from is not None:
+        ck_meta, payload = run.load_checkpoint(run.resume_from, expected={k: meta[k] for k in meta})
+        restore = {"step": ck_meta["step"], "payload": payload}
+        print(f"[train] resuming {run.path} from step {ck_meta['step']:,d}", flush=True)
+    metrics = run.metrics()
+    progress = Progress(cfg.timesteps, metrics)
+    try:
+        if cfg.algo == "brax_ppo":
+            result = _train_brax(cfg, run, meta, restore, progress)
+        else:
+            result = _train_sb3(cfg, run, meta, restore, progress)
+    finally:
+        metrics.close()
+        plot_curves(run.path)
+    finish(run)
+    print(
+        f"[train] done: {result.step:,d} env steps in {_format_s(time.time() - t0)} "
+        f"(compile {result.compile_s:.0f}s, training {result.train_s:.0f}s) -> {run.path}",
+        flush=True,
+    )
+
+
+def _train_brax(cfg, run, meta, restore, progress):
+    import envs
+    from envs.wrappers import wrap_for_training
+    from train import brax_ppo
+
+    env = envs.make(cfg.task, **cfg.env)
+
+    def save(step: int, params) -> None:
+        run.save_checkpoint(step, pickle.dumps(params), meta)
+
+    result = brax_ppo.train(
+        env,
+        cfg.train,
+        seed=cfg.seed,
+        episode_length=cfg.train.episode_length,
+        checkpoint_cb=save,
+        progress_cb=progress,
+        wrap_env_fn=wrap_for_training,
+        restore={"step": restore["step"], "params": pickle.loads(restore["payload"])} if restore else None,
+    )
+    if not run.checkpoints() or run.latest_checkpoint().step < result.step:
+        save(result.step, result.params)
+    return result
+
+
+def _train_sb3(cfg, run, meta, restore, progress):
+    from train import sb3_ppo
+
+    def save(step: int, payload: bytes) -> None:
+        run.save_checkpoint(step, payload, meta)
+
+    result = sb3_ppo.train(
+        cfg.task,
+        cfg.env,
+        cfg.train,
+        seed=cfg.seed,
+        checkpoint_every=cfg.checkpoint_every,
+        checkpoint_cb=save,
+        progress_cb=progress,
+        restore=restore["payload"] if restore else None,
+    )
+    return result
+
+
+def finish(run: RunDir) -> None:
+    """The end of a run: policy.pt (torch only) and the eval report against the LQR."""
+    from train import controllers
+    from train.evaluate import evaluate
+
+    policy = controllers.load(str(run.path))
+    controllers.export(policy, run.policy_path)
+    print(f"[train] exported {run.policy_path}", flush=True)
+    cfg = run.config
+    if run.eval_dir.exists():  # a resumed run re-evaluates: keep the old report beside the new
+        run.eval_dir.rename(run.eval_dir.with_name(f"eval-before-{time.strftime('%Y%m%d-%H%M%S')}"))
+    evaluate([policy, controllers.load("lqr")], cfg.eval.suite, "mjx", cfg.eval.episodes, run.eval_dir)

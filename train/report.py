@@ -1,0 +1,131 @@
+"""The eval report: report.json, report.md (controllers as columns), PNG plots, optional MP4s."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+# Rows of the side-by-side table: (metric key, label, format).
+ROWS = (
+    ("success_rate", "success rate", "{:.0%}"),
+    ("max_recoverable_tilt_deg", "max recoverable tilt [deg]", "{:g}"),
+    ("max_recovered_push_m_s", "max recovered push [m/s kick]", "{:g}"),
+    ("settling_time_s", "settling time [s]", "{:.2f}"),
+    ("drift_m", "drift [m]", "{:.3f}"),
+    ("speed_rmse_m_s", "speed RMSE [m/s]", "{:.3f}"),
+    ("yaw_rate_rmse_rad_s", "yaw-rate RMSE [rad/s]", "{:.3f}"),
+    ("height_rmse_m", "height RMSE [m]", "{:.4f}"),
+    ("speed_overshoot", "speed overshoot", "{:.0%}"),
+    ("control_effort", "effort ∫τ² [N²m²s]", "{:.1f}"),
+    ("peak_torque", "peak torque [N m]", "{:.2f}"),
+    ("saturation_fraction", "time saturated", "{:.0%}"),
+)
+
+FAIRNESS = (
+    "Every controller ran the same episodes (same starts, pushes, commands, model draws and sensor-noise "
+    "seeds), in the same env config: same torque limits, control rate, observation noise and action "
+    "latency. The LQR sees the observation a policy sees and acts through the same action interface."
+)
+
+
+def write(out: Path, results: dict, meta: dict) -> None:
+    """results[controller][scenario] = metrics; traces go to the plots."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "report.json").write_text(json.dumps({"meta": meta, "results": results}, indent=1))
+    names = list(results)
+    scenarios = list(next(iter(results.values())))
+    lines = [
+        f"# Eval report ({meta['suite']} suite, {meta['sim']}, {meta['episodes']} episodes per setting)",
+        "",
+        FAIRNESS,
+        "",
+        "| scenario | metric | " + " | ".join(names) + " |",
+        "|---|---|" + "---|" * len(names),
+    ]
+    for sc in scenarios:
+        for key, label, fmt in ROWS:
+            vals = [results[n][sc].get(key) for n in names]
+            if all(v is None for v in vals):
+                continue
+            cells = [fmt.format(v) if v is not None else "-" for v in vals]
+            lines.append(f"| {sc} | {label} | " + " | ".join(cells) + " |")
+    lines += ["", "Plots: " + ", ".join(f"`{p.name}`" for p in sorted(out.glob("*.png")))]
+    (out / "report.md").write_text("\n".join(lines) + "\n")
+
+
+def plots(out: Path, results: dict, traces: dict) -> None:
+    """Success against tilt and push, and tracking traces, one line per controller."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(results)
+    curves = [
+        (sc, key)
+        for sc in next(iter(results.values()))
+        for key in ("success_by_label",)
+        if key in results[names[0]][sc]
+    ]
+    if curves:
+        fig, axes = plt.subplots(1, len(curves), figsize=(4.5 * len(curves), 3.5), squeeze=False)
+        for ax, (sc, key) in zip(axes[0], curves):
+            for n in names:
+                by = results[n][sc][key]
+                ax.plot([float(k) for k in by], list(by.values()), "o-", label=n)
+            ax.set_title(sc)
+            ax.set_xlabel("initial tilt [deg]" if sc.startswith("tilt") else "push [m/s kick]")
+            ax.set_ylabel("success rate")
+            ax.set_ylim(-0.05, 1.05)
+            ax.grid(alpha=0.3)
+        axes[0][0].legend()
+        fig.tight_layout()
+        fig.savefig(out / "success.png", dpi=110)
+        plt.close(fig)
+    tracking = [sc for sc in next(iter(traces.values())) if sc.startswith("track_")]
+    if tracking:
+        fig, axes = plt.subplots(len(tracking), 1, figsize=(8, 2.4 * len(tracking)), squeeze=False)
+        for ax, sc in zip(axes[:, 0], tracking):
+            first = traces[names[0]][sc]
+            t = np.arange(first["speed"].shape[0]) * first["dt"]
+            col, key, ylabel = (
+                (1, "yaw_rate", "yaw rate [rad/s]")
+                if "yaw" in sc
+                else ((2, "leg", "leg [m]") if "height" in sc else (0, "speed", "speed [m/s]"))
+            )
+            ax.plot(t, first["commands"][:, 0, col], "k--", label="command")
+            for n in names:
+                ax.plot(t, traces[n][sc][key][:, 0], label=n)
+            ax.set_title(sc)
+            ax.set_ylabel(ylabel)
+            ax.grid(alpha=0.3)
+        axes[-1, 0].set_xlabel("time [s]")
+        axes[0, 0].legend()
+        fig.tight_layout()
+        fig.savefig(out / "tracking.png", dpi=110)
+        plt.close(fig)
+
+
+def video(path: Path, controller, episode, seconds: float = 5.0) -> None:
+    """An MP4 of one episode in C MuJoCo, rendered headless (MUJOCO_GL=egl by default)."""
+    import imageio
+
+    from envs.gym_env import TwoWheelGymEnv
+    from train.evaluate import SUITE_ENV
+
+    env = TwoWheelGymEnv("balance", render_mode="rgb_array", **SUITE_ENV)
+    obs, _ = env.reset(
+        seed=0, options={"start": episode.start, "model": episode.model_u, "command": episode.commands[0]}
+    )
+    frames = []
+    for t in range(round(seconds / env.cfg["ctrl_dt"])):
+        if episode.push_step == t:
+            env.data.qvel[:2] += episode.push
+        obs, _, done, _, _ = env.step(controller(obs[None])[0])
+        frames.append(env.render())
+        if done:
+            break
+    env.close()
+    imageio.mimwrite(path, frames, fps=round(1 / env.cfg["ctrl_dt"]), macro_block_size=None)

@@ -1,0 +1,363 @@
+"""SB3-PPO training backend: stable-baselines3 2.9 PPO("MlpPolicy") on the Gymnasium env over C MuJoCo.
+
+The twin of `train.brax_ppo`: the same `train(...)` shape, the same progress-dict keys (compile_s is
+always 0 here), checkpoints as bytes (the `PPO.save` zip). No observation normalization: the env's
+observations are already O(1)-scaled, so the policy is obs -> MLP -> action, nothing else.
+
+Checkpoints are taken at rollout boundaries (just before a rollout starts, i.e. right after the PPO
+update that used every step counted so far) once `checkpoint_every` more env steps have passed, and
+once more at the end: a checkpoint's step is exactly the number of env steps its params were trained
+on. The zip holds policy, value net and Adam state, so a resumed run continues the optimizer too
+(unlike brax); it gets fresh environments (reset on load) and a fresh seed derived from (seed, step).
+
+Vectorized env (`vec_env="auto"`): DummyVecEnv (every env in this process) unless n_envs > 1 and
+the process may use at least `_SUBPROC_MIN_CPUS` CPU cores; then SubprocVecEnv (forkserver, SB3's
+default start method). Measured on this project's 2-core CPU box (Python 3.11, mujoco 3.17, SB3
+2.9.2, torch 1 thread, balance task, SB3PPO defaults, rollouts of 4096 steps: n_steps 1024 for 4
+envs, 512 for 8), env steps/s over whole PPO training (rollouts + updates), 16384 steps a run, three
+rounds while other jobs kept the load average at 4-7 (so the spread is the box, not the code):
+
+    n_envs=4  DummyVecEnv   1210 /  662 /  864    SubprocVecEnv  739 / 564 /  771
+    n_envs=8  DummyVecEnv    991 / 1034 / 1062    SubprocVecEnv  566 / 759 / 1013
+
+SubprocVecEnv never won on 2 cores and costs 8-29 s of start-up (each forkserver worker imports
+torch, SB3 and MuJoCo) against 1-2 s. With a lighter load, DummyVecEnv with 4 envs and n_steps 256
+ran at ~1650 env steps/s. The >= 4 core threshold for SubprocVecEnv is not measured here (no such
+CPU box); the reasoning: the workers then get cores of their own instead of sharing two with the
+learner, and an env step (~0.7 ms of MuJoCo and task code) outweighs the pipe round trip.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import io
+import multiprocessing
+import os
+import time
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium
+import numpy as np
+import torch
+from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.torch_layers import FlattenExtractor
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecMonitor
+
+import envs
+
+ProgressCb = Callable[[dict[str, Any]], None]
+CheckpointCb = Callable[[int, bytes], None]
+
+_SUBPROC_MIN_CPUS = 4  # measured: Dummy beats Subproc on 2 cores (module docstring)
+
+_ACTIVATIONS: dict[type, str] = {torch.nn.Tanh: "tanh", torch.nn.ReLU: "relu"}
+
+
+@dataclasses.dataclass
+class TrainResult:
+    """What `train` returns: the trained model, its final checkpoint bytes and the run's timing."""
+
+    model: PPO
+    payload: bytes  # model.save zip of the final model (what the last checkpoint_cb got)
+    step: int  # env steps, counting those of the restored run
+    metrics: dict[str, Any]  # the last progress dict ({} when nothing was left to train)
+    compile_s: float  # always 0.0: nothing is compiled (kept for the brax twin's shape)
+    train_s: float  # seconds inside PPO.learn, checkpoint and progress callbacks excluded
+    wall_s: float  # seconds of the whole call, env start-up included
+
+
+def _cpus() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def _make_env(task: str, env_cfg: dict[str, Any], max_steps: int) -> gymnasium.Env:
+    """One Gymnasium env with the episode's time limit (runs in a worker under SubprocVecEnv)."""
+    if multiprocessing.parent_process() is not None:  # a SubprocVecEnv worker: it only steps MuJoCo
+        torch.set_num_threads(1)
+    from envs.gym_env import TwoWheelGymEnv
+
+    return gymnasium.wrappers.TimeLimit(TwoWheelGymEnv(task, **env_cfg), max_episode_steps=max_steps)
+
+
+def make_vec_env(task: str, env_cfg: dict[str, Any], n_envs: int, vec_env: str = "auto") -> VecMonitor:
+    """`n_envs` envs of `task` (env_cfg: overrides or the full resolved config) in a VecMonitor.
+
+    vec_env: "auto" (see the module docstring), "dummy" or "subproc". Unknown env keys raise
+    KeyError here, in this process, before any worker starts."""
+    cfg = envs.resolve_config(task, dict(env_cfg))
+    max_steps = round(cfg["episode_s"] / cfg["ctrl_dt"])
+    if vec_env == "auto":
+        vec_env = "subproc" if n_envs > 1 and _cpus() >= _SUBPROC_MIN_CPUS else "dummy"
+    fns = [functools.partial(_make_env, task, cfg, max_steps) for _ in range(n_envs)]
+    if vec_env == "dummy":
+        venv: VecEnv = DummyVecEnv(fns)
+    elif vec_env == "subproc":
+        venv = SubprocVecEnv(fns)
+    else:
+        raise ValueError(f"vec_env must be 'auto', 'dummy' or 'subproc', got {vec_env!r}")
+    return VecMonitor(venv)
+
+
+class _Callback(BaseCallback):
+    """Progress every log_every env steps, checkpoints at rollout starts, episode stats per window."""
+
+    def __init__(self, run: _Run) -> None:
+        super().__init__(verbose=0)
+        self.run = run
+
+    def _on_training_start(self) -> None:
+        self.run.learn_start = time.time()
+        n = self.training_env.num_envs
+        self.run.term_sums = [dict() for _ in range(n)]
+
+    def _on_rollout_start(self) -> None:
+        run = self.run
+        # The logger still holds the values of the last PPO update (dumped after the rollout).
+        run.training = {
+            "training/" + k.split("/", 1)[1]: float(v)
+            for k, v in self.model.logger.name_to_value.items()
+            if k.startswith("train/") and np.ndim(v) == 0
+        }
+        if self.num_timesteps >= run.next_ckpt:
+            run.checkpoint(self.model)
+
+    def _on_step(self) -> bool:
+        run = self.run
+        infos, dones = self.locals["infos"], self.locals["dones"]
+        for i, info in enumerate(infos):
+            sums = run.term_sums[i]
+            for k, v in info.items():
+                if k.startswith("reward/"):
+                    sums[k] = sums.get(k, 0.0) + v
+            if dones[i]:
+                ep = info.get("episode")
+                if ep is not None:  # VecMonitor's: r = sum of rewards, l = length
+                    run.episodes.append((float(ep["r"]), int(ep["l"]), sums))
+                run.term_sums[i] = {}
+        if self.num_timesteps >= run.next_log:
+            run.report(self.num_timesteps)
+        return True
+
+
+class _Run:
+    """The bookkeeping of one `train` call: clocks, step thresholds, finished episodes."""
+
+    def __init__(
+        self,
+        hp: Any,
+        step0: int,
+        every: int,
+        checkpoint_cb: CheckpointCb | None,
+        progress_cb: ProgressCb | None,
+    ) -> None:
+        self.t0 = time.time()
+        self.learn_start = self.t0
+        self.cb_s = 0.0  # seconds spent in checkpoint/progress work inside learn
+        self.step0, self.total = step0, int(hp.total_timesteps)
+        self.log_every, self.ckpt_every = int(hp.log_every), int(every)
+        self.next_log = (step0 // self.log_every + 1) * self.log_every
+        self.next_ckpt = (step0 // self.ckpt_every + 1) * self.ckpt_every
+        self.checkpoint_cb, self.progress_cb = checkpoint_cb, progress_cb
+        self.episodes: list[tuple[float, int, dict[str, float]]] = []  # since the last report
+        self.term_sums: list[dict[str, float]] = []
+        self.training: dict[str, float] = {}
+        self.last: dict[str, Any] = {}
+        self.last_log_step = self.last_ckpt_step = step0
+        self.payload: bytes | None = None
+
+    def train_s(self, now: float) -> float:
+        return max(now - self.learn_start - self.cb_s, 0.0)
+
+    def checkpoint(self, model: PPO) -> None:
+        t = time.time()
+        step = int(model.num_timesteps)
+        buf = io.BytesIO()
+        model.save(buf)
+        self.payload = buf.getvalue()
+        if self.checkpoint_cb is not None:
+            self.checkpoint_cb(step, self.payload)
+        self.last_ckpt_step = step
+        self.next_ckpt = (step // self.ckpt_every + 1) * self.ckpt_every
+        self.cb_s += time.time() - t
+
+    def report(self, step: int) -> None:
+        now = time.time()
+        done = step - self.step0
+        train_s = self.train_s(now)
+        out: dict[str, Any] = {
+            "step": int(step),
+            "wall_s": now - self.t0,
+            "compile_s": 0.0,
+            "train_s": train_s,
+            "steps_per_s": done / train_s if done and train_s > 0 else 0.0,
+            # checkpoints and callbacks included, as brax's eta includes its evals
+            "eta_s": max(self.total - step, 0) * (now - self.learn_start) / done if done else None,
+            "eval/episodes": len(self.episodes),
+        }
+        if self.episodes:
+            out["eval/episode_reward"] = float(np.mean([r for r, _, _ in self.episodes]))
+            out["eval/episode_length"] = float(np.mean([n for _, n, _ in self.episodes]))
+            for key in sorted({k for _, _, s in self.episodes for k in s}):
+                out[f"eval/episode_{key}"] = float(np.mean([s.get(key, 0.0) for _, _, s in self.episodes]))
+        out.update(self.training)
+        self.episodes = []
+        self.last = out
+        self.last_log_step = int(step)
+        self.next_log = (step // self.log_every + 1) * self.log_every
+        if self.progress_cb is not None:
+            self.progress_cb(out)
+        self.cb_s += time.time() - now
+
+
+def _policy_kwargs(hp: Any) -> dict[str, Any]:
+    arch = [int(n) for n in hp.net_arch]
+    return {"net_arch": {"pi": arch, "vf": list(arch)}, "activation_fn": torch.nn.Tanh}
+
+
+def train(
+    task: str,
+    env_cfg: dict[str, Any],
+    hp: Any,
+    *,
+    seed: int,
+    checkpoint_every: int,
+    checkpoint_cb: CheckpointCb | None,
+    progress_cb: ProgressCb | None,
+    restore: bytes | None = None,
+    vec_env: str = "auto",
+) -> TrainResult:
+    """Train PPO on `task` until hp.total_timesteps env steps; see the module docstring.
+
+    hp: `train.config.SB3PPO` or any object with its attributes. progress_cb(dict) every
+    hp.log_every env steps and once at the end, with `step`, `wall_s`, `compile_s` (0.0), `train_s`,
+    `steps_per_s` (this call's env steps / train_s), `eta_s`, `eval/episodes` (episodes finished in
+    the window), and when that is > 0 `eval/episode_reward`, `eval/episode_length` and
+    `eval/episode_reward/<term>` (means over those episodes of per-episode sums), plus
+    `training/<loss>` from the last PPO update. checkpoint_cb(step, zip bytes) every
+    `checkpoint_every` env steps (at the next rollout boundary) and at the end. `restore`: a
+    checkpoint's bytes; the run continues from its step count (PPO rounds up to whole rollouts).
+    """
+    if checkpoint_every <= 0:
+        raise ValueError(f"checkpoint_every must be positive, got {checkpoint_every}")
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # a 64x64 MLP gains nothing from a pool that fights the env workers
+    t0 = time.time()
+    venv = make_vec_env(task, env_cfg, int(hp.n_envs), vec_env)
+    try:
+        if restore is None:
+            model = PPO(
+                "MlpPolicy",
+                venv,
+                n_steps=int(hp.n_steps),
+                batch_size=int(hp.batch_size),
+                n_epochs=int(hp.n_epochs),
+                learning_rate=float(hp.learning_rate),
+                gamma=float(hp.gamma),
+                gae_lambda=float(hp.gae_lambda),
+                ent_coef=float(hp.ent_coef),
+                clip_range=float(hp.clip_range),
+                max_grad_norm=float(hp.max_grad_norm),
+                use_sde=False,
+                policy_kwargs=_policy_kwargs(hp),
+                seed=int(seed),
+                device="cpu",
+                verbose=0,
+            )
+        else:
+            model = PPO.load(io.BytesIO(bytes(restore)), env=venv, device="cpu", print_system_info=False)
+            # fresh rollouts, not a replay of the first run's (the env resets on the first learn)
+            model.set_random_seed((int(seed) * 1_000_003 + int(model.num_timesteps)) % 2**31)
+        step0 = int(model.num_timesteps)
+        run = _Run(hp, step0, checkpoint_every, checkpoint_cb, progress_cb)
+        run.t0 = t0
+        left = run.total - step0
+        if left > 0:
+            model.learn(left, callback=_Callback(run), reset_num_timesteps=False, progress_bar=False)
+            if model.num_timesteps != run.last_ckpt_step:
+                run.checkpoint(model)  # the final params
+            if model.num_timesteps != run.last_log_step:
+                run.report(int(model.num_timesteps))
+        else:  # nothing left to train: no callbacks, as brax's twin
+            run.payload = bytes(restore or b"")
+        model.env = None  # its envs close below; predict needs none
+        return TrainResult(
+            model=model,
+            payload=run.payload or b"",
+            step=int(model.num_timesteps),
+            metrics=run.last,
+            compile_s=0.0,
+            train_s=float(run.last.get("train_s", 0.0)),
+            wall_s=time.time() - t0,
+        )
+    finally:
+        venv.close()
+        torch.set_num_threads(threads)
+
+
+def load_policy(zip_bytes: bytes) -> PPO:
+    """A checkpoint's bytes -> the PPO model (CPU, no env: for predict and export)."""
+    return PPO.load(io.BytesIO(bytes(zip_bytes)), device="cpu", print_system_info=False)
+
+
+def deterministic_action(model: PPO, obs: np.ndarray) -> np.ndarray:
+    """SB3's own deterministic policy: obs[B, obs] (or one obs[obs]) -> actions clipped to [-1, 1]."""
+    actions, _ = model.predict(np.asarray(obs, np.float32), deterministic=True)
+    return np.asarray(actions)
+
+
+def policy_to_numpy(model: PPO | bytes) -> dict[str, Any]:
+    """The deterministic policy as plain numpy, in the layout of `brax_ppo.policy_to_numpy`.
+
+    Forward (see `numpy_policy`): x = (obs - obs_mean) / obs_std (identity here: SB3 runs without
+    observation normalization); x = act(x @ W + b) for every layer but the last (the policy MLP,
+    activation `activation`), out = x @ W + b for the last (SB3's action_net: the Gaussian's mean,
+    act_size wide; log_std is unused by the deterministic policy); action = clip(out, action_low,
+    action_high), as SB3's predict clips Box actions.
+    """
+    if not isinstance(model, PPO):
+        model = load_policy(model)
+    pol = model.policy
+    if not isinstance(pol.features_extractor, FlattenExtractor) or pol.squash_output or pol.use_sde:
+        raise ValueError("policy_to_numpy supports MlpPolicy with a flatten extractor, no SDE, no squash")
+    layers, activation = [], None
+    for mod in [*pol.mlp_extractor.policy_net, pol.action_net]:
+        if isinstance(mod, torch.nn.Linear):
+            layers.append(
+                {
+                    "kernel": mod.weight.detach().cpu().numpy().T.astype(np.float32),
+                    "bias": mod.bias.detach().cpu().numpy().astype(np.float32),
+                }
+            )
+        elif type(mod) in _ACTIVATIONS and activation in (None, _ACTIVATIONS[type(mod)]):
+            activation = _ACTIVATIONS[type(mod)]
+        else:
+            raise ValueError(f"policy_to_numpy cannot describe layer {mod!r}")
+    space = model.action_space
+    obs_size = int(np.prod(model.observation_space.shape))
+    return {
+        "obs_mean": np.zeros(obs_size, np.float32),
+        "obs_std": np.ones(obs_size, np.float32),
+        "layers": layers,
+        "activation": activation or "tanh",
+        "act_size": int(layers[-1]["bias"].shape[0]),
+        "action_low": np.asarray(space.low, np.float32),
+        "action_high": np.asarray(space.high, np.float32),
+        "action": "clip(out, action_low, action_high)",
+    }
+
+
+def numpy_policy(desc: dict[str, Any], obs: np.ndarray) -> np.ndarray:
+    """Run a `policy_to_numpy` description on obs[B, obs] in numpy (reference for exports)."""
+    x = (np.asarray(obs, np.float32) - desc["obs_mean"]) / desc["obs_std"]
+    act = {"tanh": np.tanh, "relu": lambda v: np.maximum(v, 0)}[desc["activation"]]
+    for i, layer in enumerate(desc["layers"]):
+        x = x @ layer["kernel"] + layer["bias"]
+        if i < len(desc["layers"]) - 1:
+            x = act(x)
+    return np.clip(x, desc["action_low"], desc["action_high"])
