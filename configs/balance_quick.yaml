@@ -32,5 +32,5 @@ train:
   action_repeat: 1
 
 eval:
-  episodes: 16                 # per scenario
+  episodes: 2                  # per swept value (CPU-sized; `twowheel eval` for more)
   suite: balance

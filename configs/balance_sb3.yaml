@@ -25,5 +25,5 @@ train:
   log_every: 10_000            # env steps between metrics.jsonl lines
 
 eval:
-  episodes: 16
+  episodes: 2                  # per swept value (CPU-sized; `twowheel eval` for more)
   suite: balance               # balance | drive | all

@@ -25,5 +25,5 @@ train:
   log_every: 10_000
 
 eval:
-  episodes: 16
+  episodes: 2                  # per swept value (CPU-sized; `twowheel eval` for more)
   suite: drive

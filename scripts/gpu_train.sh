@@ -15,3 +15,4 @@ for cfg in "$@"; do
   echo "exit $?" >> "$out/train_$cfg.log"
 done
 tar czf "$out/runs.tgz" checkpoints/shipped-* 2>/dev/null
+python3 scripts/bench_mjx.py > "$out/bench_mjx.txt" 2>&1

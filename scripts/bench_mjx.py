@@ -1,0 +1,66 @@
+"""Throughput: raw vmapped mjx.step on the robot model against our env's step, at several batch sizes.
+
+Prints `| metric | value | unit |` rows (metric names as in BENCHMARKS.md). Usage:
+    python scripts/bench_mjx.py [BATCH ...]     (default: 256 on CPU, 4096 32768 on GPU)
+"""
+
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+from mujoco import mjx
+
+import envs
+
+
+def timed(fn, state, reps: int) -> float:
+    state = fn(state)  # compile
+    jax.block_until_ready(state)
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        state = fn(state)
+    jax.block_until_ready(state)
+    return time.perf_counter() - t0
+
+
+def bench(env, batch: int, unroll: int = 20, reps: int = 5) -> tuple[float, float]:
+    """(raw physics steps/s, env steps/s) at `batch`, each over `unroll` control steps."""
+    keys = jax.random.split(jax.random.PRNGKey(0), batch)
+    state = jax.jit(jax.vmap(env.reset))(keys)
+    model, substeps = env.mjx_model, env.spec.substeps
+
+    @jax.jit
+    def raw(data):
+        def body(d, _):
+            return jax.vmap(mjx.step, in_axes=(None, 0))(model, d), None
+
+        return jax.lax.scan(body, data, None, length=unroll * substeps)[0]
+
+    @jax.jit
+    def env_steps(s):
+        def body(s, _):
+            return jax.vmap(env.step)(s, jnp.zeros((batch, env.action_size))), None
+
+        return jax.lax.scan(body, s, None, length=unroll)[0]
+
+    n = batch * unroll * reps
+    return n * substeps / timed(raw, state.pipeline_state, reps), n / timed(env_steps, state, reps)
+
+
+def main() -> None:
+    gpu = jax.default_backend() == "gpu"
+    batches = [int(b) for b in sys.argv[1:]] or ([4096, 32768] if gpu else [256])
+    env = envs.make("balance")
+    print(f"backend {jax.default_backend()} {jax.devices()[0].device_kind}, jax {jax.__version__}")
+    for batch in batches:
+        raw, env_sps = bench(env, batch)
+        print(f"| mjx_raw_steps_per_s_b{batch} | {raw:,.0f} | physics steps/s |")
+        print(
+            f"| mjx_env_steps_per_s_b{batch} | {env_sps:,.0f} | env steps/s ({env.spec.substeps} substeps) |",
+            flush=True,
+        )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,120 @@
+"""`twowheel train | eval | export` end to end at tiny budgets: the run directory, resume, bad input."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = {
+    "brax_ppo": [
+        "train.num_timesteps=2048",
+        "train.num_envs=16",
+        "train.batch_size=16",
+        "train.num_minibatches=4",
+        "train.unroll_length=8",
+        "train.num_evals=2",
+        "train.episode_length=64",
+        "train.policy_hidden=[16,16]",
+        "train.value_hidden=[16,16]",
+        "eval.episodes=1",
+    ],
+    "sb3_ppo": [
+        "train.total_timesteps=512",
+        "train.n_envs=2",
+        "train.n_steps=128",
+        "train.batch_size=64",
+        "train.log_every=256",
+        "checkpoint_every=256",
+        "train.net_arch=[16,16]",
+        "eval.episodes=1",
+    ],
+}
+CONFIG = {"brax_ppo": "configs/balance_quick.yaml", "sb3_ppo": "configs/balance_sb3.yaml"}
+
+
+def twowheel(*args, timeout=900):
+    return subprocess.run(
+        [sys.executable, "-m", "train", *args], capture_output=True, text=True, cwd=ROOT, timeout=timeout
+    )
+
+
+@pytest.fixture(scope="module", params=["brax_ppo", "sb3_ppo"])
+def tiny_run(request, tmp_path_factory):
+    algo = request.param
+    run = tmp_path_factory.mktemp(algo) / "run"
+    out = twowheel("train", CONFIG[algo], *TINY[algo], "--run-dir", str(run))
+    assert out.returncode == 0, out.stderr[-3000:]
+    return algo, run, out
+
+
+def test_tiny_run_leaves_the_full_run_directory(tiny_run):
+    algo, run, out = tiny_run
+    assert "[train]" in out.stdout and "steps/s" in out.stdout and "ETA" in out.stdout
+    for name in (
+        "config.yaml",
+        "metrics.jsonl",
+        "training_curve.png",
+        "policy.pt",
+        "policy.pt.json",
+        "eval/report.json",
+        "eval/report.md",
+    ):
+        assert (run / name).is_file(), name
+    assert any((run / "ckpt").iterdir())
+    rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+    assert rows and all("step" in r for r in rows)
+    assert any("reward/alive" in r for r in rows)  # every reward term is logged
+    report = json.loads((run / "eval/report.json").read_text())
+    assert set(report["results"]) == {"run", "lqr"}
+
+
+def test_resume_continues_from_the_newest_checkpoint(tiny_run):
+    algo, run, _ = tiny_run
+    key = "train.num_timesteps=4096" if algo == "brax_ppo" else "train.total_timesteps=1024"
+    before = max(int(p.name) for p in (run / "ckpt").iterdir())
+    out = twowheel("train", CONFIG[algo], *TINY[algo], key, "--run-dir", str(run), "--resume")
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert f"from step {before:,d}" in out.stdout
+    after = max(int(p.name) for p in (run / "ckpt").iterdir())
+    assert after > before
+
+
+def test_a_second_run_into_the_same_directory_is_refused(tiny_run):
+    algo, run, _ = tiny_run
+    stamp = (run / "config.yaml").stat().st_mtime_ns
+    out = twowheel("train", CONFIG[algo], *TINY[algo], "--run-dir", str(run))
+    assert out.returncode == 2 and "--resume" in out.stderr and len(out.stderr.strip().splitlines()) == 1
+    assert (run / "config.yaml").stat().st_mtime_ns == stamp
+
+
+def test_exported_policy_evaluates_in_both_simulators(tiny_run, tmp_path):
+    _, run, _ = tiny_run
+    for sim in ("mujoco", "mjx"):
+        out = twowheel(
+            "eval", str(run / "policy.pt"), "--episodes", "1", "--sim", sim, "--out", str(tmp_path / sim)
+        )
+        assert out.returncode == 0, out.stderr[-3000:]
+        assert (tmp_path / sim / "report.md").is_file()
+
+
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["train", "configs/nope.yaml"], "nope.yaml"),
+        (["train", "configs/balance_quick.yaml", "train.num_env=3"], "train.num_envs"),
+        (["train", "configs/balance_quick.yaml", "train.batch_size=100"], "multiple of num_envs"),
+        (["train", "configs/balance_quick.yaml", "env.ctrl_dt=fast"], "env.ctrl_dt"),
+        (["eval", "checkpoints/no-such-run"], "no-such-run"),
+        (["eval", "lqr", "--episodes", "0"], "--episodes"),
+        (["export", "README.md"], "README.md"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2_and_writes_nothing(args, needle, tmp_path):
+    out = twowheel(*args, "--run-dir", str(tmp_path / "r")) if args[0] == "train" else twowheel(*args)
+    assert out.returncode == 2, out.stderr
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in out.stderr
+    assert not (tmp_path / "r").exists()
