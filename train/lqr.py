@@ -7,7 +7,10 @@ steady-state error and "stand still" is the special case v_cmd = yaw_rate_cmd = 
 
 Weights, by Bryson's rule (Q_ii = 1 / max_i^2, R_jj = 1 / max_j^2) from what a good balancer does:
 - pitch 0.05 rad (3 deg) and pitch rate 0.5 rad/s: the body is what must stay up; tight.
-- position 0.10 m, velocity 0.5 m/s: returns within a few cm without lunging on a push.
+- position 0.30 m, velocity 1.0 m/s: on a push it rolls with the push and comes back, instead of
+  fighting it. Measured on the eval suite (MJX, 2 episodes per value): with 0.10 m / 0.5 m/s it
+  recovered 30 deg tilts and 0.25 m/s kicks; with 0.30 m / 1.0 m/s, 40 deg and 0.5-0.75 m/s, and
+  it still returns within 5 cm in 5 s (tests/test_lqr.py).
 - yaw 0.10 rad, yaw rate 0.5 rad/s: heading is decoupled and cheap to hold.
 - torque 1.5 N m per wheel (limit 5): a 10-15 deg tilt is caught without saturating for long,
   while larger ones use the full range (the controller is clipped, not redesigned).
@@ -27,7 +30,7 @@ import scipy.linalg
 from envs import dynamics
 from envs.robot import leg_range, params_at
 
-MAX_DEVIATION = {"x": 0.10, "pitch": 0.05, "yaw": 0.10, "v": 0.5, "pitch_rate": 0.5, "yaw_rate": 0.5}
+MAX_DEVIATION = {"x": 0.30, "pitch": 0.05, "yaw": 0.10, "v": 1.0, "pitch_rate": 0.5, "yaw_rate": 0.5}
 MAX_TORQUE = 1.5  # N m, Bryson scale of each wheel torque
 LEG_SPEED = 0.25  # m/s, how fast the LQR's leg controller moves the legs to a new height
 TRACTION_MU = 0.7  # friction the LQR's torque cap assumes (the envs randomize 0.7..1.2)
