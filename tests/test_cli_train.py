@@ -64,6 +64,7 @@ def test_tiny_run_leaves_the_full_run_directory(tiny_run):
     ):
         assert (run / name).is_file(), name
     assert any((run / "ckpt").iterdir())
+    assert any(p.name.startswith("events.out.tfevents") for p in (run / "tensorboard").iterdir())
     rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
     assert rows and all("step" in r for r in rows)
     assert any("reward/alive" in r for r in rows)  # every reward term is logged

@@ -41,8 +41,8 @@ def _format_s(s: float | None) -> str:
 class Progress:
     """One line per report: env steps, steps/s, reward, ETA; compile time apart from training."""
 
-    def __init__(self, total: int, metrics):
-        self.total, self.metrics = total, metrics
+    def __init__(self, total: int, metrics, tensorboard):
+        self.total, self.metrics, self.tensorboard = total, metrics, tensorboard
 
     def __call__(self, p: dict) -> None:
         reward = p.get("eval/episode_reward")
@@ -56,7 +56,11 @@ class Progress:
         }
         prefix = "eval/episode_reward/"
         row.update({f"reward/{k[len(prefix) :]}": v for k, v in p.items() if k.startswith(prefix)})
-        self.metrics.log(p["step"], {k: v for k, v in row.items() if v is not None})
+        row = {k: v for k, v in row.items() if v is not None}
+        self.metrics.log(p["step"], row)
+        for key, value in row.items():
+            self.tensorboard.add_scalar(key, value, p["step"])
+        self.tensorboard.flush()
         pct = 100 * p["step"] / self.total
         shown = float("nan") if reward is None else reward
         print(
@@ -77,8 +81,11 @@ def train(cfg: Config, run: RunDir) -> None:
         ck_meta, payload = run.load_checkpoint(run.resume_from, expected={k: meta[k] for k in meta})
         restore = {"step": ck_meta["step"], "payload": payload}
         print(f"[train] resuming {run.path} from step {ck_meta['step']:,d}", flush=True)
+    from tensorboardX import SummaryWriter
+
     metrics = run.metrics()
-    progress = Progress(cfg.timesteps, metrics)
+    tensorboard = SummaryWriter(str(run.path / "tensorboard"))
+    progress = Progress(cfg.timesteps, metrics, tensorboard)
     try:
         if cfg.algo == "brax_ppo":
             result = _train_brax(cfg, run, meta, restore, progress)
@@ -86,6 +93,7 @@ def train(cfg: Config, run: RunDir) -> None:
             result = _train_sb3(cfg, run, meta, restore, progress)
     finally:
         metrics.close()
+        tensorboard.close()
         plot_curves(run.path)
     finish(run)
     print(
