@@ -29,39 +29,9 @@ def clean_env():
     return env, jax.jit(env.reset), jax.jit(env.step)
 
 
-def test_mjx_agrees_with_c_mujoco_under_the_same_controller(clean_env, lqr):
-    """Same start, LQR closing the loop in each sim: 2 s of trajectory within 1 cm and 0.5 deg."""
-    env, reset, step = clean_env
-    gym_env = gymnasium.make("TwoWheel-Balance-v0", **CLEAN).unwrapped
-    obs_c, _ = gym_env.reset(seed=1)
-    state = reset(jax.random.PRNGKey(0))
-    info = dict(state.info)
-    info.update(
-        command=jnp.asarray(gym_env.command, jnp.float32),
-        pos_ref=jnp.float32(gym_env.pos_ref),
-        yaw_ref=jnp.float32(gym_env.yaw_ref),
-        last_ctrl=jnp.asarray(gym_env.last_ctrl, jnp.float32),
-    )
-    data = state.pipeline_state.replace(
-        qpos=jnp.asarray(gym_env.data.qpos, jnp.float32), qvel=jnp.asarray(gym_env.data.qvel, jnp.float32)
-    )
-    state = state.replace(pipeline_state=data, obs=jnp.asarray(obs_c), info=info)
-    worst_pos = worst_pitch = 0.0
-    for _ in range(100):
-        obs_c, *_ = gym_env.step(lqr.act(np, obs_c.astype(np.float64)))
-        state = step(state, lqr.act(jnp, state.obs))
-        q_c, q_j = gym_env.data.qpos, np.asarray(state.pipeline_state.qpos)
-        worst_pos = max(worst_pos, np.abs(q_c[:2] - q_j[:2]).max())
-        worst_pitch = max(
-            worst_pitch,
-            abs(sensors.pitch_roll_yaw(np, q_c[3:7])[0] - sensors.pitch_roll_yaw(np, q_j[3:7])[0]),
-        )
-    assert worst_pos < 0.01 and worst_pitch < np.deg2rad(0.5), (worst_pos, worst_pitch)
-
-
 def _synced(clean_env, gym_env, obs_c):
     """An MJX state equal to the Gymnasium env's (same qpos, qvel, command, references)."""
-    env, reset, _ = clean_env
+    _, reset, _ = clean_env
     state = reset(jax.random.PRNGKey(0))
     info = dict(state.info)
     info.update(
@@ -75,6 +45,25 @@ def _synced(clean_env, gym_env, obs_c):
         qpos=jnp.asarray(gym_env.data.qpos, jnp.float32), qvel=jnp.asarray(gym_env.data.qvel, jnp.float32)
     )
     return state.replace(pipeline_state=data, obs=jnp.asarray(obs_c), info=info)
+
+
+def test_mjx_agrees_with_c_mujoco_under_the_same_controller(clean_env, lqr):
+    """Same start, LQR closing the loop in each sim: 2 s of trajectory within 1 cm and 0.5 deg."""
+    _, _, step = clean_env
+    gym_env = gymnasium.make("TwoWheel-Balance-v0", **CLEAN).unwrapped
+    obs_c, _ = gym_env.reset(seed=1)
+    state = _synced(clean_env, gym_env, obs_c)
+    worst_pos = worst_pitch = 0.0
+    for _ in range(100):
+        obs_c, *_ = gym_env.step(lqr.act(np, obs_c.astype(np.float64)))
+        state = step(state, lqr.act(jnp, state.obs))
+        q_c, q_j = gym_env.data.qpos, np.asarray(state.pipeline_state.qpos)
+        worst_pos = max(worst_pos, np.abs(q_c[:2] - q_j[:2]).max())
+        worst_pitch = max(
+            worst_pitch,
+            abs(sensors.pitch_roll_yaw(np, q_c[3:7])[0] - sensors.pitch_roll_yaw(np, q_j[3:7])[0]),
+        )
+    assert worst_pos < 0.01 and worst_pitch < np.deg2rad(0.5), (worst_pos, worst_pitch)
 
 
 def test_mjx_agrees_with_c_mujoco_under_the_same_actions(clean_env):
