@@ -14,6 +14,7 @@ import time
 
 from envs import task
 from envs.robot import MJCF_PATH
+from train import stop
 from train.config import Config
 from train.runs import RunDir, plot_curves
 
@@ -87,14 +88,25 @@ def train(cfg: Config, run: RunDir) -> None:
     tensorboard = SummaryWriter(str(run.path / "tensorboard"))
     progress = Progress(cfg.timesteps, metrics, tensorboard)
     try:
-        if cfg.algo == "brax_ppo":
-            result = _train_brax(cfg, run, meta, restore, progress)
-        else:
-            result = _train_sb3(cfg, run, meta, restore, progress)
+        with stop.handling():
+            if cfg.algo == "brax_ppo":
+                result = _train_brax(cfg, run, meta, restore, progress)
+            else:
+                result = _train_sb3(cfg, run, meta, restore, progress)
+    except stop.Interrupted:
+        result = None
     finally:
         metrics.close()
         tensorboard.close()
         plot_curves(run.path)
+    if result is None or stop.requested():
+        step = run.latest_checkpoint().step if run.latest_checkpoint() else 0
+        print(
+            f"[train] stopped at step {step:,d}; continue with: twowheel train {cfg_path(run)} --run-dir "
+            f"{run.path} --resume",
+            flush=True,
+        )
+        return
     finish(run)
     print(
         f"[train] done: {result.step:,d} env steps in {_format_s(time.time() - t0)} "
@@ -112,6 +124,8 @@ def _train_brax(cfg, run, meta, restore, progress):
 
     def save(step: int, params) -> None:
         run.save_checkpoint(step, pickle.dumps(params), meta)
+        if stop.requested():  # brax's loop cannot be left mid-epoch: stop at its next eval
+            raise stop.Interrupted
 
     result = brax_ppo.train(
         env,
@@ -159,3 +173,8 @@ def finish(run: RunDir) -> None:
     if run.eval_dir.exists():  # a resumed run re-evaluates: keep the old report beside the new
         run.eval_dir.rename(run.eval_dir.with_name(f"eval-before-{time.strftime('%Y%m%d-%H%M%S')}"))
     evaluate([policy, controllers.load("lqr")], cfg.eval.suite, "mjx", cfg.eval.episodes, run.eval_dir)
+
+
+def cfg_path(run: RunDir) -> str:
+    """The config to name in the resume hint (the run's own resolved copy)."""
+    return str(run.config_path)

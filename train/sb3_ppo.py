@@ -47,6 +47,7 @@ from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecMonitor
 
 import envs
+from train import stop
 
 ProgressCb = Callable[[dict[str, Any]], None]
 CheckpointCb = Callable[[int, bytes], None]
@@ -129,6 +130,9 @@ class _Callback(BaseCallback):
 
     def _on_step(self) -> bool:
         run = self.run
+        if stop.requested():  # SIGINT/SIGTERM: keep what was learned, end learn() cleanly
+            run.checkpoint(self.model)
+            return False
         infos, dones = self.locals["infos"], self.locals["dones"]
         for i, info in enumerate(infos):
             sums = run.term_sums[i]
