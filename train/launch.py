@@ -102,7 +102,7 @@ def train(cfg: Config, run: RunDir) -> None:
     if result is None or stop.requested():
         step = run.latest_checkpoint().step if run.latest_checkpoint() else 0
         print(
-            f"[train] stopped at step {step:,d}; continue with: twowheel train {cfg_path(run)} --run-dir "
+            f"[train] stopped at step {step:,d}; continue with: twowheel train {run.config_path} --run-dir "
             f"{run.path} --resume",
             flush=True,
         )
@@ -173,8 +173,3 @@ def finish(run: RunDir) -> None:
     if run.eval_dir.exists():  # a resumed run re-evaluates: keep the old report beside the new
         run.eval_dir.rename(run.eval_dir.with_name(f"eval-before-{time.strftime('%Y%m%d-%H%M%S')}"))
     evaluate([policy, controllers.load("lqr")], cfg.eval.suite, "mjx", cfg.eval.episodes, run.eval_dir)
-
-
-def cfg_path(run: RunDir) -> str:
-    """The config to name in the resume hint (the run's own resolved copy)."""
-    return str(run.config_path)
