@@ -349,8 +349,9 @@ def evaluate(
         "env": SUITE_ENV,
         "controllers": {c.name: c.kind for c in controllers},
     }
+    out.mkdir(parents=True, exist_ok=True)
+    report.plots(out, results, traces)  # first: report.md lists the plots it finds
     report.write(out, results, meta)
-    report.plots(out, results, traces)
     if video:
         tilt = next((s for s in scenarios if s.kind == "tilt"), scenarios[0])
         hardest = max(tilt.episodes, key=lambda e: e.label * (e.label <= 20))
