@@ -55,9 +55,7 @@ class TwoWheelGymEnv(gymnasium.Env):
             np, self.task_spec, m.nq, m.nv, m.qpos0.copy(), np.asarray(start)
         )
         d.qpos[:], d.qvel[:] = qpos, qvel
-        self.command = np.array(command, dtype=np.float64)
-        if self.cfg["command_speed"] == 0 and self.cfg["command_yaw_rate"] == 0:
-            self.command[2] = leg  # balance: hold the height it starts at
+        self.command = np.array(task.first_command(np, self.task_spec, np.asarray(command), leg), np.float64)
         self.pos_ref = 0.0
         self.yaw_ref = float(sensors.pitch_roll_yaw(np, qpos[3:7])[2])
         self.last_action = np.zeros(len(task.ACTIONS))

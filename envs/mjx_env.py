@@ -64,8 +64,7 @@ class TwoWheelEnv(Env):
         rng, k_push, k_resample, k_noise = jax.random.split(rng, 4)
         m = self.mj_model
         qpos, qvel, leg, latency = task.reset_state(jnp, self.spec, m.nq, m.nv, jnp.asarray(m.qpos0), start)
-        if self.cfg["command_speed"] == 0 and self.cfg["command_yaw_rate"] == 0:
-            command = command.at[2].set(leg)  # balance: hold the height it starts at
+        command = task.first_command(jnp, self.spec, command, leg)
         fields = randomize.randomized(jnp, m, self._nominal, self.cfg, model_u)
         data = self._data0.replace(qpos=qpos, qvel=qvel)
         _, _, yaw = task.sensors.pitch_roll_yaw(jnp, qpos[3:7])

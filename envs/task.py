@@ -172,6 +172,13 @@ def sample_command(xp, spec: TaskSpec, u: Array) -> Array:
     return xp.stack([speed, yaw_rate, height])
 
 
+def first_command(xp, spec: TaskSpec, command: Array, leg: Array) -> Array:
+    """The episode's first command: a task without motion commands (balance) holds its start height."""
+    if spec.cfg["command_speed"] == 0 and spec.cfg["command_yaw_rate"] == 0:
+        return xp.stack([command[0], command[1], leg])
+    return command
+
+
 def references(xp, spec: TaskSpec, pos_ref: Array, yaw_ref: Array, command: Array):
     """Commanded position and heading, advanced by one control period."""
     dt = spec.cfg["ctrl_dt"]
