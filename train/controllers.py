@@ -51,10 +51,9 @@ def _load_run(path: Path) -> Controller:
     try:
         run = RunDir.open(path)
         cfg = run.config
-        fmt = "brax-pickle" if cfg.algo == "brax_ppo" else "sb3-zip"
         if run.latest_checkpoint() is None:
             raise ControllerError(f"{path}: run directory holds no complete checkpoint yet")
-        _, payload = run.load_checkpoint(expected=checkpoint_meta(cfg, fmt))
+        _, payload = run.load_checkpoint(expected=checkpoint_meta(cfg))
     except RunDirError as e:
         raise ControllerError(str(e)) from None
     if cfg.algo == "brax_ppo":

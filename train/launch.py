@@ -19,10 +19,10 @@ from train.config import Config
 from train.runs import RunDir, plot_curves
 
 
-def checkpoint_meta(cfg: Config, fmt: str) -> dict:
+def checkpoint_meta(cfg: Config) -> dict:
     """What a checkpoint must match to be resumed, evaluated or exported (robot + interface)."""
     return {
-        "format": fmt,
+        "format": "brax-pickle" if cfg.algo == "brax_ppo" else "sb3-zip",
         "task": cfg.task,
         "obs_layout": [list(f) for f in task.OBS_FIELDS],
         "obs_size": task.OBS_SIZE,
@@ -75,11 +75,10 @@ class Progress:
 def train(cfg: Config, run: RunDir) -> None:
     """Train `cfg` into `run`, resuming from its newest complete checkpoint if it has one."""
     t0 = time.time()
-    fmt = "brax-pickle" if cfg.algo == "brax_ppo" else "sb3-zip"
-    meta = checkpoint_meta(cfg, fmt)
+    meta = checkpoint_meta(cfg)
     restore = None
     if run.resume_from is not None:
-        ck_meta, payload = run.load_checkpoint(run.resume_from, expected={k: meta[k] for k in meta})
+        ck_meta, payload = run.load_checkpoint(run.resume_from, expected=meta)
         restore = {"step": ck_meta["step"], "payload": payload}
         print(f"[train] resuming {run.path} from step {ck_meta['step']:,d}", flush=True)
     from tensorboardX import SummaryWriter
