@@ -11,7 +11,7 @@ env: {}
 
 train:
   num_timesteps: 80_000_000    # env steps in total: tracking takes longer to learn than standing
-  num_envs: 4096               # parallel MJX envs
+  num_envs: 8192               # parallel MJX envs
   batch_size: 1024             # batch_size * num_minibatches must be a multiple of num_envs
   num_minibatches: 16
   unroll_length: 20            # one update = 1024 * 16 * 20 = 327_680 env steps
@@ -26,7 +26,7 @@ train:
   max_grad_norm: 1.0
   policy_hidden: [128, 128, 128, 128]
   value_hidden: [256, 256, 256, 256, 256]
-  num_evals: 10                # progress points (metrics.jsonl lines, checkpoints)
+  num_evals: 12                # progress points (metrics.jsonl lines, checkpoints)
   episode_length: 600          # env steps (12 s at 50 Hz)
   action_repeat: 1
 

@@ -1,18 +1,28 @@
 #!/usr/bin/env bash
-# Trains the shipped policies on the GPU machine (see BENCHMARKS.md): one run per config given,
-# each into checkpoints/shipped-<config stem>/, logs and a tarball of the runs into $OUT.
+# The GPU machine's session (see BENCHMARKS.md): trains each config given into
+# checkpoints/shipped-<config>/ (every eval's checkpoint kept, for the parity benchmark), then runs
+# the throughput and time-to-LQR-parity benchmarks; logs, GPU memory samples and a tarball of each
+# run land in $OUT. Every stage is cut to what is left of DEADLINE_S (one device call: 600 s).
 #   bash .whl/install.sh && export PYTHONPATH=/tmp/site:$PWD && bash scripts/gpu_train.sh balance drive
 set -uo pipefail
 out=${OUT:-/tmp/out}; mkdir -p "$out"
+end=$((SECONDS + ${DEADLINE_S:-560}))
+left() { local l=$((end - SECONDS)); echo $((l < $1 ? (l > 0 ? l : 1) : $1)); }
 export XLA_PYTHON_CLIENT_PREALLOCATE=false MUJOCO_GL=${MUJOCO_GL:-disable} PYTHONUNBUFFERED=1
 export JAX_COMPILATION_CACHE_DIR=/tmp/jax_cache JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS=1
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader > "$out/gpu.txt" 2>&1
 python3 -c "import jax, brax, mujoco; print('jax', jax.__version__, 'brax', brax.__version__, 'mujoco', mujoco.__version__, jax.devices())" >> "$out/gpu.txt" 2>&1
+nvidia-smi --query-gpu=timestamp,memory.used --format=csv,noheader -lms 500 > "$out/gpu_mem.csv" 2>&1 &
+sampler=$!
 for cfg in "$@"; do
-  budget=${BUDGET_S:-280}
-  /usr/bin/time -v timeout "$budget" python3 -m train train "configs/$cfg.yaml" --run-dir "checkpoints/shipped-$cfg" \
-    > "$out/train_$cfg.log" 2>&1
+  /usr/bin/time -v timeout "$(left "${BUDGET_S:-400}")" python3 -m train train "configs/$cfg.yaml" \
+    keep_checkpoints=100 --run-dir "checkpoints/shipped-$cfg" > "$out/train_$cfg.log" 2>&1
   echo "exit $?" >> "$out/train_$cfg.log"
+  old=$(ls -d "checkpoints/shipped-$cfg"/ckpt/[0-9]* 2>/dev/null | sort | head -n -1)  # newest comes back
+  tar czf "$out/run_$cfg.tgz" $(printf -- '--exclude=%s ' $old) "checkpoints/shipped-$cfg"
 done
-tar czf "$out/runs.tgz" checkpoints/shipped-* 2>/dev/null
-python3 scripts/bench_mjx.py > "$out/bench_mjx.txt" 2>&1
+kill "$sampler"
+timeout "$(left 90)" python3 scripts/bench_mjx.py ${BENCH_BATCHES:-4096 32768} > "$out/bench_mjx.txt" 2>&1
+for cfg in "$@"; do
+  timeout "$(left 120)" python3 scripts/bench_parity.py "checkpoints/shipped-$cfg" > "$out/parity_$cfg.txt" 2>&1
+done

@@ -67,7 +67,9 @@ def _train(args: argparse.Namespace) -> None:
                 raise UsageError(
                     f"--resume: no earlier run of {args.config} under checkpoints/; pass --run-dir"
                 )
-        run = RunDir.create(path or default_run_dir(args.config), cfg, resume=args.resume)
+        run = RunDir.create(
+            path or default_run_dir(args.config), cfg, resume=args.resume, keep=cfg.keep_checkpoints
+        )
     except (ConfigError, RunDirError) as e:
         raise UsageError(str(e)) from None
     from train import launch

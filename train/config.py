@@ -126,6 +126,7 @@ class Config:
     train: BraxPPO | SB3PPO
     eval: Eval = field(default_factory=Eval)
     checkpoint_every: int = positive(1_000_000)  # env steps between checkpoints
+    keep_checkpoints: int = positive(3)  # complete checkpoints kept in ckpt/, newest first
 
     @property
     def timesteps(self) -> int:
@@ -307,7 +308,7 @@ def _build_config(raw: dict, ctx: _Context) -> Config:
     for key in ("task", "algo"):
         if key not in raw:
             ctx.fail((key,), f"missing; one of {', '.join(top[key].metadata['choices'])}")
-    scalars = ("task", "algo", "seed", "checkpoint_every")
+    scalars = ("task", "algo", "seed", "checkpoint_every", "keep_checkpoints")
     values = {k: _check(Config, top[k], raw[k], (k,), ctx) for k in scalars if k in raw}
     train = _section(TRAIN[values["algo"]], raw.get("train"), ("train",), ctx)
     _check_batches(train, ctx)

@@ -11,6 +11,8 @@ controller's).
 from __future__ import annotations
 
 import dataclasses
+import functools
+import json
 from collections.abc import Callable
 
 import numpy as np
@@ -159,6 +161,26 @@ def _tracking(episodes: int, rng, leg: float, neutral: np.ndarray) -> list[Scena
     ]
 
 
+@functools.cache
+def _mjx_fns(env_json: str):
+    """(env, jit(vmap(reset_with)), jit(vmap(step))) for one env config, built once per process.
+
+    Cached so that every controller of an eval, and every checkpoint of a parity benchmark, reuses
+    one compiled step (jit caches by function identity: a fresh closure per batch would re-trace).
+    """
+    import jax
+
+    env = envs.make("balance", **json.loads(env_json))
+
+    def one(state, action, command, kick):
+        """One env step with the scenario's command and push applied first."""
+        info = {**state.info, "command": command}
+        data = state.pipeline_state.replace(qvel=state.pipeline_state.qvel.at[:2].add(kick))
+        return env.step(state.replace(info=info, pipeline_state=data), action)
+
+    return env, jax.jit(jax.vmap(env.reset_with)), jax.jit(jax.vmap(one))
+
+
 class MJXSim:
     """A batch of episodes on the MJX env; one jitted vmapped step per control step."""
 
@@ -167,21 +189,14 @@ class MJXSim:
         import jax.numpy as jnp
 
         self.jnp = jnp
-        self.env = envs.make("balance", **env_cfg)
+        _, reset, self._step = _mjx_fns(json.dumps(env_cfg, sort_keys=True))
         keys = jax.random.split(jax.random.PRNGKey(seed), len(episodes))
-        self.state = jax.jit(jax.vmap(self.env.reset_with))(
+        self.state = reset(
             keys,
             jnp.asarray(np.stack([e.start for e in episodes]), jnp.float32),
             jnp.asarray(np.stack([e.model_u for e in episodes]), jnp.float32),
             jnp.asarray(np.stack([e.commands[0] for e in episodes]), jnp.float32),
         )
-        self._step = jax.jit(jax.vmap(self._one))
-
-    def _one(self, state, action, command, kick):
-        """One env step with the scenario's command and push applied first."""
-        info = {**state.info, "command": command}
-        data = state.pipeline_state.replace(qvel=state.pipeline_state.qvel.at[:2].add(kick))
-        return self.env.step(state.replace(info=info, pipeline_state=data), action)
 
     def obs(self) -> np.ndarray:
         return np.asarray(self.state.obs)

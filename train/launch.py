@@ -40,15 +40,20 @@ def _format_s(s: float | None) -> str:
 
 
 class Progress:
-    """One line per report: env steps, steps/s, reward, ETA; compile time apart from training."""
+    """One line per report: env steps, steps/s, reward, ETA; compile time apart from training.
 
-    def __init__(self, total: int, metrics, tensorboard):
-        self.total, self.metrics, self.tensorboard = total, metrics, tensorboard
+    Each metrics.jsonl row also gets `wall_s`, seconds since the launch (compiles included): the
+    clock of the time-to-LQR-parity benchmark (scripts/bench_parity.py).
+    """
+
+    def __init__(self, total: int, metrics, tensorboard, t0: float):
+        self.total, self.metrics, self.tensorboard, self.t0 = total, metrics, tensorboard, t0
 
     def __call__(self, p: dict) -> None:
         reward = p.get("eval/episode_reward")
         row = {
             "env_steps": p["step"],
+            "wall_s": round(time.time() - self.t0, 2),
             "steps_per_s": p.get("steps_per_s"),
             "reward": reward,
             "compile_s": p.get("compile_s"),
@@ -85,7 +90,7 @@ def train(cfg: Config, run: RunDir) -> None:
 
     metrics = run.metrics()
     tensorboard = SummaryWriter(str(run.path / "tensorboard"))
-    progress = Progress(cfg.timesteps, metrics, tensorboard)
+    progress = Progress(cfg.timesteps, metrics, tensorboard, t0)
     try:
         with stop.handling():
             if cfg.algo == "brax_ppo":

@@ -1,0 +1,75 @@
+"""Time from launch to LQR parity: every checkpoint of a run against the LQR on the parity scenarios.
+
+    python scripts/bench_parity.py RUN_DIR [--episodes N] [--sim mjx|mujoco]
+
+Balance runs meet the tilt-recovery sweep (5-40 deg): parity = success rate >= the LQR's. Drive runs
+meet the four tracking scenarios: parity = no more falls than the LQR and a tracking error (speed
+RMSE [m/s] + yaw-rate RMSE [rad/s], mean over the scenarios) at or below the LQR's. The clock is
+`wall_s` of the run's metrics.jsonl at the checkpoint's step (seconds since launch, compiles
+included), so train with `keep_checkpoints` large enough to keep every eval's checkpoint.
+Prints one table and the `ppo_<task>_seconds_to_lqr_parity` row for BENCHMARKS.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pickle
+
+import jax.numpy as jnp
+import numpy as np
+
+from envs import task
+from train import brax_ppo, controllers
+from train.evaluate import metrics, run_suite, suite
+from train.launch import checkpoint_meta
+from train.runs import RunDir, read_metrics
+
+
+def score(task_name: str, scenarios, act, sim: str) -> tuple[float, float]:
+    """(success rate, tracking error or nan) of one controller on the parity scenarios."""
+    traces = run_suite(scenarios, act, sim, seed=0)
+    rows = [metrics(sc, traces[sc.name]) for sc in scenarios]
+    success = float(np.mean([r["success_rate"] for r in rows]))
+    if task_name == "balance":
+        return success, float("nan")
+    err = [r.get("speed_rmse_m_s", np.inf) + r.get("yaw_rate_rmse_rad_s", np.inf) for r in rows]
+    return success, float(np.mean(err))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run")
+    ap.add_argument("--episodes", type=int, default=8)
+    ap.add_argument("--sim", default="mjx", choices=("mjx", "mujoco"))
+    args = ap.parse_args()
+    run = RunDir.open(args.run)
+    cfg = run.config
+    if cfg.algo != "brax_ppo":
+        raise SystemExit(f"{args.run}: parity is benchmarked for brax_ppo runs, not {cfg.algo}")
+    scenarios = suite(cfg.task, args.episodes)
+    scenarios = scenarios[:1] if cfg.task == "balance" else [s for s in scenarios if s.kind == "tracking"]
+    wall = {int(r["step"]): r.get("wall_s") for r in read_metrics(run.path)}
+    lqr = controllers.load("lqr")
+    base_ok, base_err = score(cfg.task, scenarios, lqr.act, args.sim)
+    print(f"| checkpoint step | wall_s | success | tracking error | parity |  (LQR: {base_ok:.3f}, {base_err:.3f})")
+    print("| --- | --- | --- | --- | --- |")
+    first = None
+    for ck in run.checkpoints():
+        _, payload = run.load_checkpoint(ck, expected=checkpoint_meta(cfg))
+        fn = brax_ppo.make_inference_fn(task.OBS_SIZE, len(task.ACTIONS), cfg.train, pickle.loads(payload))
+        ok, err = score(cfg.task, scenarios, lambda obs, fn=fn: np.asarray(fn(jnp.asarray(obs, jnp.float32))), args.sim)
+        parity = ok >= base_ok and (cfg.task == "balance" or err <= base_err)
+        t = wall.get(ck.step)
+        if parity and first is None:
+            first = (ck.step, t)
+        shown = "?" if t is None else f"{t:.1f}"
+        print(f"| {ck.step:,d} | {shown} | {ok:.3f} | {err:.3f} | {'yes' if parity else 'no'} |", flush=True)
+    metric = f"ppo_{cfg.task}_seconds_to_lqr_parity"
+    if first is None:
+        print(f"| {metric} | not reached in {run.checkpoints()[-1].step:,d} env steps | s |")
+    else:
+        print(f"| {metric} | {first[1]} | s (launch to the first checkpoint at parity, step {first[0]:,d}) |")
+
+
+if __name__ == "__main__":
+    main()
