@@ -51,13 +51,15 @@ def main() -> None:
     wall = {int(r["step"]): r.get("wall_s") for r in read_metrics(run.path)}
     lqr = controllers.load("lqr")
     base_ok, base_err = score(cfg.task, scenarios, lqr.act, args.sim)
-    print(f"| checkpoint step | wall_s | success | tracking error | parity |  (LQR: {base_ok:.3f}, {base_err:.3f})")
+    print(f"LQR: success {base_ok:.3f}, tracking error {base_err:.3f}")
+    print("| checkpoint step | wall_s | success | tracking error | parity |")
     print("| --- | --- | --- | --- | --- |")
     first = None
     for ck in run.checkpoints():
         _, payload = run.load_checkpoint(ck, expected=checkpoint_meta(cfg))
         fn = brax_ppo.make_inference_fn(task.OBS_SIZE, len(task.ACTIONS), cfg.train, pickle.loads(payload))
-        ok, err = score(cfg.task, scenarios, lambda obs, fn=fn: np.asarray(fn(jnp.asarray(obs, jnp.float32))), args.sim)
+        act = lambda obs, fn=fn: np.asarray(fn(jnp.asarray(obs, jnp.float32)))  # noqa: E731
+        ok, err = score(cfg.task, scenarios, act, args.sim)
         parity = ok >= base_ok and (cfg.task == "balance" or err <= base_err)
         t = wall.get(ck.step)
         if parity and first is None:

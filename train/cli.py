@@ -54,7 +54,7 @@ def _model(args: argparse.Namespace) -> None:
     print(f"  |z| max = {np.abs(poles).max():.4f} (stable if < 1)")
 
 
-def _train(args: argparse.Namespace) -> None:
+def _train(args: argparse.Namespace) -> int:
     from train.config import ConfigError, load_config
     from train.runs import RunDir, RunDirError, default_run_dir, latest_run_dir
 
@@ -74,7 +74,7 @@ def _train(args: argparse.Namespace) -> None:
         raise UsageError(str(e)) from None
     from train import launch
 
-    launch.train(cfg, run)
+    return launch.train(cfg, run)
 
 
 def _controllers(args_list: list[str]) -> list:
@@ -168,11 +168,10 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as e:  # argparse already printed its one-line usage error
         return int(e.code or 0)
     try:
-        args.func(args)
+        return args.func(args) or 0
     except UsageError as e:
         print(f"twowheel {args.command}: {e}", file=sys.stderr)
         return 2
-    return 0
 
 
 if __name__ == "__main__":

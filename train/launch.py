@@ -77,8 +77,11 @@ class Progress:
         )
 
 
-def train(cfg: Config, run: RunDir) -> None:
-    """Train `cfg` into `run`, resuming from its newest complete checkpoint if it has one."""
+def train(cfg: Config, run: RunDir) -> int:
+    """Train `cfg` into `run` (resuming from its newest complete checkpoint); exit status 0 or 1.
+
+    1 = the parameters diverged (NaN/Inf): the bad ones are not saved, the last good checkpoint stays.
+    """
     t0 = time.time()
     meta = checkpoint_meta(cfg)
     restore = None
@@ -99,6 +102,11 @@ def train(cfg: Config, run: RunDir) -> None:
                 result = _train_sb3(cfg, run, meta, restore, progress)
     except stop.Interrupted:
         result = None
+    except stop.Diverged as e:
+        last = run.latest_checkpoint()
+        kept = f"the last good checkpoint is {last.path}" if last else "no checkpoint was written"
+        print(f"[train] stopped: {e}; {kept}. Lower train.learning_rate and start a new run.", flush=True)
+        return 1
     finally:
         metrics.close()
         tensorboard.close()
@@ -110,16 +118,19 @@ def train(cfg: Config, run: RunDir) -> None:
             f"{run.path} --resume",
             flush=True,
         )
-        return
+        return 0
     finish(run)
     print(
         f"[train] done: {result.step:,d} env steps in {_format_s(time.time() - t0)} "
         f"(compile {result.compile_s:.0f}s, training {result.train_s:.0f}s) -> {run.path}",
         flush=True,
     )
+    return 0
 
 
 def _train_brax(cfg, run, meta, restore, progress):
+    import jax
+
     import envs
     from envs.wrappers import wrap_for_training
     from train import brax_ppo
@@ -127,6 +138,7 @@ def _train_brax(cfg, run, meta, restore, progress):
     env = envs.make(cfg.task, **cfg.env)
 
     def save(step: int, params) -> None:
+        stop.check_finite(jax.tree.leaves(params), step)
         run.save_checkpoint(step, pickle.dumps(params), meta)
         if stop.requested():  # brax's loop cannot be left mid-epoch: stop at its next eval
             raise stop.Interrupted

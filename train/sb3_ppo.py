@@ -181,6 +181,7 @@ class _Run:
     def checkpoint(self, model: PPO) -> None:
         t = time.time()
         step = int(model.num_timesteps)
+        stop.check_finite((p.detach().numpy() for p in model.policy.parameters()), step)
         buf = io.BytesIO()
         model.save(buf)
         self.payload = buf.getvalue()
