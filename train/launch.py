@@ -59,6 +59,7 @@ class Progress:
             "compile_s": p.get("compile_s"),
             "train_s": p.get("train_s"),
             "episode_length": p.get("eval/episode_length"),
+            "nonfinite": p.get("eval/episode_nonfinite"),  # fraction of episodes whose physics blew up
         }
         prefix = "eval/episode_reward/"
         row.update({f"reward/{k[len(prefix) :]}": v for k, v in p.items() if k.startswith(prefix)})

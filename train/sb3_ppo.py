@@ -137,8 +137,8 @@ class _Callback(BaseCallback):
         for i, info in enumerate(infos):
             sums = run.term_sums[i]
             for k, v in info.items():
-                if k.startswith("reward/"):
-                    sums[k] = sums.get(k, 0.0) + v
+                if k.startswith("reward/") or k == "nonfinite":  # nonfinite: blown-up physics
+                    sums[k] = sums.get(k, 0.0) + float(v)
             if dones[i]:
                 ep = info.get("episode")
                 if ep is not None:  # VecMonitor's: r = sum of rewards, l = length
