@@ -26,6 +26,15 @@ def default_config(task: str) -> dict:
     return copy.deepcopy(TASKS[task].default_config())
 
 
+def config_problem(cfg: dict) -> tuple[str, str] | None:
+    """The first out-of-range or inconsistent value of a resolved env config: (key, message) or None."""
+    from envs import robot
+    from envs.tasks.common import config_problem as problem
+
+    model = robot.load_model()
+    return problem(cfg, float(model.opt.timestep), robot.leg_range(model))
+
+
 def resolve_config(task: str, overrides: dict) -> dict:
     """Defaults with `overrides` merged in (nested dicts merge); unknown keys raise KeyError."""
     cfg = default_config(task)

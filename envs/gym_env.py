@@ -12,6 +12,12 @@ import envs
 from envs import randomize, sensors, task
 from envs.robot import load_model
 
+_BLOWUP_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADQACC,
+)
+
 
 class TwoWheelGymEnv(gymnasium.Env):
     """`TwoWheel-Balance-v0` / `TwoWheel-Drive-v0`; `**overrides` change the task's env config."""
@@ -86,6 +92,7 @@ class TwoWheelGymEnv(gymnasium.Env):
         action = np.asarray(action, dtype=np.float64)
         m, d = self.model, self.data
         ctrl = task.action_to_ctrl(np, self.task_spec, action)
+        blowups = self._blowups()
         for i in range(self.task_spec.substeps):
             d.ctrl[:] = self.last_ctrl if i < self.latency else ctrl
             mujoco.mj_step(m, d)
@@ -107,7 +114,8 @@ class TwoWheelGymEnv(gymnasium.Env):
         self.pos_ref, self.yaw_ref = task.references(
             np, self.task_spec, self.pos_ref, self.yaw_ref, self.command
         )
-        finite = bool(np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all())
+        # C MuJoCo resets the data itself when it meets NaN/Inf (and warns): count that as a blow-up too
+        finite = self._blowups() == blowups and bool(np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all())
         fell = (not finite) or bool(task.fallen(np, self.task_spec, d.qpos))
         terms = task.reward_terms(
             np,
@@ -130,6 +138,10 @@ class TwoWheelGymEnv(gymnasium.Env):
         self.last_ctrl = ctrl
         obs = self._observe() if finite else np.zeros(task.OBS_SIZE, np.float32)
         return obs, float(reward), fell, False, info
+
+    def _blowups(self) -> int:
+        """How often C MuJoCo has met bad qpos/qvel/qacc (and reset the data) so far."""
+        return sum(int(self.data.warning[w].number) for w in _BLOWUP_WARNINGS)
 
     def render(self):
         if self._renderer is None:

@@ -422,7 +422,13 @@ def _resolve_env(task: str, raw: Any, ctx: _Context) -> dict:
     defaults = _plain(_env_defaults(task))
     if not isinstance(defaults, dict):
         raise TypeError(f"envs.default_config({task!r}) returned {type(defaults).__name__}, not a dict")
-    return _merge_like(defaults, {} if raw is None else raw, ("env",), ctx)
+    env = _merge_like(defaults, {} if raw is None else raw, ("env",), ctx)
+    import envs
+
+    problem = envs.config_problem(env)
+    if problem is not None:
+        ctx.fail(("env", *problem[0].split(".")), problem[1])
+    return env
 
 
 def _merge_like(defaults: dict, raw: Any, path: tuple[str, ...], ctx: _Context) -> dict:

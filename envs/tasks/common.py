@@ -54,3 +54,49 @@ def base_config() -> dict:
             "fall": 10.0,
         },
     }
+
+
+def config_problem(cfg: dict, timestep: float, leg_limits: tuple[float, float]) -> tuple[str, str] | None:
+    """The first value of an env config the envs cannot run, as (dotted key, what is wrong), or None.
+
+    Types are the config loader's business; this is about ranges and consistency, with the MJCF's
+    physics step and leg joint limits as the robot's own bounds.
+    """
+    dt = cfg["ctrl_dt"]
+    if dt < timestep - 1e-12:
+        return "ctrl_dt", f"{dt} s is shorter than the physics step {timestep} s (MJCF timestep)"
+    if abs(dt / timestep - round(dt / timestep)) > 1e-6:
+        return "ctrl_dt", f"{dt} s is not a whole number of physics steps of {timestep} s"
+    positive = ("episode_s", "fall_deg")
+    nonneg = (
+        "init_pitch_deg", "init_pitch_rate", "init_speed", "init_yaw_rate", "command_speed",
+        "command_yaw_rate", "command_resample_s", "push_interval_s", "push_speed", "com_shift",
+        "latency_substeps_max",
+    )  # fmt: skip
+    for key in positive:
+        if not cfg[key] > 0:
+            return key, f"must be > 0, got {cfg[key]}"
+    for key in nonneg:
+        if not cfg[key] >= 0:
+            return key, f"must be >= 0, got {cfg[key]}"
+    if cfg["fall_deg"] > 90 or cfg["init_pitch_deg"] >= cfg["fall_deg"]:
+        return "init_pitch_deg", f"{cfg['init_pitch_deg']} must be below fall_deg {cfg['fall_deg']} (<= 90)"
+    if cfg["latency_substeps_max"] > round(dt / timestep):
+        return "latency_substeps_max", f"{cfg['latency_substeps_max']} is more than one control period"
+    if not 0 <= cfg["command_still_prob"] <= 1:
+        return "command_still_prob", f"must be a probability in [0, 1], got {cfg['command_still_prob']}"
+    if not 0 <= cfg["mass_scale"] < 1:
+        return "mass_scale", f"must be in [0, 1) (mass x U(1 - s, 1 + s)), got {cfg['mass_scale']}"
+    lo, hi = cfg["leg_range"] if len(cfg["leg_range"]) == 2 else (None, None)
+    if lo is None or not leg_limits[0] <= lo < hi <= leg_limits[1]:
+        return "leg_range", f"must be [lo, hi] with {leg_limits[0]} <= lo < hi <= {leg_limits[1]} (leg joint)"
+    for key in ("friction", "motor_strength", "leg_stiffness"):
+        pair = cfg[key]
+        if len(pair) != 2 or not 0 < pair[0] <= pair[1]:
+            return key, f"must be [lo, hi] with 0 < lo <= hi (a negative scale flips the sign), got {pair}"
+    for group in ("obs_noise", "reward_scales"):
+        for key, value in cfg[group].items():
+            if value < 0:
+                why = "a noise level" if group == "obs_noise" else "terms carry their own sign; a scale"
+                return f"{group}.{key}", f"{why} must be >= 0, got {value}"
+    return None

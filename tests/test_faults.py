@@ -1,0 +1,101 @@
+"""Faults during training: blown-up physics, diverged parameters, kill -9 at any moment."""
+
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import torch
+
+import envs
+from envs.gym_env import TwoWheelGymEnv
+from envs.wrappers import wrap_for_training
+from train import cli, sb3_ppo
+from train.runs import RunDir, read_metrics
+
+ROOT = Path(__file__).resolve().parents[1]
+SB3 = [
+    "configs/balance_sb3.yaml",
+    "train.n_envs=2",
+    "train.n_steps=64",
+    "train.batch_size=64",
+    "train.log_every=128",
+    "checkpoint_every=128",
+    "train.net_arch=[16,16]",
+    "eval.episodes=1",
+]
+
+
+def test_nonfinite_physics_resets_those_envs_and_is_counted():
+    env = wrap_for_training(envs.make("balance"), episode_length=100)
+    state = jax.jit(env.reset)(jax.random.split(jax.random.PRNGKey(0), 4))
+    data = state.pipeline_state
+    state = state.replace(pipeline_state=data.replace(qvel=data.qvel.at[1, 0].set(jnp.nan)))  # env 1 blows up
+    state = jax.jit(env.step)(state, jnp.zeros((4, env.action_size)))
+    assert state.metrics["nonfinite"].tolist() == [0.0, 1.0, 0.0, 0.0]
+    assert state.done.tolist() == [0.0, 1.0, 0.0, 0.0]
+    assert np.isfinite(np.asarray(state.pipeline_state.qvel)).all()  # env 1 was redrawn
+    assert np.isfinite(np.asarray(state.obs)).all() and np.isfinite(np.asarray(state.reward)).all()
+
+
+def test_nonfinite_physics_ends_the_gym_episode():
+    env = TwoWheelGymEnv("balance")
+    env.reset(seed=0)
+    env.data.qvel[0] = np.inf
+    obs, reward, terminated, _, info = env.step(np.zeros(4))
+    assert terminated and info["nonfinite"] and np.isfinite(obs).all() and np.isfinite(reward)
+
+
+def test_nan_parameters_stop_the_run_and_keep_the_last_good_checkpoint(tmp_path, monkeypatch, capsys):
+    checkpoint, calls = sb3_ppo._Run.checkpoint, []
+
+    def poisoned(self, model):  # the second checkpoint finds NaN weights, as a diverged update leaves
+        calls.append(model.num_timesteps)
+        if len(calls) == 2:
+            with torch.no_grad():
+                next(model.policy.parameters()).fill_(float("nan"))
+        return checkpoint(self, model)
+
+    monkeypatch.setattr(sb3_ppo._Run, "checkpoint", poisoned)
+    run = tmp_path / "run"
+    code = cli.main(["train", *SB3, "train.total_timesteps=2048", "--run-dir", str(run)])
+    out = capsys.readouterr().out
+    assert code == 1
+    assert "non-finite parameter values" in out and "last good checkpoint" in out
+    steps = [c.step for c in RunDir.open(run).checkpoints()]
+    assert steps == [calls[0]]  # the NaN one never landed
+    assert not (run / "policy.pt").exists()
+    _, payload = RunDir.open(run).load_checkpoint()
+    model = sb3_ppo.load_policy(payload)
+    assert all(torch.isfinite(p).all() for p in model.policy.parameters())
+
+
+def test_kill9_at_any_moment_then_resume_continues(tmp_path):
+    """SIGKILL lands at a random moment after the first checkpoint (mid-write included)."""
+    run = tmp_path / "run"
+    cmd = [sys.executable, "-m", "train", "train", *SB3, "--run-dir", str(run)]
+    proc = subprocess.Popen([*cmd, "train.total_timesteps=1000000"], cwd=ROOT, stdout=subprocess.DEVNULL)
+    deadline = time.time() + 300
+    while not ((run / "config.yaml").exists() and RunDir.open(run).checkpoints()):
+        assert proc.poll() is None and time.time() < deadline
+        time.sleep(0.1)
+    time.sleep(random.Random().uniform(0.0, 3.0))
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=60)
+    kept = RunDir.open(run).checkpoints()
+    assert kept, "a checkpoint completed before the kill survives it"
+    last = kept[-1].step
+    done = subprocess.run(
+        [*cmd, f"train.total_timesteps={last + 256}", "--resume"], cwd=ROOT, capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert f"from step {last:,d}" in done.stdout
+    steps = [r["step"] for r in read_metrics(run)]
+    assert steps == sorted(set(steps)) and steps[-1] >= last + 256  # one line per step, in order
+    assert (run / "policy.pt").exists()
+    assert not list((run / "ckpt").glob(".tmp-*"))  # the half-written one is cleaned up
