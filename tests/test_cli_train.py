@@ -101,16 +101,11 @@ def test_exported_policy_evaluates_in_both_simulators(tiny_run, tmp_path):
         assert (tmp_path / sim / "report.md").is_file()
 
 
-@pytest.mark.parametrize(
+@pytest.mark.parametrize(  # the whole list, in process: tests/test_bad_input.py
     "args, needle",
     [
-        (["train", "configs/nope.yaml"], "nope.yaml"),
         (["train", "configs/balance_quick.yaml", "train.num_env=3"], "train.num_envs"),
-        (["train", "configs/balance_quick.yaml", "train.batch_size=100"], "multiple of num_envs"),
-        (["train", "configs/balance_quick.yaml", "env.ctrl_dt=fast"], "env.ctrl_dt"),
         (["eval", "checkpoints/no-such-run"], "no-such-run"),
-        (["eval", "lqr", "--episodes", "0"], "--episodes"),
-        (["export", "README.md"], "README.md"),
     ],
 )
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(args, needle, tmp_path):

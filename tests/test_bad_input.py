@@ -1,0 +1,120 @@
+"""Every command meets bad input with exit 2, one line naming what is wrong, and nothing written."""
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+import torch
+
+from train import cli
+
+ROOT = Path(__file__).resolve().parents[1]
+QUICK = str(ROOT / "configs/balance_quick.yaml")
+SHIPPED = ROOT / "checkpoints/shipped-balance-cpu"
+
+
+def _file(tmp: Path, name: str, data: bytes | str) -> str:
+    path = tmp / name
+    path.write_bytes(data if isinstance(data, bytes) else data.encode())
+    return str(path)
+
+
+def _run_copy(tmp: Path, edit) -> str:
+    """A copy of the shipped CPU balance run with its checkpoint edited by `edit(ckpt_dir)`."""
+    run = tmp / "run"
+    shutil.copytree(
+        SHIPPED, run, ignore=shutil.ignore_patterns("eval*", "tensorboard", "*.png", "policy.pt*")
+    )
+    edit(next((run / "ckpt").iterdir()))
+    return str(run)
+
+
+def _truncate(ckpt: Path) -> None:
+    payload = ckpt / "payload.bin"
+    payload.write_bytes(payload.read_bytes()[:1000])
+
+
+def _other_layout(ckpt: Path) -> None:
+    meta = json.loads((ckpt / "meta.json").read_text())
+    meta["obs_size"], meta["obs_layout"] = 19, meta["obs_layout"][:-1] + [["last_action", 2]]
+    (ckpt / "meta.json").write_text(json.dumps(meta))
+
+
+def _other_robot(ckpt: Path) -> None:
+    meta = json.loads((ckpt / "meta.json").read_text())
+    meta["model_sha256"] = "0" * 64
+    (ckpt / "meta.json").write_text(json.dumps(meta))
+
+
+TRAIN_CASES = {  # name: (config file maker, overrides, words the message must hold)
+    "unknown key": (None, ["train.num_env=3"], ["train.num_env", "did you mean train.num_envs"]),
+    "misspelled env key": (None, ["env.push_intervl_s=1"], ["env.push_intervl_s", "push_interval_s"]),
+    "wrong type": (None, ["env.ctrl_dt=fast"], ["env.ctrl_dt", "number"]),
+    "zero size": (None, ["train.num_envs=0"], ["train.num_envs", "positive"]),
+    "negative size": (None, ["train.num_timesteps=-5"], ["train.num_timesteps", "positive"]),
+    "batches do not divide": (None, ["train.batch_size=100"], ["multiple of num_envs"]),
+    "control period under physics step": (None, ["env.ctrl_dt=0.001"], ["env.ctrl_dt", "physics step"]),
+    "torque limit of the wrong sign": (
+        None,
+        ["env.motor_strength=[-1.0,-0.5]"],
+        ["env.motor_strength", "0 <"],
+    ),
+    "missing file": (lambda t: str(t / "nope.yaml"), [], ["nope.yaml"]),
+    "unreadable file": (lambda t: _file(t, "bin.yaml", b"\xff\xfe\x00task"), [], ["bin.yaml"]),
+    "yaml not a mapping": (
+        lambda t: _file(t, "list.yaml", "- task: balance\n"),
+        [],
+        ["list.yaml", "mapping"],
+    ),
+}
+
+
+@pytest.mark.parametrize("name", list(TRAIN_CASES))
+def test_train_rejects(name, tmp_path, capsys):
+    make, overrides, words = TRAIN_CASES[name]
+    config = make(tmp_path) if make else QUICK
+    run = tmp_path / "r"
+    assert cli.main(["train", config, *overrides, "--run-dir", str(run)]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and all(w in lines[0] for w in words), lines
+    assert not run.exists()
+
+
+EVAL_CASES = {  # name: (controller maker, words)
+    "not a run directory": (lambda t: str(t), ["not a run directory"]),
+    "truncated checkpoint": (lambda t: _run_copy(t, _truncate), ["no complete checkpoint"]),
+    "other observation layout": (lambda t: _run_copy(t, _other_layout), ["obs_layout", "observation layout"]),
+    "other robot": (lambda t: _run_copy(t, _other_robot), ["model_sha256"]),
+    "exported file that is not a policy": (lambda t: _file(t, "notes.pt", "hello"), ["notes.pt"]),
+    "torch file that is not a policy": (
+        lambda t: (torch.save(torch.zeros(3), t / "tensor.pt"), str(t / "tensor.pt"))[1],
+        ["tensor.pt"],
+    ),
+}
+
+
+@pytest.mark.parametrize("name", list(EVAL_CASES))
+def test_eval_and_export_reject(name, tmp_path, capsys):
+    make, words = EVAL_CASES[name]
+    source = tmp_path / "src"
+    source.mkdir()
+    controller = make(source)
+    out = tmp_path / "report"
+    assert cli.main(["eval", controller, "--episodes", "1", "--out", str(out)]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and all(w in lines[0] for w in words), lines
+    assert not out.exists()
+    if Path(controller).is_dir() and (Path(controller) / "config.yaml").exists():
+        assert cli.main(["export", controller]) == 2  # nothing to export either
+        assert len(capsys.readouterr().err.strip().splitlines()) == 1
+        assert not (Path(controller) / "policy.pt").exists()
+
+
+def test_resume_with_another_config_is_refused(tmp_path, capsys):
+    run = _run_copy(tmp_path, lambda ckpt: None)
+    before = sorted(p.name for p in Path(run).rglob("*"))
+    assert cli.main(["train", QUICK, "train.learning_rate=0.1", "--run-dir", run, "--resume"]) == 2
+    line = capsys.readouterr().err.strip()
+    assert "--resume" in line and "learning_rate" in line and len(line.splitlines()) == 1
+    assert sorted(p.name for p in Path(run).rglob("*")) == before
