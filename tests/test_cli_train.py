@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pytest
 
+from train.runs import read_metrics
+
 ROOT = Path(__file__).resolve().parents[1]
 TINY = {
     "brax_ppo": [
@@ -70,6 +72,23 @@ def test_tiny_run_leaves_the_full_run_directory(tiny_run):
     assert any("reward/alive" in r for r in rows)  # every reward term is logged
     report = json.loads((run / "eval/report.json").read_text())
     assert set(report["results"]) == {"run", "lqr"}
+
+
+TIMING = {"wall_time", "wall_s", "steps_per_s", "compile_s", "train_s"}
+
+
+def test_same_config_and_seed_give_the_same_metrics(tiny_run, tmp_path):
+    """Determinism on the CPU: a second run of the same config and seed logs the same numbers."""
+    algo, run, _ = tiny_run
+    out = twowheel("train", CONFIG[algo], *TINY[algo], "--run-dir", str(tmp_path / "again"))
+    assert out.returncode == 0, out.stderr[-3000:]
+    first = {r["step"]: r for r in read_metrics(run)}
+    again = read_metrics(tmp_path / "again")
+    assert again and all(r["step"] in first for r in again)
+    for r in again:
+        assert {k: v for k, v in r.items() if k not in TIMING} == {
+            k: v for k, v in first[r["step"]].items() if k not in TIMING
+        }
 
 
 def test_resume_continues_from_the_newest_checkpoint(tiny_run):
