@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 
 import envs
-from envs import randomize, sensors, task
+from envs import randomize, task
 from envs.robot import load_model
 
 _BLOWUP_WARNINGS = (
@@ -63,7 +63,8 @@ class TwoWheelGymEnv(gymnasium.Env):
         d.qpos[:], d.qvel[:] = qpos, qvel
         self.command = np.array(task.first_command(np, self.task_spec, np.asarray(command), leg), np.float64)
         self.pos_ref = 0.0
-        self.yaw_ref = float(sensors.pitch_roll_yaw(np, qpos[3:7])[2])
+        reading = task.read(np, self.task_spec, qpos, qvel)
+        self.yaw_ref = float(reading.yaw)
         self.last_action = np.zeros(len(task.ACTIONS))
         self.last_action[2:] = (leg - self.task_spec.leg_mid) / self.task_spec.leg_half
         self.last_ctrl = task.action_to_ctrl(np, self.task_spec, self.last_action)
@@ -71,13 +72,14 @@ class TwoWheelGymEnv(gymnasium.Env):
         self.push_countdown = self._countdown(self._push_steps)
         self.command_countdown = self._countdown(self._cmd_steps)
         mujoco.mj_forward(m, d)
-        return self._observe(), {"command": self.command.copy()}
+        return self._observe(reading), {"command": self.command.copy()}
 
-    def _observe(self) -> np.ndarray:
+    def _observe(self, reading) -> np.ndarray:
         noise = self.np_random.standard_normal(task.OBS_SIZE)
         obs = task.observe(
             np,
             self.task_spec,
+            reading,
             self.data.qpos,
             self.data.qvel,
             self.command,
@@ -116,10 +118,12 @@ class TwoWheelGymEnv(gymnasium.Env):
         )
         # C MuJoCo resets the data itself when it meets NaN/Inf (and warns): count that as a blow-up too
         finite = self._blowups() == blowups and bool(np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all())
-        fell = (not finite) or bool(task.fallen(np, self.task_spec, d.qpos))
+        reading = task.read(np, self.task_spec, d.qpos, d.qvel)
+        fell = (not finite) or bool(task.fallen(np, self.task_spec, reading))
         terms = task.reward_terms(
             np,
             self.task_spec,
+            reading,
             d.qpos,
             d.qvel,
             self.command,
@@ -136,7 +140,7 @@ class TwoWheelGymEnv(gymnasium.Env):
         info["torque"] = d.actuator_force[self.task_spec.layout.wheel_act].copy()
         self.last_action = np.clip(action, -1.0, 1.0)
         self.last_ctrl = ctrl
-        obs = self._observe() if finite else np.zeros(task.OBS_SIZE, np.float32)
+        obs = self._observe(reading) if finite else np.zeros(task.OBS_SIZE, np.float32)
         return obs, float(reward), fell, False, info
 
     def _blowups(self) -> int:

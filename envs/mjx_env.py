@@ -67,14 +67,14 @@ class TwoWheelEnv(Env):
         command = task.first_command(jnp, self.spec, command, leg)
         fields = randomize.randomized(jnp, m, self._nominal, self.cfg, model_u)
         data = self._data0.replace(qpos=qpos, qvel=qvel)
-        _, _, yaw = task.sensors.pitch_roll_yaw(jnp, qpos[3:7])
+        reading = task.read(jnp, self.spec, qpos, qvel)
         # The legs start held where they are: that is the last action the policy sees.
         last_action = jnp.zeros(self.action_size).at[2:].set((leg - self.spec.leg_mid) / self.spec.leg_half)
         info = {
             "rng": rng,
             "command": command,
             "pos_ref": jnp.float32(0.0),  # reset_state starts the odometry at 0
-            "yaw_ref": yaw,
+            "yaw_ref": reading.yaw,
             "last_action": last_action,
             "last_ctrl": task.action_to_ctrl(jnp, self.spec, last_action),
             "latency": latency.astype(jnp.int32),
@@ -82,17 +82,18 @@ class TwoWheelEnv(Env):
             "command_countdown": self._countdown(k_resample, self._cmd_steps),
             "model": fields,
         }
-        obs = self._observe(data, info, k_noise)
+        obs = self._observe(data, reading, info, k_noise)
         zero = jnp.float32(0.0)
         metrics = {f"reward/{k}": zero for k in self.cfg["reward_scales"]}
         metrics["nonfinite"] = zero
         return State(data, obs, zero, zero, metrics, info)
 
-    def _observe(self, data: mjx.Data, info: dict, rng: jax.Array) -> jax.Array:
+    def _observe(self, data: mjx.Data, reading, info: dict, rng: jax.Array) -> jax.Array:
         noise = jax.random.normal(rng, (task.OBS_SIZE,))
         return task.observe(
             jnp,
             self.spec,
+            reading,
             data.qpos,
             data.qvel,
             info["command"],
@@ -137,10 +138,12 @@ class TwoWheelEnv(Env):
         finite = jnp.isfinite(data.qpos).all() & jnp.isfinite(data.qvel).all()
         # A blown-up env ends its episode; its state is replaced by the next reset.
         data = jax.tree.map(lambda new, old: jnp.where(finite, new, old), data, state.pipeline_state)
-        fell = task.fallen(jnp, self.spec, data.qpos) | ~finite
+        reading = task.read(jnp, self.spec, data.qpos, data.qvel)
+        fell = task.fallen(jnp, self.spec, reading) | ~finite
         terms = task.reward_terms(
             jnp,
             self.spec,
+            reading,
             data.qpos,
             data.qvel,
             info["command"],
@@ -158,7 +161,7 @@ class TwoWheelEnv(Env):
         info["last_action"] = jnp.clip(action, -1.0, 1.0)
         info["last_ctrl"] = ctrl
         info["rng"] = k_next
-        obs = self._observe(data, info, k_noise)
+        obs = self._observe(data, reading, info, k_noise)
         return state.replace(
             pipeline_state=data,
             obs=obs,

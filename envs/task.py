@@ -185,23 +185,27 @@ def references(xp, spec: TaskSpec, pos_ref: Array, yaw_ref: Array, command: Arra
     return pos_ref + command[0] * dt, sensors.wrap_angle(xp, yaw_ref + command[1] * dt)
 
 
-def observe(xp, spec: TaskSpec, qpos, qvel, command, pos_ref, yaw_ref, last_action, noise) -> Array:
+def read(xp, spec: TaskSpec, qpos: Array, qvel: Array) -> sensors.Reading:
+    """The step's sensor reading, shared by observe, fallen and reward_terms."""
+    return sensors.read(xp, qpos, qvel, spec.layout, spec.wheel_radius)
+
+
+def observe(
+    xp, spec: TaskSpec, s: sensors.Reading, qpos, qvel, command, pos_ref, yaw_ref, last_action, noise
+):
     """[OBS_SIZE] scaled observation; `noise` is a standard normal sample of the same size."""
     lay = spec.layout
-    quat = qpos[3:7]
-    _, _, yaw = sensors.pitch_roll_yaw(xp, quat)
-    pos_err = sensors.odometry(xp, qpos, lay, spec.wheel_radius) - pos_ref
     leg = (qpos[lay.leg_qpos] - spec.leg_mid) / spec.leg_half
     cmd = xp.stack([command[0], command[1], (command[2] - spec.leg_mid) / spec.leg_half])
     raw = xp.concatenate(
         [
-            sensors.gravity_in_body(xp, quat),
+            s.gravity,
             qvel[3:6],
             qvel[lay.wheel_qvel],
             leg,
             qvel[lay.leg_qvel],
-            xp.clip(pos_err, -1.0, 1.0)[None],
-            sensors.wrap_angle(xp, yaw - yaw_ref)[None],
+            xp.clip(s.odometry - pos_ref, -1.0, 1.0)[None],
+            sensors.wrap_angle(xp, s.yaw - yaw_ref)[None],
             cmd,
             last_action,
         ]
@@ -219,31 +223,30 @@ def action_to_ctrl(xp, spec: TaskSpec, action: Array) -> Array:
     return ctrl[np.argsort(order)]
 
 
-def fallen(xp, spec: TaskSpec, qpos: Array) -> Array:
+def fallen(xp, spec: TaskSpec, s: sensors.Reading) -> Array:
     """True once the body tips past the fall angle (or rolls over)."""
-    pitch, roll, _ = sensors.pitch_roll_yaw(xp, qpos[3:7])
     limit = xp.deg2rad(spec.cfg["fall_deg"])
-    return (xp.abs(pitch) > limit) | (xp.abs(roll) > limit)
+    return (xp.abs(s.pitch) > limit) | (xp.abs(s.roll) > limit)
 
 
-def reward_terms(xp, spec: TaskSpec, qpos, qvel, command, pos_ref, yaw_ref, action, last_action, fell):
+def reward_terms(
+    xp, spec: TaskSpec, s: sensors.Reading, qpos, qvel, command, pos_ref, yaw_ref, action, last_action, fell
+):
     """Named, unscaled reward terms; the reward is sum(scale[k] * term[k])."""
-    lay = spec.layout
-    pitch, roll, yaw = sensors.pitch_roll_yaw(xp, qpos[3:7])
-    speed = sensors.forward_speed(xp, qvel, lay, spec.wheel_radius)
-    pos_err = sensors.odometry(xp, qpos, lay, spec.wheel_radius) - pos_ref
-    yaw_err = sensors.wrap_angle(xp, yaw - yaw_ref)
-    leg = qpos[lay.leg_qpos]
+    pitch = s.pitch
+    pos_err = s.odometry - pos_ref
+    yaw_err = sensors.wrap_angle(xp, s.yaw - yaw_ref)
+    leg = qpos[spec.layout.leg_qpos]
     return {
         "alive": xp.ones_like(pitch),
-        "speed": xp.exp(-(((speed - command[0]) / 0.25) ** 2)),
+        "speed": xp.exp(-(((s.speed - command[0]) / 0.25) ** 2)),
         "yaw_rate": xp.exp(-(((qvel[5] - command[1]) / 0.25) ** 2)),
         "position": xp.exp(-((pos_err / 0.1) ** 2)),
         "heading": xp.exp(-((yaw_err / 0.2) ** 2)),
         "height": xp.exp(-(((leg.mean() - command[2]) / 0.02) ** 2)),
         "pitch": -(pitch**2),
         "pitch_rate": -(qvel[4] ** 2),
-        "roll": -(roll**2),
+        "roll": -(s.roll**2),
         "torque": -xp.mean(action[:2] ** 2),
         "action_rate": -xp.mean((action - last_action) ** 2),
         "fall": -xp.asarray(fell, dtype=pitch.dtype),
