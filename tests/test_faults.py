@@ -15,7 +15,7 @@ import torch
 import envs
 from envs.gym_env import TwoWheelGymEnv
 from envs.wrappers import wrap_for_training
-from train import cli, sb3_ppo
+from train import brax_ppo, cli, sb3_ppo
 from train.runs import RunDir, read_metrics
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -73,6 +73,34 @@ def test_nan_parameters_stop_the_run_and_keep_the_last_good_checkpoint(tmp_path,
     _, payload = RunDir.open(run).load_checkpoint()
     model = sb3_ppo.load_policy(payload)
     assert all(torch.isfinite(p).all() for p in model.policy.parameters())
+
+
+def test_nan_parameters_stop_a_brax_run_too(tmp_path, monkeypatch, capsys):
+    to_numpy, calls = brax_ppo.params_to_numpy, []
+
+    def poisoned(params):  # the second checkpoint's policy weights come out of the update as NaN
+        out = to_numpy(params)
+        calls.append(1)
+        if len(calls) == 2:
+            out["policy"] = jax.tree.map(lambda a: np.full_like(a, np.nan), out["policy"])
+        return out
+
+    monkeypatch.setattr(brax_ppo, "params_to_numpy", poisoned)
+    run = tmp_path / "run"
+    tiny = [
+        "train.num_timesteps=3072",
+        "train.num_envs=16",
+        "train.batch_size=16",
+        "train.num_minibatches=4",
+        "train.unroll_length=8",
+        "train.num_evals=3",
+        "train.episode_length=64",
+        "train.policy_hidden=[16,16]",
+        "train.value_hidden=[16,16]",
+    ]
+    code = cli.main(["train", str(ROOT / "configs/balance_quick.yaml"), *tiny, "--run-dir", str(run)])
+    assert code == 1 and "non-finite parameter values" in capsys.readouterr().out
+    assert len(RunDir.open(run).checkpoints()) == 1 and not (run / "policy.pt").exists()
 
 
 def test_kill9_at_any_moment_then_resume_continues(tmp_path):
