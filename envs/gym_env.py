@@ -9,8 +9,7 @@ import mujoco
 import numpy as np
 
 import envs
-from envs import randomize, task
-from envs.robot import load_model
+from envs import randomize, task, terrain
 
 _BLOWUP_WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQPOS,
@@ -26,10 +25,13 @@ class TwoWheelGymEnv(gymnasium.Env):
 
     def __init__(self, task_name: str = "balance", render_mode: str | None = None, **overrides):
         self.cfg = envs.resolve_config(task_name, overrides)
-        self.model = copy.deepcopy(load_model())  # private: randomization writes into it
+        # private: randomization writes into it
+        self.model = copy.deepcopy(terrain.model(self.cfg["bumps"], self.cfg["bump_height"]))
         self.data = mujoco.MjData(self.model)
         self.task_spec = task.TaskSpec.build(self.cfg, self.model)
         self._nominal = randomize.nominal(self.model)
+        self._g = float(np.linalg.norm(self.model.opt.gravity))
+        self.down = np.array([0.0, 0.0, -1.0])
         dt = self.cfg["ctrl_dt"]
         self._push_steps = round(self.cfg["push_interval_s"] / dt) if self.cfg["push_interval_s"] else 0
         self._cmd_steps = round(self.cfg["command_resample_s"] / dt)
@@ -52,18 +54,21 @@ class TwoWheelGymEnv(gymnasium.Env):
         command = options.get(
             "command", task.sample_command(np, self.task_spec, rng.uniform(size=task.COMMAND_UNIFORMS))
         )
-        fields = randomize.randomized(np, self.model, self._nominal, self.cfg, np.asarray(model_u))
+        model_u = np.asarray(model_u)
+        fields = randomize.randomized(np, self.model, self._nominal, self.cfg, model_u)
         for name, value in fields.items():
             getattr(self.model, name)[:] = value
+        self.down = np.asarray(randomize.down(np, self.cfg, model_u), np.float64)
+        self.model.opt.gravity[:] = self._g * self.down
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         qpos, qvel, leg, latency = task.reset_state(
-            np, self.task_spec, m.nq, m.nv, m.qpos0.copy(), np.asarray(start)
+            np, self.task_spec, m.nq, m.nv, m.qpos0.copy(), np.asarray(start), self.down
         )
         d.qpos[:], d.qvel[:] = qpos, qvel
         self.command = np.array(task.first_command(np, self.task_spec, np.asarray(command), leg), np.float64)
         self.pos_ref = 0.0
-        reading = task.read(np, self.task_spec, qpos, qvel)
+        reading = task.read(np, self.task_spec, qpos, qvel, self.down)
         self.yaw_ref = float(reading.yaw)
         self.last_action = np.zeros(len(task.ACTIONS))
         self.last_action[2:] = (leg - self.task_spec.leg_mid) / self.task_spec.leg_half
@@ -118,7 +123,7 @@ class TwoWheelGymEnv(gymnasium.Env):
         )
         # C MuJoCo resets the data itself when it meets NaN/Inf (and warns): count that as a blow-up too
         finite = self._blowups() == blowups and bool(np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all())
-        reading = task.read(np, self.task_spec, d.qpos, d.qvel)
+        reading = task.read(np, self.task_spec, d.qpos, d.qvel, self.down)
         fell = (not finite) or bool(task.fallen(np, self.task_spec, reading))
         terms = task.reward_terms(
             np,

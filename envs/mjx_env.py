@@ -10,11 +10,11 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import mujoco
+import numpy as np
 from brax.envs.base import Env, State
 from mujoco import mjx
 
-from envs import randomize, task
-from envs.robot import load_model
+from envs import randomize, task, terrain
 
 
 class TwoWheelEnv(Env):
@@ -22,7 +22,7 @@ class TwoWheelEnv(Env):
 
     def __init__(self, config: dict, model: mujoco.MjModel | None = None):
         self.cfg = config
-        self.mj_model = model if model is not None else load_model()
+        self.mj_model = model if model is not None else terrain.model(config["bumps"], config["bump_height"])
         self.spec = task.TaskSpec.build(config, self.mj_model)
         self.mjx_model = mjx.put_model(self.mj_model)
         self._data0 = mjx.make_data(self.mj_model)
@@ -30,7 +30,7 @@ class TwoWheelEnv(Env):
         dt = config["ctrl_dt"]
         self._push_steps = max(1, round(config["push_interval_s"] / dt)) if config["push_interval_s"] else 0
         self._cmd_steps = round(config["command_resample_s"] / dt)
-        self._body_mass = float(self.mj_model.body_mass[self.spec.layout.base_body])
+        self._g = float(np.linalg.norm(self.mj_model.opt.gravity))
 
     @property
     def observation_size(self) -> int:
@@ -63,11 +63,14 @@ class TwoWheelEnv(Env):
         """Reset to a chosen start (task.reset_state's uniforms), model draw and command (eval)."""
         rng, k_push, k_resample, k_noise = jax.random.split(rng, 4)
         m = self.mj_model
-        qpos, qvel, leg, latency = task.reset_state(jnp, self.spec, m.nq, m.nv, jnp.asarray(m.qpos0), start)
+        down = randomize.down(jnp, self.cfg, model_u)
+        qpos, qvel, leg, latency = task.reset_state(
+            jnp, self.spec, m.nq, m.nv, jnp.asarray(m.qpos0), start, down
+        )
         command = task.first_command(jnp, self.spec, command, leg)
         fields = randomize.randomized(jnp, m, self._nominal, self.cfg, model_u)
         data = self._data0.replace(qpos=qpos, qvel=qvel)
-        reading = task.read(jnp, self.spec, qpos, qvel)
+        reading = task.read(jnp, self.spec, qpos, qvel, down)
         # The legs start held where they are: that is the last action the policy sees.
         last_action = jnp.zeros(self.action_size).at[2:].set((leg - self.spec.leg_mid) / self.spec.leg_half)
         info = {
@@ -81,6 +84,7 @@ class TwoWheelEnv(Env):
             "push_countdown": self._countdown(k_push, self._push_steps),
             "command_countdown": self._countdown(k_resample, self._cmd_steps),
             "model": fields,
+            "down": down,  # unit gravity direction (tilted on a slope)
         }
         obs = self._observe(data, reading, info, k_noise)
         zero = jnp.float32(0.0)
@@ -107,6 +111,7 @@ class TwoWheelEnv(Env):
         info = dict(state.info)
         rng, k_push, k_dir, k_cmd, k_noise, k_next = jax.random.split(info["rng"], 6)
         model = self.mjx_model.replace(**info["model"])
+        model = model.replace(opt=model.opt.replace(gravity=self._g * info["down"]))
         ctrl = task.action_to_ctrl(jnp, self.spec, action)
 
         def substep(data, i):
@@ -138,7 +143,7 @@ class TwoWheelEnv(Env):
         finite = jnp.isfinite(data.qpos).all() & jnp.isfinite(data.qvel).all()
         # A blown-up env ends its episode; its state is replaced by the next reset.
         data = jax.tree.map(lambda new, old: jnp.where(finite, new, old), data, state.pipeline_state)
-        reading = task.read(jnp, self.spec, data.qpos, data.qvel)
+        reading = task.read(jnp, self.spec, data.qpos, data.qvel, info["down"])
         fell = task.fallen(jnp, self.spec, reading) | ~finite
         terms = task.reward_terms(
             jnp,

@@ -1,4 +1,9 @@
-"""Domain randomization: the model fields that differ per episode, drawn from uniform samples."""
+"""Per-episode model draws from uniform samples: the robot's parameters and the terrain.
+
+u[:ROBOT_UNIFORMS] randomize the robot (mass, COM, friction, motors, legs; off with
+cfg['randomize'] = False); u[ROBOT_UNIFORMS:] lay out the terrain (envs/terrain.py), which is part
+of the task and applies either way.
+"""
 
 from __future__ import annotations
 
@@ -7,16 +12,32 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from envs import terrain
 from envs.robot import Layout
 
 Array = Any
-FIELDS = ("body_mass", "body_inertia", "body_ipos", "pair_friction", "actuator_gainprm", "actuator_biasprm")
-UNIFORMS = 6  # mass, com x, com y, friction, motor strength, leg stiffness
+ROBOT_FIELDS = (
+    "body_mass",
+    "body_inertia",
+    "body_ipos",
+    "pair_friction",
+    "actuator_gainprm",
+    "actuator_biasprm",
+)
+TERRAIN_FIELDS = ("geom_pos", "geom_quat")  # the bumps; only where the model has some
+ROBOT_UNIFORMS = 6  # mass, com x, com y, friction, motor strength, leg stiffness
+UNIFORMS = ROBOT_UNIFORMS + terrain.UNIFORMS
 
 
 def nominal(model: mujoco.MjModel) -> dict[str, np.ndarray]:
     """The randomized fields' nominal values (copies)."""
-    return {f: np.array(getattr(model, f)) for f in FIELDS}
+    fields = ROBOT_FIELDS + (TERRAIN_FIELDS if len(terrain.bump_geoms(model)) else ())
+    return {f: np.array(getattr(model, f)) for f in fields}
+
+
+def down(xp, cfg: dict, u: Array) -> Array:
+    """[3] the episode's unit gravity direction (tilted on a slope)."""
+    return terrain.down(xp, cfg, u[ROBOT_UNIFORMS:])
 
 
 def _scale_rows(xp, arr, rows, cols, factor):
@@ -26,9 +47,16 @@ def _scale_rows(xp, arr, rows, cols, factor):
 
 
 def randomized(xp, model: mujoco.MjModel, fields: dict[str, Array], cfg: dict, u: Array) -> dict:
-    """Fields for one episode from `UNIFORMS` uniform samples; nominal values if not cfg['randomize']."""
-    if not cfg["randomize"]:
-        return dict(fields)
+    """Model fields for one episode from `UNIFORMS` uniform samples (robot nominal if not randomized)."""
+    out = dict(fields)
+    if "geom_pos" in fields:
+        out.update(terrain.bump_fields(xp, model, fields, cfg, u[ROBOT_UNIFORMS:]))
+    if cfg["randomize"]:
+        out.update(_robot(xp, model, fields, cfg, u))
+    return out
+
+
+def _robot(xp, model: mujoco.MjModel, fields: dict[str, Array], cfg: dict, u: Array) -> dict:
     lay = Layout.of(model)
     base = np.array([lay.base_body])
     mass = 1 + cfg["mass_scale"] * (2 * u[0] - 1)

@@ -14,7 +14,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from envs import sensors
+from envs import sensors, terrain
 from envs.robot import Layout, leg_range, params_at
 
 Array = Any
@@ -100,13 +100,16 @@ def _lerp(lo, hi, u):
     return lo + (hi - lo) * u
 
 
-def reset_state(xp, spec: TaskSpec, nq: int, nv: int, qpos0: Array, u: Array):
-    """(qpos, qvel, leg, latency) of a random start: tilted about the axle, rolling, turning."""
+def reset_state(xp, spec: TaskSpec, nq: int, nv: int, qpos0: Array, u: Array, down: Array):
+    """(qpos, qvel, leg, latency) of a random start: tilted about the axle, rolling, turning.
+
+    The tilt is against gravity (`down`, tilted on a slope); the wheels stand on the floor.
+    """
     c = spec.cfg
-    pitch = xp.deg2rad(c["init_pitch_deg"]) * (2 * u[0] - 1)
+    yaw = xp.pi * (2 * u[3] - 1)
+    pitch = xp.deg2rad(c["init_pitch_deg"]) * (2 * u[0] - 1) + terrain.upright_pitch(xp, down, yaw)
     pitch_rate = c["init_pitch_rate"] * (2 * u[1] - 1)
     speed = c["init_speed"] * (2 * u[2] - 1)
-    yaw = xp.pi * (2 * u[3] - 1)
     yaw_rate = c["init_yaw_rate"] * (2 * u[4] - 1)
     leg = _lerp(c["leg_range"][0], c["leg_range"][1], u[5])
     latency = xp.floor(u[6] * (c["latency_substeps_max"] + 1 - 1e-6))
@@ -185,9 +188,9 @@ def references(xp, spec: TaskSpec, pos_ref: Array, yaw_ref: Array, command: Arra
     return pos_ref + command[0] * dt, sensors.wrap_angle(xp, yaw_ref + command[1] * dt)
 
 
-def read(xp, spec: TaskSpec, qpos: Array, qvel: Array) -> sensors.Reading:
-    """The step's sensor reading, shared by observe, fallen and reward_terms."""
-    return sensors.read(xp, qpos, qvel, spec.layout, spec.wheel_radius)
+def read(xp, spec: TaskSpec, qpos: Array, qvel: Array, down: Array) -> sensors.Reading:
+    """The step's sensor reading (attitude against gravity `down`), shared by observe, fallen, reward."""
+    return sensors.read(xp, qpos, qvel, spec.layout, spec.wheel_radius, down)
 
 
 def observe(

@@ -209,7 +209,7 @@ class LQRModule(nn.Module):
     """
 
     # columns of the affine map `lin = obs @ P + bias`
-    _ERR, _GX, _LEG, _DLEG, _LAST = 0, 6, 7, 8, 10
+    _ERR, _GX, _LEG, _HEIGHT, _DIFF, _LAST, _GY, _GZ = 0, 6, 7, 8, 9, 10, 12, 13
 
     def __init__(self, policy: Any, fields: list[tuple[str, int]]) -> None:
         super().__init__()
@@ -228,7 +228,7 @@ class LQRModule(nn.Module):
         r, half = float(sched.wheel_radius), float(policy.leg_half)
         g, w, ws, lp = start["gravity"], start["gyro"], start["wheel_speed"], start["leg_pos"]
         c, la, pe, he = start["command"], start["last_action"], start["pos_error"], start["heading_error"]
-        p, bias = np.zeros((len(inv), 12)), np.zeros(12)
+        p, bias = np.zeros((len(inv), 14)), np.zeros(14)
         # error (without pitch) = (pos_error, 0, heading_error, speed - v_cmd, pitch_rate,
         # yaw_rate - yaw_cmd), speed = r * (mean(wheel_speed) + gyro_y)
         p[pe, 0] = inv[pe]
@@ -242,12 +242,15 @@ class LQRModule(nn.Module):
         p[g, self._GX] = inv[g]  # gravity x: pitch = asin(clip(., -1, 1))
         p[[lp, lp + 1], self._LEG] = 0.5 * half * inv[[lp, lp + 1]]  # leg extension [m]
         bias[self._LEG] = float(policy.leg_mid)
-        for j in range(2):  # leg actions: last + clip(height command - last, +-leg_rate)
-            p[c + 2, self._DLEG + j] = inv[c + 2]
-            p[la + 2 + j, self._DLEG + j] = -1.0  # LQRPolicy reads last_action from obs unscaled
+        # legs: last + clip(clip(height -+ delta / 2) - last, +-leg_rate), delta = last_R - last_L +
+        # level_gain * tan(roll), tan(roll) = g_y / min(g_z, -0.1) clipped to +-1 (LQRPolicy.act)
+        p[c + 2, self._HEIGHT] = inv[c + 2]
+        p[la + 3, self._DIFF], p[la + 2, self._DIFF] = 1.0, -1.0  # last_action is read unscaled
+        for j in range(2):
             p[la + 2 + j, self._LAST + j] = 1.0
-        rate = getattr(policy, "leg_rate", None)  # older LQRPolicy: legs = the height command
-        rate = float("inf") if rate is None else float(rate)
+        p[g + 1, self._GY] = inv[g + 1]
+        p[g + 2, self._GZ] = inv[g + 2]
+        rate = float(policy.leg_rate)
         # hat weights: w_k = clamp(min((leg - x_{k-1}) / (x_k - x_{k-1}), (x_{k+1} - leg) / (x_{k+1} - x_k)),
         # 0, 1), one-sided at the ends (leg is clamped to the grid first, as np.interp clamps)
         left = np.concatenate([[legs[0] - 1.0], legs[:-1]])
@@ -270,6 +273,9 @@ class LQRModule(nn.Module):
             self.register_buffer(f"{name}_lo", f32([lo]))
             self.register_buffer(f"{name}_hi", f32([hi]))
         self.register_buffer("zero", f32([0.0]))
+        self.register_buffer("level", f32([policy.level_gain]))
+        self.register_buffer("halves", f32([-0.5, 0.5]))
+        self.register_buffer("gz_max", f32([-0.1]))
         self.n = len(legs)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
@@ -282,7 +288,13 @@ class LQRModule(nn.Module):
         gain = torch.matmul(hat, self.gains)  # [..., 12] = K(leg)
         torque = torch.matmul(gain * torch.cat([error, error], -1), self.neg_sum)  # -K e / limit
         wheel = torch.clamp(torque, self.wheel_lo, self.wheel_hi)
-        legs = lin[..., 10:12] + torch.clamp(lin[..., 8:10], self.rate_lo, self.rate_hi)
+        tan_roll = torch.clamp(
+            lin[..., 12:13] / torch.minimum(lin[..., 13:14], self.gz_max), self.unit_lo, self.unit_hi
+        )
+        delta = lin[..., 9:10] + self.level * tan_roll
+        target = torch.clamp(lin[..., 8:9] + delta * self.halves, self.unit_lo, self.unit_hi)
+        last = lin[..., 10:12]
+        legs = last + torch.clamp(target - last, self.rate_lo, self.rate_hi)
         return torch.cat([wheel, legs], -1)
 
 

@@ -34,6 +34,7 @@ MAX_DEVIATION = {"x": 0.30, "pitch": 0.05, "yaw": 0.10, "v": 1.0, "pitch_rate": 
 MAX_TORQUE = 1.5  # N m, Bryson scale of each wheel torque
 LEG_SPEED = 0.25  # m/s, how fast the LQR's leg controller moves the legs to a new height
 TRACTION_MU = 0.7  # friction the LQR's torque cap assumes (the envs randomize 0.7..1.2)
+LEVEL_RATE = 0.05  # share of the roll error the leg levelling removes per step (~0.4 s; 0.1 tipped it)
 
 
 def weights() -> tuple[np.ndarray, np.ndarray]:
@@ -107,8 +108,12 @@ class LQRPolicy:
 
     It sees exactly what a learned policy sees (noise and latency included) and estimates the
     reduced state from it: pitch from the gravity direction, forward speed from wheel speeds plus
-    pitch rate, position and heading errors from the task's references. Legs follow the height
-    command. Written against an array namespace, so it runs in numpy (C MuJoCo) and jax (MJX).
+    pitch rate, position and heading errors from the task's references. Legs: their mean follows
+    the height command, their difference levels the body (the notes' kinematics: a leg difference
+    d_R - d_L rolls the body by atan((d_R - d_L) / track), so on a side slope of roll error phi the
+    legs need track * tan(phi) more difference; an integrator removes LEVEL_RATE of it per step,
+    slow enough that gravity-sensor noise moves the legs by ~2 mm). Written against an array
+    namespace, so it runs in numpy (C MuJoCo) and jax (MJX).
     """
 
     schedule: GainSchedule
@@ -117,6 +122,7 @@ class LQRPolicy:
     leg_half: float
     max_action: float  # wheel torque cap / motor limit: the traction limit (see build)
     leg_rate: float  # largest leg action change per control step (LEG_SPEED)
+    level_gain: float  # leg-difference action per unit tan(roll) per step: LEVEL_RATE * track / leg_half
 
     @classmethod
     def build(cls, model: mujoco.MjModel, ctrl_dt: float, traction_mu: float = TRACTION_MU) -> LQRPolicy:
@@ -141,6 +147,7 @@ class LQRPolicy:
             spec.leg_half,
             min(1.0, traction / sched.torque_limit),
             leg_rate,
+            LEVEL_RATE * spec.track_width / spec.leg_half,
         )
 
     def act(self, xp, obs):
@@ -173,8 +180,12 @@ class LQRPolicy:
         ).reshape(leg.shape + (2, 6))
         torque = -(gain @ error[..., None])[..., 0]
         wheels = xp.clip(torque / self.schedule.torque_limit, -self.max_action, self.max_action)
-        # Legs follow the height command at a bounded rate (a step would jolt the body off the floor).
+        # Legs: mean at the height command, difference levelling the roll against gravity, both at
+        # a bounded rate (a step would jolt the body off the floor). tan(roll) = g_y / g_z.
         last_legs = obs[..., s["last_action"]][..., 2:]
-        target = xp.stack([cmd[..., 2], cmd[..., 2]], axis=-1)
+        grav = raw[..., s["gravity"]]
+        tan_roll = xp.clip(grav[..., 1] / xp.minimum(grav[..., 2], -0.1), -1.0, 1.0)
+        delta = last_legs[..., 1] - last_legs[..., 0] + self.level_gain * tan_roll
+        target = xp.clip(xp.stack([cmd[..., 2] - 0.5 * delta, cmd[..., 2] + 0.5 * delta], axis=-1), -1.0, 1.0)
         legs = last_legs + xp.clip(target - last_legs, -self.leg_rate, self.leg_rate)
         return xp.concatenate([wheels, legs], axis=-1)

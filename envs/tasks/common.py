@@ -39,6 +39,11 @@ def base_config() -> dict:
         "friction": [0.7, 1.2],  # wheel-floor sliding friction (the eval suite goes to 0.3)
         "motor_strength": [0.85, 1.1],  # wheel torque per command
         "leg_stiffness": [0.8, 1.2],  # leg servo kp and kv scale
+        # Terrain (envs/terrain.py): slopes as tilted gravity, a washboard of capsule bumps.
+        "slope_deg": 0.0,  # ground slope U(0, s) towards a random heading [deg]; 0: flat
+        "bumps": 0,  # capsules across the floor; 0: none
+        "bump_height": 0.03,  # the most of a bump that shows, U(0, h) per episode [m]
+        "bump_spacing": 1.5,  # between neighbouring bumps [m]
         "reward_scales": {
             "alive": 1.0,
             "speed": 0.0,
@@ -85,6 +90,12 @@ def config_problem(cfg: dict, timestep: float, leg_limits: tuple[float, float]) 
         return "latency_substeps_max", f"{cfg['latency_substeps_max']} is more than one control period"
     if not 0 <= cfg["command_still_prob"] <= 1:
         return "command_still_prob", f"must be a probability in [0, 1], got {cfg['command_still_prob']}"
+    if not 0 <= cfg["slope_deg"] <= 25:
+        return "slope_deg", f"must be in [0, 25] (the legs level up to ~22 deg), got {cfg['slope_deg']}"
+    if not 0 <= cfg["bumps"] <= 16:
+        return "bumps", f"must be in [0, 16] (each adds two contact pairs), got {cfg['bumps']}"
+    if not 0 < cfg["bump_height"] <= 0.06 or not cfg["bump_spacing"] > 0:
+        return "bump_height", "must be in (0, 0.06] m (the wheel radius is 0.08 m), bump_spacing > 0"
     if not 0 <= cfg["mass_scale"] < 1:
         return "mass_scale", f"must be in [0, 1) (mass x U(1 - s, 1 + s)), got {cfg['mass_scale']}"
     lo, hi = cfg["leg_range"] if len(cfg["leg_range"]) == 2 else (None, None)

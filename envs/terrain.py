@@ -1,0 +1,87 @@
+"""Terrain: slopes as tilted gravity, bumps as capsules across the floor, drawn per episode.
+
+A uniform slope of angle a is the flat floor under gravity tilted by a: the physics is exact for
+an incline of any size, costs nothing (one model field per env) and needs no geometry MJX might not
+collide. Driving along the tilt is a ramp (up or down), across it a side slope. Bumps are `bumps`
+parallel capsules lying on the floor (sphere-capsule is an MJX pair, NOTES.md), half-buried so
+`h` of each shows: a washboard whose heading, phase and height are drawn per episode, so a robot
+driving any way meets them at some angle. Only the wheels collide with them (explicit pairs).
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from envs.robot import MJCF_PATH, WHEEL_JOINTS, load_model
+
+Array = Any
+UNIFORMS = 5  # slope angle, slope direction, bump heading, bump phase, bump height
+BUMP_LENGTH = 6.0  # m: longer than any episode's path across them
+HIDDEN_Z = -1.0  # a bump of (near) zero height sits here, clear of the wheels
+
+
+@functools.cache
+def model(bumps: int, bump_radius: float) -> mujoco.MjModel:
+    """The robot's MJCF plus `bumps` capsules of radius `bump_radius` (cached; copy before editing)."""
+    if bumps == 0:
+        return load_model()
+    spec = mujoco.MjSpec.from_file(str(MJCF_PATH))
+    for i in range(bumps):
+        spec.worldbody.add_geom(
+            name=f"bump{i}",
+            type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+            size=[bump_radius, BUMP_LENGTH / 2, 0],
+            pos=[0, 0, HIDDEN_Z],
+            rgba=[0.55, 0.45, 0.3, 1],
+            contype=0,
+            conaffinity=0,
+        )
+        for wheel in WHEEL_JOINTS:  # the wheel geoms share their joints' names
+            spec.add_pair(name=f"{wheel}_bump{i}", geomname1=wheel, geomname2=f"bump{i}", condim=3)
+    return spec.compile()
+
+
+def bump_geoms(m: mujoco.MjModel) -> np.ndarray:
+    """Geom ids of the bumps in `m` (empty on flat ground)."""
+    ids = [m.geom(i).id for i in range(m.ngeom) if m.geom(i).name.startswith("bump")]
+    return np.array(ids, dtype=int)
+
+
+def down(xp, cfg: dict, u: Array) -> Array:
+    """[3] unit gravity direction: tilted by U(0, slope_deg) towards a uniform random heading."""
+    tilt = xp.deg2rad(cfg["slope_deg"]) * u[0]
+    heading = 2 * xp.pi * u[1]
+    return xp.stack([xp.sin(tilt) * xp.cos(heading), xp.sin(tilt) * xp.sin(heading), -xp.cos(tilt)])
+
+
+def bump_fields(xp, m: mujoco.MjModel, nominal: dict[str, Array], cfg: dict, u: Array) -> dict:
+    """geom_pos and geom_quat with the bumps laid out for one episode (u: this module's uniforms)."""
+    ids = bump_geoms(m)
+    n = len(ids)
+    heading = 2 * xp.pi * u[2]  # the direction the bumps follow each other in
+    along = xp.stack([xp.cos(heading), xp.sin(heading)])
+    offsets = (np.arange(n) - (n - 1) / 2 + u[3] - 0.5) * cfg["bump_spacing"]  # the start sits among them
+    height = cfg["bump_height"] * u[4]
+    z = xp.where(height > 1e-3, height - cfg["bump_height"], HIDDEN_Z)
+    pos = xp.concatenate([offsets[:, None] * along[None, :], xp.broadcast_to(z, (n, 1))], axis=1)
+    # capsule axis (local z) laid flat, across `along`: yaw(heading) * rotx(-90 deg)
+    c, w, s = np.sqrt(0.5), xp.cos(heading / 2), xp.sin(heading / 2)
+    quat = c * xp.stack([w, -w, -s, s])
+    if hasattr(nominal["geom_pos"], "at"):
+        return {
+            "geom_pos": nominal["geom_pos"].at[ids].set(pos),
+            "geom_quat": nominal["geom_quat"].at[ids].set(xp.broadcast_to(quat, (n, 4))),
+        }
+    geom_pos, geom_quat = np.array(nominal["geom_pos"]), np.array(nominal["geom_quat"])
+    geom_pos[ids], geom_quat[ids] = pos, quat
+    return {"geom_pos": geom_pos, "geom_quat": geom_quat}
+
+
+def upright_pitch(xp, down_world: Array, yaw: Array) -> Array:
+    """Pitch about the heading's axle that puts the body upright against `down_world` (0 on flat)."""
+    up_forward = -(down_world[0] * xp.cos(yaw) + down_world[1] * xp.sin(yaw))
+    return xp.arctan2(up_forward, -down_world[2])
