@@ -142,7 +142,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("eval", help="run controllers on the same scenarios; writes a side-by-side report")
     p.add_argument("controllers", nargs="+", metavar="CONTROLLER", help="run directory, policy.pt, or lqr")
-    p.add_argument("--suite", choices=("balance", "drive", "all"), default="balance")
+    p.add_argument("--suite", choices=("balance", "drive", "terrain", "all"), default="balance")
     p.add_argument("--sim", choices=("mjx", "mujoco"), default="mjx")
     p.add_argument("--episodes", type=int, default=8, help="episodes per swept value (default 8)")
     p.add_argument("--out", help="report directory (default: reports/eval-<time>)")

@@ -31,7 +31,7 @@ import yaml
 
 TASKS = ("balance", "drive")
 ALGOS = ("brax_ppo", "sb3_ppo")
-SUITES = ("balance", "drive", "all")
+SUITES = ("balance", "drive", "terrain", "all")
 LENGTH_KEYS = ("train.num_timesteps", "train.total_timesteps")  # the keys --resume may change
 
 

@@ -18,7 +18,7 @@ from collections.abc import Callable
 import numpy as np
 
 import envs
-from envs import sensors, task
+from envs import randomize, sensors, task
 
 Controller = Callable[[np.ndarray], np.ndarray]  # obs [B, OBS_SIZE] -> action [B, 4]
 
@@ -40,8 +40,13 @@ SUITE_ENV = {
     "init_yaw_rate": 0.0,
     "command_speed": 1.0,
     "command_yaw_rate": 1.5,
+    "slope_deg": 15.0,  # terrain scenarios pick their slope and bumps; the others keep them off
+    "bumps": 4,
+    "bump_height": 0.04,
+    "bump_spacing": 1.5,
 }
-NEUTRAL = np.array([0.5, 0.5, 0.5, (1.0 - 0.3) / 0.9, 0.5, 0.5])  # nominal mass, COM, friction 1.0
+# nominal mass, COM, friction 1.0; flat (slope 0) and no bumps (height 0)
+NEUTRAL = np.array([0.5, 0.5, 0.5, (1.0 - 0.3) / 0.9, 0.5, 0.5, 0.0, 0.0, 0.0, 0.5, 0.0])
 SETTLE_DEG = 2.0  # settled once |pitch| stays below this
 
 
@@ -58,7 +63,7 @@ class Episode:
 @dataclasses.dataclass
 class Scenario:
     name: str
-    kind: str  # tilt | push | tracking | robustness | standing
+    kind: str  # tilt | push | tracking | robustness | standing | terrain
     episodes: list[Episode]
 
 
@@ -137,6 +142,38 @@ def suite(name: str, episodes: int, seed: int = 0) -> list[Scenario]:
         out.append(Scenario("standing_30s", "standing", eps(0.0, episodes, commands=hold(30))))
     if name in ("drive", "all"):
         out += _tracking(episodes, rng, leg, neutral)
+    if name in ("terrain", "all"):
+        out += _terrain(episodes, rng, leg, neutral)
+    return out
+
+
+def _terrain(episodes: int, rng, leg: float, neutral: np.ndarray) -> list[Scenario]:
+    """Side slope, ramp up and down, a washboard of bumps: driving forward at `speed` over 8 s.
+
+    Slopes and bumps are laid out relative to each episode's random heading (start uniform 3).
+    """
+    t = np.arange(round(8 / 0.02)) * 0.02
+    out = []
+    for name, speed, slope, downhill, bump in [
+        ("side_slope_10deg", 0.3, 10.0, 0.5, 0.0),  # downhill to the left of the heading
+        ("side_slope_15deg", 0.3, 15.0, -0.5, 0.0),  # ... to the right
+        ("ramp_up_10deg", 0.3, 10.0, 1.0, 0.0),
+        ("ramp_down_10deg", 0.3, 10.0, 0.0, 0.0),
+        ("bumps_2cm", 0.5, 0.0, 0.0, 0.02),
+        ("bumps_4cm", 0.5, 0.0, 0.0, 0.04),
+    ]:
+        cmd = np.stack([np.clip(t - 0.5, 0, 1) * speed, 0 * t, leg + 0 * t], 1)  # speed ramps up in 1 s
+        eps = []
+        for _ in range(episodes):
+            start = _start(0.0, 0.0, leg, rng.uniform())
+            heading = np.pi * (2 * start[3] - 1)  # task.reset_state's yaw
+            model_u = neutral.copy()
+            model_u[6] = slope / SUITE_ENV["slope_deg"]
+            model_u[7] = ((heading + np.pi * downhill) / (2 * np.pi)) % 1.0
+            model_u[8] = (heading / (2 * np.pi)) % 1.0  # the bumps follow each other along the heading
+            model_u[10] = bump / SUITE_ENV["bump_height"]
+            eps.append(Episode(slope or bump * 100, start, model_u, cmd))
+        out.append(Scenario(f"terrain_{name}", "terrain", eps))
     return out
 
 
@@ -267,14 +304,16 @@ def run_suite(scenarios: list[Scenario], controller: Controller, sim: str, seed:
         axis=1,
     )  # [T, B, 3]
     fallen = np.zeros((steps, len(eps)), bool)
-    trace = {k: [] for k in ("pitch", "speed", "yaw_rate", "pos_err", "leg", "torque")}
+    down = np.stack([randomize.down(np, env_cfg, e.model_u) for e in eps])  # [B, 3]
+    trace = {k: [] for k in ("pitch", "roll", "speed", "yaw_rate", "pos_err", "leg", "torque")}
     for t in range(steps):
         kick = np.array([e.push if e.push_step == t else (0.0, 0.0) for e in eps])
         action = np.asarray(controller(batch.obs()), dtype=np.float64)
         qpos, qvel, pos_ref, done = batch.step(action, commands[t], kick)
         fallen[t] = (done > 0) | (fallen[t - 1] if t else False)
-        pitch, _, _ = sensors.pitch_roll_yaw(np, qpos[:, 3:7])
+        pitch, roll, _ = sensors.pitch_roll_yaw(np, qpos[:, 3:7], down.T)
         trace["pitch"].append(np.where(fallen[t], np.nan, pitch))
+        trace["roll"].append(np.where(fallen[t], np.nan, roll))
         trace["speed"].append(sensors.forward_speed(np, qvel, spec.layout, spec.wheel_radius))
         trace["yaw_rate"].append(qvel[:, 5])
         trace["pos_err"].append(sensors.odometry(np, qpos, spec.layout, spec.wheel_radius) - pos_ref)
@@ -323,6 +362,10 @@ def metrics(scenario: Scenario, tr: dict) -> dict:
         out["settling_time_s"] = float(last.mean() * dt)
     if scenario.kind == "standing" and ok.any():
         out["drift_m"] = float(np.abs(tr["pos_err"][-1, ok]).mean())
+    if scenario.kind == "terrain" and ok.any():
+        cmd = tr["commands"][:, ok]
+        out["roll_rmse_deg"] = float(np.rad2deg(np.sqrt(np.mean(tr["roll"][:, ok] ** 2))))
+        out["speed_rmse_m_s"] = float(np.sqrt(np.mean((tr["speed"][:, ok] - cmd[..., 0]) ** 2)))
     if scenario.kind == "tracking" and ok.any():
         cmd = tr["commands"][:, ok]
         err_v = tr["speed"][:, ok] - cmd[..., 0]

@@ -17,6 +17,7 @@ ROWS = (
     ("speed_rmse_m_s", "speed RMSE [m/s]", "{:.3f}"),
     ("yaw_rate_rmse_rad_s", "yaw-rate RMSE [rad/s]", "{:.3f}"),
     ("height_rmse_m", "height RMSE [m]", "{:.4f}"),
+    ("roll_rmse_deg", "roll RMSE [deg] (against gravity)", "{:.2f}"),
     ("speed_overshoot", "speed overshoot", "{:.0%}"),
     ("control_effort", "effort ∫τ² [N²m²s]", "{:.1f}"),
     ("peak_torque", "peak torque [N m]", "{:.2f}"),
@@ -56,7 +57,7 @@ def write(out: Path, results: dict, meta: dict) -> None:
 
 
 def plots(out: Path, results: dict, traces: dict) -> None:
-    """Success against tilt and push, and tracking traces, one line per controller."""
+    """Success against tilt and push, tracking and terrain (roll) traces, one line per controller."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -105,6 +106,22 @@ def plots(out: Path, results: dict, traces: dict) -> None:
         axes[0, 0].legend()
         fig.tight_layout()
         fig.savefig(out / "tracking.png", dpi=110)
+        plt.close(fig)
+    terrain = [sc for sc in next(iter(traces.values())) if sc.startswith("terrain_")]
+    if terrain:
+        fig, axes = plt.subplots(len(terrain), 1, figsize=(8, 2.0 * len(terrain)), squeeze=False)
+        for ax, sc in zip(axes[:, 0], terrain):
+            first = traces[names[0]][sc]
+            t = np.arange(first["roll"].shape[0]) * first["dt"]
+            for n in names:
+                ax.plot(t, np.rad2deg(traces[n][sc]["roll"][:, 0]), label=n)
+            ax.set_title(sc)
+            ax.set_ylabel("roll [deg]")
+            ax.grid(alpha=0.3)
+        axes[-1, 0].set_xlabel("time [s]")
+        axes[0, 0].legend()
+        fig.tight_layout()
+        fig.savefig(out / "terrain.png", dpi=110)
         plt.close(fig)
 
 
