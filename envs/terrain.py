@@ -36,6 +36,9 @@ def model(bumps: int, bump_radius: float) -> mujoco.MjModel:
             type=mujoco.mjtGeom.mjGEOM_CAPSULE,
             size=[bump_radius, BUMP_LENGTH / 2, 0],
             pos=[0, 0, HIDDEN_Z],
+            # Not the world frame's orientation: C MuJoCo would then mark the geom "same frame as
+            # its body" and ignore the per-episode geom_quat (MJX does not), so the sims would differ.
+            quat=[np.sqrt(0.5), -np.sqrt(0.5), 0, 0],
             rgba=[0.55, 0.45, 0.3, 1],
             contype=0,
             conaffinity=0,

@@ -78,7 +78,7 @@ BAD_FILES = [
         SB3 + "train: {n_steps: 512, n_envs: 8, batch_size: 1000}",
         ["train.n_steps", "must be a multiple of batch_size (1000)"],
     ),
-    (BRAX + "eval: {suite: everything}", ["eval.suite", "one of balance, drive, all"]),
+    (BRAX + "eval: {suite: everything}", ["eval.suite", "one of balance, drive, terrain, all"]),
     (BRAX + "eval: {episodes: 0}", ["eval.episodes", "positive int"]),
     (BRAX + "checkpoint_every: 0", ["checkpoint_every", "positive int"]),
     (BRAX + "seed: -1", ["seed", "non-negative int"]),
