@@ -52,7 +52,8 @@ def test_lqr_levels_the_body_on_a_side_slope_with_its_legs(lqr, downhill):
     u = terrain_u(1.0, downhill, 0.0)  # 10 deg across the heading
     stiff = dataclasses.replace(lqr, level_gain=0.0)  # the same LQR with its legs held level
     assert abs(roll_after(stiff, u)) > 8.0
-    assert abs(roll_after(lqr, u)) < 1.0
+    band = np.rad2deg(np.arctan(lqr.level_deadband))  # it levels to the edge of its deadband
+    assert abs(roll_after(lqr, u)) < band + 0.5
 
 
 def test_an_upright_start_on_a_ramp_reads_upright():

@@ -243,7 +243,8 @@ class LQRModule(nn.Module):
         p[[lp, lp + 1], self._LEG] = 0.5 * half * inv[[lp, lp + 1]]  # leg extension [m]
         bias[self._LEG] = float(policy.leg_mid)
         # legs: last + clip(clip(height -+ delta / 2) - last, +-leg_rate), delta = last_R - last_L +
-        # level_gain * tan(roll), tan(roll) = g_y / min(g_z, -0.1) clipped to +-1 (LQRPolicy.act)
+        # level_gain * (tan(roll) outside the deadband), tan(roll) = g_y / min(g_z, -0.1) clipped to
+        # +-1 (LQRPolicy.act)
         p[c + 2, self._HEIGHT] = inv[c + 2]
         p[la + 3, self._DIFF], p[la + 2, self._DIFF] = 1.0, -1.0  # last_action is read unscaled
         for j in range(2):
@@ -274,6 +275,8 @@ class LQRModule(nn.Module):
             self.register_buffer(f"{name}_hi", f32([hi]))
         self.register_buffer("zero", f32([0.0]))
         self.register_buffer("level", f32([policy.level_gain]))
+        self.register_buffer("band_lo", f32([-policy.level_deadband]))
+        self.register_buffer("band_hi", f32([policy.level_deadband]))
         self.register_buffer("halves", f32([-0.5, 0.5]))
         self.register_buffer("gz_max", f32([-0.1]))
         self.n = len(legs)
@@ -291,6 +294,7 @@ class LQRModule(nn.Module):
         tan_roll = torch.clamp(
             lin[..., 12:13] / torch.minimum(lin[..., 13:14], self.gz_max), self.unit_lo, self.unit_hi
         )
+        tan_roll = tan_roll - torch.clamp(tan_roll, self.band_lo, self.band_hi)
         delta = lin[..., 9:10] + self.level * tan_roll
         target = torch.clamp(lin[..., 8:9] + delta * self.halves, self.unit_lo, self.unit_hi)
         last = lin[..., 10:12]

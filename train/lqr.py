@@ -35,6 +35,7 @@ MAX_TORQUE = 1.5  # N m, Bryson scale of each wheel torque
 LEG_SPEED = 0.25  # m/s, how fast the LQR's leg controller moves the legs to a new height
 TRACTION_MU = 0.7  # friction the LQR's torque cap assumes (the envs randomize 0.7..1.2)
 LEVEL_RATE = 0.05  # share of the roll error the leg levelling removes per step (~0.4 s; 0.1 tipped it)
+LEVEL_DEADBAND_DEG = 3.0  # roll the levelling leaves alone: flat-ground noise (~1 deg) and push transients
 
 
 def weights() -> tuple[np.ndarray, np.ndarray]:
@@ -111,9 +112,10 @@ class LQRPolicy:
     pitch rate, position and heading errors from the task's references. Legs: their mean follows
     the height command, their difference levels the body (the notes' kinematics: a leg difference
     d_R - d_L rolls the body by atan((d_R - d_L) / track), so on a side slope of roll error phi the
-    legs need track * tan(phi) more difference; an integrator removes LEVEL_RATE of it per step,
-    slow enough that gravity-sensor noise moves the legs by ~2 mm). Written against an array
-    namespace, so it runs in numpy (C MuJoCo) and jax (MJX).
+    legs need track * tan(phi) more difference; an integrator removes LEVEL_RATE of it per step
+    outside a LEVEL_DEADBAND_DEG band, so on flat ground sensor noise and push transients leave
+    the legs alone: measured, levelling without the band lost pushes the fixed-leg LQR survived).
+    Written against an array namespace, so it runs in numpy (C MuJoCo) and jax (MJX).
     """
 
     schedule: GainSchedule
@@ -123,6 +125,7 @@ class LQRPolicy:
     max_action: float  # wheel torque cap / motor limit: the traction limit (see build)
     leg_rate: float  # largest leg action change per control step (LEG_SPEED)
     level_gain: float  # leg-difference action per unit tan(roll) per step: LEVEL_RATE * track / leg_half
+    level_deadband: float  # |tan(roll)| the levelling ignores (LEVEL_DEADBAND_DEG)
 
     @classmethod
     def build(cls, model: mujoco.MjModel, ctrl_dt: float, traction_mu: float = TRACTION_MU) -> LQRPolicy:
@@ -148,6 +151,7 @@ class LQRPolicy:
             min(1.0, traction / sched.torque_limit),
             leg_rate,
             LEVEL_RATE * spec.track_width / spec.leg_half,
+            float(np.tan(np.deg2rad(LEVEL_DEADBAND_DEG))),
         )
 
     def act(self, xp, obs):
@@ -185,6 +189,7 @@ class LQRPolicy:
         last_legs = obs[..., s["last_action"]][..., 2:]
         grav = raw[..., s["gravity"]]
         tan_roll = xp.clip(grav[..., 1] / xp.minimum(grav[..., 2], -0.1), -1.0, 1.0)
+        tan_roll = tan_roll - xp.clip(tan_roll, -self.level_deadband, self.level_deadband)
         delta = last_legs[..., 1] - last_legs[..., 0] + self.level_gain * tan_roll
         target = xp.clip(xp.stack([cmd[..., 2] - 0.5 * delta, cmd[..., 2] + 0.5 * delta], axis=-1), -1.0, 1.0)
         legs = last_legs + xp.clip(target - last_legs, -self.leg_rate, self.leg_rate)
