@@ -10,6 +10,7 @@ import pytest
 from train import config as C
 from train.config import SB3PPO, BraxPPO, Config, ConfigError, load_config, save_config
 
+REAL = {"_env_defaults": C._env_defaults, "_env_problem": C._env_problem}
 CONFIGS = sorted((Path(__file__).parent.parent / "configs").glob("*.yaml"))
 FAKE_ENV = {
     "ctrl_dt": 0.02,
@@ -29,6 +30,14 @@ def fake_env_defaults(monkeypatch):
     """The env's defaults as the env contract describes them (no envs import needed)."""
     fresh = {**FAKE_ENV, "obs_noise": dict(FAKE_ENV["obs_noise"])}
     monkeypatch.setattr(C, "_env_defaults", lambda task: fresh)
+    monkeypatch.setattr(C, "_env_problem", lambda env: None)  # the fake contract has no ranges
+
+
+@pytest.fixture
+def real_env(monkeypatch):
+    """The real envs' defaults and range checks (the shipped configs use real env keys)."""
+    for name, fn in REAL.items():
+        monkeypatch.setattr(C, name, fn)
 
 
 @pytest.fixture
@@ -218,17 +227,26 @@ def test_round_trip(write, tmp_path):
     sb3 = load_config(write(SB3))
     save_config(sb3, tmp_path / "sb3.yaml")
     assert load_config(tmp_path / "sb3.yaml") == sb3
-    assert list(cfg.to_dict()) == ["task", "algo", "seed", "env", "train", "eval", "checkpoint_every"]
+    assert list(cfg.to_dict()) == [
+        "task",
+        "algo",
+        "seed",
+        "env",
+        "train",
+        "eval",
+        "checkpoint_every",
+        "keep_checkpoints",
+    ]
     assert not list((tmp_path / "out").glob(".*"))  # no temp file left behind
 
 
 @pytest.mark.parametrize("path", CONFIGS, ids=[p.name for p in CONFIGS])
-def test_shipped_configs_load(path):
+def test_shipped_configs_load(path, real_env):
     cfg = load_config(path)
     assert cfg.task in C.TASKS and cfg.algo in C.ALGOS
 
 
-def test_shipped_configs_expected():
+def test_shipped_configs_expected(real_env):
     names = {p.stem for p in CONFIGS}
     assert {"balance", "drive", "balance_sb3", "drive_sb3", "balance_quick"} <= names
     quick = load_config(CONFIGS[0].parent / "balance_quick.yaml").train

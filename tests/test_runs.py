@@ -25,6 +25,7 @@ META = {"obs_size": 4, "obs_layout": [["gravity", 3], ["gyro", 1]], "action_size
 @pytest.fixture(autouse=True)
 def fake_env_defaults(monkeypatch):
     monkeypatch.setattr(C, "_env_defaults", lambda task: {"push_interval_s": 3.0, "friction": [0.5, 1.2]})
+    monkeypatch.setattr(C, "_env_problem", lambda env: None)  # a fake env has no ranges to check
 
 
 @pytest.fixture

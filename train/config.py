@@ -174,6 +174,13 @@ def _env_defaults(task: str) -> dict:
     return envs.default_config(task)
 
 
+def _env_problem(env: dict) -> tuple[str, str] | None:
+    """The env's own range and consistency check of a resolved env config (envs.config_problem)."""
+    import envs
+
+    return envs.config_problem(env)
+
+
 # --- reading -------------------------------------------------------------------------------------
 
 
@@ -423,9 +430,7 @@ def _resolve_env(task: str, raw: Any, ctx: _Context) -> dict:
     if not isinstance(defaults, dict):
         raise TypeError(f"envs.default_config({task!r}) returned {type(defaults).__name__}, not a dict")
     env = _merge_like(defaults, {} if raw is None else raw, ("env",), ctx)
-    import envs
-
-    problem = envs.config_problem(env)
+    problem = _env_problem(env)
     if problem is not None:
         ctx.fail(("env", *problem[0].split(".")), problem[1])
     return env
