@@ -41,20 +41,16 @@ def _rotation_entries(xp, quat: Array) -> tuple[Array, ...]:
 
 
 def _down_in_body(r: tuple[Array, ...], down: Array) -> tuple[Array, Array, Array]:
-    return tuple(r[j] * down[0] + r[3 + j] * down[1] + r[6 + j] * down[2] for j in range(3))
-
-
-def gravity_in_body(xp, quat: Array, down: Array = (0.0, 0.0, -1.0)) -> tuple[Array, Array, Array]:
     """Unit gravity direction in the base frame, R^T down; `down` = world gravity direction.
 
     `down` is (0, 0, -1) on flat ground and tilted on a slope (the envs tilt gravity instead of
     the floor, see envs/terrain.py), so attitude is always measured against true vertical.
     """
-    return _down_in_body(_rotation_entries(xp, quat), down)
+    return tuple(r[j] * down[0] + r[3 + j] * down[1] + r[6 + j] * down[2] for j in range(3))
 
 
 def _attitude(xp, g: tuple[Array, Array, Array]) -> tuple[Array, Array]:
-    """Pitch (top forward > 0) and roll (left side up > 0) against gravity, from gravity_in_body."""
+    """Pitch (top forward > 0) and roll (left side up > 0) against gravity, from _down_in_body."""
     return xp.arcsin(xp.clip(g[0], -1.0, 1.0)), xp.arctan2(-g[1], -g[2])
 
 

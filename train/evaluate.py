@@ -18,7 +18,7 @@ from collections.abc import Callable
 import numpy as np
 
 import envs
-from envs import randomize, sensors, task
+from envs import randomize, task
 
 Controller = Callable[[np.ndarray], np.ndarray]  # obs [B, OBS_SIZE] -> action [B, 4]
 
@@ -311,12 +311,12 @@ def run_suite(scenarios: list[Scenario], controller: Controller, sim: str, seed:
         action = np.asarray(controller(batch.obs()), dtype=np.float64)
         qpos, qvel, pos_ref, done = batch.step(action, commands[t], kick)
         fallen[t] = (done > 0) | (fallen[t - 1] if t else False)
-        pitch, roll, _ = sensors.pitch_roll_yaw(np, qpos[:, 3:7], down.T)
-        trace["pitch"].append(np.where(fallen[t], np.nan, pitch))
-        trace["roll"].append(np.where(fallen[t], np.nan, roll))
-        trace["speed"].append(sensors.forward_speed(np, qvel, spec.layout, spec.wheel_radius))
+        reading = task.read(np, spec, qpos, qvel, down.T)  # one pass over the quaternions, as the envs
+        trace["pitch"].append(np.where(fallen[t], np.nan, reading.pitch))
+        trace["roll"].append(np.where(fallen[t], np.nan, reading.roll))
+        trace["speed"].append(reading.speed)
         trace["yaw_rate"].append(qvel[:, 5])
-        trace["pos_err"].append(sensors.odometry(np, qpos, spec.layout, spec.wheel_radius) - pos_ref)
+        trace["pos_err"].append(reading.odometry - pos_ref)
         trace["leg"].append(qpos[:, spec.layout.leg_qpos].mean(axis=1))
         trace["torque"].append(np.clip(action[:, :2], -1, 1) * spec.torque_limit)
     full = {k: np.stack(v) for k, v in trace.items()}
