@@ -85,44 +85,48 @@ def plots(out: Path, results: dict, traces: dict) -> None:
         fig.tight_layout()
         fig.savefig(out / "success.png", dpi=110)
         plt.close(fig)
-    tracking = [sc for sc in next(iter(traces.values())) if sc.startswith("track_")]
-    if tracking:
-        fig, axes = plt.subplots(len(tracking), 1, figsize=(8, 2.4 * len(tracking)), squeeze=False)
-        for ax, sc in zip(axes[:, 0], tracking):
-            first = traces[names[0]][sc]
-            t = np.arange(first["speed"].shape[0]) * first["dt"]
-            col, key, ylabel = (
-                (1, "yaw_rate", "yaw rate [rad/s]")
-                if "yaw" in sc
-                else ((2, "leg", "leg [m]") if "height" in sc else (0, "speed", "speed [m/s]"))
-            )
-            ax.plot(t, first["commands"][:, 0, col], "k--", label="command")
-            for n in names:
-                ax.plot(t, traces[n][sc][key][:, 0], label=n)
-            ax.set_title(sc)
-            ax.set_ylabel(ylabel)
-            ax.grid(alpha=0.3)
-        axes[-1, 0].set_xlabel("time [s]")
-        axes[0, 0].legend()
-        fig.tight_layout()
-        fig.savefig(out / "tracking.png", dpi=110)
-        plt.close(fig)
-    terrain = [sc for sc in next(iter(traces.values())) if sc.startswith("terrain_")]
-    if terrain:
-        fig, axes = plt.subplots(len(terrain), 1, figsize=(8, 2.0 * len(terrain)), squeeze=False)
-        for ax, sc in zip(axes[:, 0], terrain):
-            first = traces[names[0]][sc]
-            t = np.arange(first["roll"].shape[0]) * first["dt"]
-            for n in names:
-                ax.plot(t, np.rad2deg(traces[n][sc]["roll"][:, 0]), label=n)
-            ax.set_title(sc)
-            ax.set_ylabel("roll [deg]")
-            ax.grid(alpha=0.3)
-        axes[-1, 0].set_xlabel("time [s]")
-        axes[0, 0].legend()
-        fig.tight_layout()
-        fig.savefig(out / "terrain.png", dpi=110)
-        plt.close(fig)
+
+    def tracking(ax, sc):
+        first = traces[names[0]][sc]
+        col, key, ylabel = (
+            (1, "yaw_rate", "yaw rate [rad/s]")
+            if "yaw" in sc
+            else ((2, "leg", "leg [m]") if "height" in sc else (0, "speed", "speed [m/s]"))
+        )
+        t = np.arange(first[key].shape[0]) * first["dt"]
+        ax.plot(t, first["commands"][:, 0, col], "k--", label="command")
+        for n in names:
+            ax.plot(t, traces[n][sc][key][:, 0], label=n)
+        return ylabel
+
+    def terrain(ax, sc):
+        for n in names:
+            roll = traces[n][sc]["roll"][:, 0]
+            ax.plot(np.arange(roll.shape[0]) * traces[n][sc]["dt"], np.rad2deg(roll), label=n)
+        return "roll [deg]"
+
+    _stacked(
+        plt, out / "tracking.png", [sc for sc in traces[names[0]] if sc.startswith("track_")], 2.4, tracking
+    )
+    _stacked(
+        plt, out / "terrain.png", [sc for sc in traces[names[0]] if sc.startswith("terrain_")], 2.0, terrain
+    )
+
+
+def _stacked(plt, path: Path, scenarios: list[str], height: float, draw) -> None:
+    """One time-trace panel per scenario, stacked; draw(ax, scenario) plots it and returns its y label."""
+    if not scenarios:
+        return
+    fig, axes = plt.subplots(len(scenarios), 1, figsize=(8, height * len(scenarios)), squeeze=False)
+    for ax, sc in zip(axes[:, 0], scenarios):
+        ax.set_ylabel(draw(ax, sc))
+        ax.set_title(sc)
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("time [s]")
+    axes[0, 0].legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def video(path: Path, controller, episode, seconds: float = 5.0) -> None:
