@@ -6,23 +6,13 @@ import sys
 from pathlib import Path
 
 import pytest
+from tiny import BRAX
 
 from train.runs import read_metrics
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = {
-    "brax_ppo": [
-        "train.num_timesteps=2048",
-        "train.num_envs=16",
-        "train.batch_size=16",
-        "train.num_minibatches=4",
-        "train.unroll_length=8",
-        "train.num_evals=2",
-        "train.episode_length=64",
-        "train.policy_hidden=[16,16]",
-        "train.value_hidden=[16,16]",
-        "eval.episodes=1",
-    ],
+    "brax_ppo": BRAX,
     "sb3_ppo": [
         "train.total_timesteps=512",
         "train.n_envs=2",

@@ -11,6 +11,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import torch
+from tiny import BRAX, SB3_STEPPING
 
 import envs
 from envs.gym_env import TwoWheelGymEnv
@@ -19,16 +20,7 @@ from train import brax_ppo, cli, sb3_ppo
 from train.runs import RunDir, read_metrics
 
 ROOT = Path(__file__).resolve().parents[1]
-SB3 = [
-    "configs/balance_sb3.yaml",
-    "train.n_envs=2",
-    "train.n_steps=64",
-    "train.batch_size=64",
-    "train.log_every=128",
-    "checkpoint_every=128",
-    "train.net_arch=[16,16]",
-    "eval.episodes=1",
-]
+SB3 = ["configs/balance_sb3.yaml", *SB3_STEPPING, "checkpoint_every=128"]
 
 
 def test_nonfinite_physics_resets_those_envs_and_is_counted():
@@ -87,17 +79,7 @@ def test_nan_parameters_stop_a_brax_run_too(tmp_path, monkeypatch, capsys):
 
     monkeypatch.setattr(brax_ppo, "params_to_numpy", poisoned)
     run = tmp_path / "run"
-    tiny = [
-        "train.num_timesteps=3072",
-        "train.num_envs=16",
-        "train.batch_size=16",
-        "train.num_minibatches=4",
-        "train.unroll_length=8",
-        "train.num_evals=3",
-        "train.episode_length=64",
-        "train.policy_hidden=[16,16]",
-        "train.value_hidden=[16,16]",
-    ]
+    tiny = [*BRAX, "train.num_timesteps=3072", "train.num_evals=3"]  # three evals: two checkpoints
     code = cli.main(["train", str(ROOT / "configs/balance_quick.yaml"), *tiny, "--run-dir", str(run)])
     assert code == 1 and "non-finite parameter values" in capsys.readouterr().out
     assert len(RunDir.open(run).checkpoints()) == 1 and not (run / "policy.pt").exists()

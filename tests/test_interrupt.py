@@ -6,17 +6,10 @@ import sys
 import time
 from pathlib import Path
 
+from tiny import SB3_STEPPING
+
 ROOT = Path(__file__).resolve().parents[1]
-SB3 = [
-    "configs/balance_sb3.yaml",
-    "train.n_envs=2",
-    "train.n_steps=64",
-    "train.batch_size=64",
-    "train.log_every=128",
-    "checkpoint_every=100000",
-    "train.net_arch=[16,16]",
-    "eval.episodes=1",
-]
+SB3 = ["configs/balance_sb3.yaml", *SB3_STEPPING, "checkpoint_every=100000"]
 
 
 def test_sigterm_checkpoints_and_resume_continues(tmp_path):
