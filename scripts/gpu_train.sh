@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The GPU machine's session (see BENCHMARKS.md): trains each config given into
 # checkpoints/shipped-<config>/ (every eval's checkpoint kept, for the parity benchmark), then runs
-# the throughput and time-to-LQR-parity benchmarks; logs, GPU memory samples and a tarball of each
+# the time-to-LQR-parity and throughput benchmarks; logs, GPU memory samples and a tarball of each
 # run land in $OUT. Every stage is cut to what is left of DEADLINE_S (one device call: 600 s).
 #   bash .whl/install.sh && export PYTHONPATH=/tmp/site:$PWD && bash scripts/gpu_train.sh balance drive
 set -uo pipefail
@@ -22,7 +22,7 @@ for cfg in "$@"; do
   tar czf "$out/run_$cfg.tgz" $(printf -- '--exclude=%s ' $old) "checkpoints/shipped-$cfg"
 done
 kill "$sampler"
-timeout "$(left 90)" python3 scripts/bench_mjx.py ${BENCH_BATCHES:-4096 32768} > "$out/bench_mjx.txt" 2>&1
 for cfg in "$@"; do
   timeout "$(left 120)" python3 scripts/bench_parity.py "checkpoints/shipped-$cfg" > "$out/parity_$cfg.txt" 2>&1
 done
+timeout "$(left 90)" python3 scripts/bench_mjx.py ${BENCH_BATCHES:-4096 32768} > "$out/bench_mjx.txt" 2>&1
