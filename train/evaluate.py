@@ -378,6 +378,19 @@ def metrics(scenario: Scenario, tr: dict) -> dict:
     return out
 
 
+def _device(sim: str) -> str:
+    """Where the episodes ran, for the report header (a full report is computed on the GPU)."""
+    import os
+
+    cpu = f"CPU ({os.cpu_count()} cores)"
+    if sim == "mjx":
+        import jax
+
+        dev = jax.devices()[0]
+        return cpu if dev.platform == "cpu" else f"{dev.platform.upper()}: {dev.device_kind}"
+    return cpu
+
+
 def evaluate(
     controllers: list, suite_name: str, sim: str, episodes: int, out, video: bool = False, seed: int = 0
 ) -> dict:
@@ -389,23 +402,26 @@ def evaluate(
 
     out = Path(out)
     scenarios = suite(suite_name, episodes, seed)
-    results, traces = {}, {}
+    results, traces, seconds = {}, {}, {}
     for ctrl in controllers:
         t0 = time.time()
         traces[ctrl.name] = run_suite(scenarios, ctrl.act, sim, seed)
         results[ctrl.name] = {sc.name: metrics(sc, traces[ctrl.name][sc.name]) for sc in scenarios}
+        seconds[ctrl.name] = round(time.time() - t0, 1)
         print(
             f"[eval] {ctrl.name}: {len(scenarios)} scenarios, "
-            f"{sum(len(s.episodes) for s in scenarios)} episodes in {time.time() - t0:.0f}s",
+            f"{sum(len(s.episodes) for s in scenarios)} episodes in {seconds[ctrl.name]:.0f}s",
             flush=True,
         )
     meta = {
         "suite": suite_name,
         "sim": sim,
+        "device": _device(sim),
         "episodes": episodes,
         "seed": seed,
         "env": SUITE_ENV,
         "controllers": {c.name: c.kind for c in controllers},
+        "seconds": seconds,  # per controller, compiles included
     }
     out.mkdir(parents=True, exist_ok=True)
     report.plots(out, results, traces)  # first: report.md lists the plots it finds

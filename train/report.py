@@ -38,7 +38,8 @@ def write(out: Path, results: dict, meta: dict) -> None:
     names = list(results)
     scenarios = list(next(iter(results.values())))
     lines = [
-        f"# Eval report ({meta['suite']} suite, {meta['sim']}, {meta['episodes']} episodes per setting)",
+        f"# Eval report ({meta['suite']} suite, {meta['sim']} on {meta.get('device', '?')}, "
+        f"{meta['episodes']} episodes per setting)",
         "",
         FAIRNESS,
         "",
