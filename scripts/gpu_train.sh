@@ -4,6 +4,7 @@
 # the time-to-LQR-parity and throughput benchmarks; logs, GPU memory samples and a tarball of each
 # run land in $OUT. Every stage is cut to what is left of DEADLINE_S (one device call: 600 s).
 #   bash .whl/install.sh && export PYTHONPATH=/tmp/site:$PWD && bash scripts/gpu_train.sh balance drive
+# Env: DEADLINE_S, BUDGET_S (per training), EVAL_RUNS (run dirs to report on), BENCH_BATCHES.
 set -uo pipefail
 out=${OUT:-/tmp/out}; mkdir -p "$out"
 end=$((SECONDS + ${DEADLINE_S:-560}))
@@ -24,5 +25,9 @@ done
 kill "$sampler"
 for cfg in "$@"; do
   timeout "$(left 120)" python3 scripts/bench_parity.py "checkpoints/shipped-$cfg" > "$out/parity_$cfg.txt" 2>&1
+done
+for run in ${EVAL_RUNS:-}; do  # full reports of runs trained earlier, computed here on the GPU
+  timeout "$(left 200)" python3 -m train eval "$run" lqr --episodes 16 --out "$out/eval_$(basename "$run")" \
+    > "$out/eval_$(basename "$run").log" 2>&1
 done
 timeout "$(left 90)" python3 scripts/bench_mjx.py ${BENCH_BATCHES:-4096 32768} > "$out/bench_mjx.txt" 2>&1
