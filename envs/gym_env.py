@@ -26,7 +26,7 @@ class TwoWheelGymEnv(gymnasium.Env):
     def __init__(self, task_name: str = "balance", render_mode: str | None = None, **overrides):
         self.cfg = envs.resolve_config(task_name, overrides)
         # private: randomization writes into it
-        self.model = copy.deepcopy(terrain.model(self.cfg["bumps"], self.cfg["bump_height"]))
+        self.model = copy.deepcopy(terrain.model_for(self.cfg))
         self.data = mujoco.MjData(self.model)
         self.task_spec = task.TaskSpec.build(self.cfg, self.model)
         self._nominal = randomize.nominal(self.model)

@@ -22,7 +22,7 @@ class TwoWheelEnv(Env):
 
     def __init__(self, config: dict, model: mujoco.MjModel | None = None):
         self.cfg = config
-        self.mj_model = model if model is not None else terrain.model(config["bumps"], config["bump_height"])
+        self.mj_model = model if model is not None else terrain.model_for(config)
         self.spec = task.TaskSpec.build(config, self.mj_model)
         self.mjx_model = mjx.put_model(self.mj_model)
         self._data0 = mjx.make_data(self.mj_model)

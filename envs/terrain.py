@@ -24,9 +24,20 @@ BUMP_LENGTH = 6.0  # m: longer than any episode's path across them
 HIDDEN_Z = -1.0  # a bump of (near) zero height sits here, clear of the wheels
 
 
+def model_for(cfg: dict) -> mujoco.MjModel:
+    """The compiled model an env config asks for: its terrain and solver caps (cached; copy to edit)."""
+    return model(cfg["bumps"], cfg["bump_height"], cfg["solver_iterations"], cfg["solver_ls_iterations"])
+
+
 @functools.cache
-def model(bumps: int, bump_radius: float) -> mujoco.MjModel:
-    """The robot's MJCF plus `bumps` capsules of radius `bump_radius` (cached; copy before editing)."""
+def model(bumps: int, bump_radius: float, iterations: int, ls_iterations: int) -> mujoco.MjModel:
+    """The robot's MJCF plus `bumps` capsules of radius `bump_radius`, with these solver caps."""
+    m = _with_bumps(bumps, bump_radius)
+    m.opt.iterations, m.opt.ls_iterations = iterations, ls_iterations
+    return m
+
+
+def _with_bumps(bumps: int, bump_radius: float) -> mujoco.MjModel:
     if bumps == 0:
         return load_model()
     spec = mujoco.MjSpec.from_file(str(MJCF_PATH))

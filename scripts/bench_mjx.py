@@ -1,17 +1,23 @@
 """Throughput: raw vmapped mjx.step on the robot model against our env's step, at several batch sizes.
 
 Prints `| metric | value | unit |` rows (metric names as in BENCHMARKS.md). Usage:
-    python scripts/bench_mjx.py [BATCH ...]     (default: 256 on CPU, 4096 32768 on GPU)
+    python scripts/bench_mjx.py [BATCH ...] [--opt NAME=VALUE ...]
+BATCH defaults to 256 on CPU, 4096 32768 on GPU. `--opt` overrides a solver option of the compiled
+model (mjOption field: iterations=2, ls_iterations=4, cone=pyramidal, ...) to measure what it pays.
 """
 
-import sys
+import argparse
+import copy
 import time
 
 import jax
 import jax.numpy as jnp
+import mujoco
 from mujoco import mjx
 
 import envs
+from envs import terrain
+from envs.mjx_env import TwoWheelEnv
 
 
 def timed(fn, state, reps: int) -> float:
@@ -48,11 +54,34 @@ def bench(env, batch: int, unroll: int = 20, reps: int = 5) -> tuple[float, floa
     return n * substeps / timed(raw, state.pipeline_state, reps), n / timed(env_steps, state, reps)
 
 
+_ENUMS = {"cone": (mujoco.mjtCone, "mjCONE_"), "solver": (mujoco.mjtSolver, "mjSOL_"),
+          "integrator": (mujoco.mjtIntegrator, "mjINT_")}  # fmt: skip
+
+
+def with_options(model: mujoco.MjModel, options: list[str]) -> mujoco.MjModel:
+    """A copy of `model` with mjOption fields set from NAME=VALUE (enums by name, e.g. cone=pyramidal)."""
+    model = copy.deepcopy(model)
+    for item in options:
+        name, value = item.split("=", 1)
+        if name in _ENUMS:
+            enum, prefix = _ENUMS[name]
+            setattr(model.opt, name, getattr(enum, prefix + value.upper()))
+        else:
+            setattr(model.opt, name, type(getattr(model.opt, name))(value))
+    return model
+
+
 def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("batches", nargs="*", type=int)
+    ap.add_argument("--opt", action="append", default=[], metavar="NAME=VALUE")
+    args = ap.parse_args()
     gpu = jax.default_backend() == "gpu"
-    batches = [int(b) for b in sys.argv[1:]] or ([4096, 32768] if gpu else [256])
-    env = envs.make("balance")
-    print(f"backend {jax.default_backend()} {jax.devices()[0].device_kind}, jax {jax.__version__}")
+    batches = args.batches or ([4096, 32768] if gpu else [256])
+    cfg = envs.resolve_config("balance", {})
+    env = TwoWheelEnv(cfg, with_options(terrain.model_for(cfg), args.opt))
+    shown = ", ".join(args.opt) or "the model's own options"
+    print(f"backend {jax.default_backend()} {jax.devices()[0].device_kind}, jax {jax.__version__}; {shown}")
     for batch in batches:
         raw, env_sps = bench(env, batch)
         print(f"| mjx_raw_steps_per_s_b{batch} | {raw:,.0f} | physics steps/s |")

@@ -7,6 +7,12 @@ def base_config() -> dict:
     """The default env config (flat keys, plain values; `twowheel train` validates against it)."""
     return {
         "ctrl_dt": CONTROL_DT,  # control period [s]; physics substeps = ctrl_dt / MJCF timestep
+        # Newton solver caps, set on the compiled model (both sims; the MJCF says 4 and 8). MJX runs
+        # them out in float32 where C MuJoCo stops early: 3 and 4 gave the same MJX-vs-C agreement
+        # as 4 and 8 (tests/test_mjx_env.py, to 1e-9) at ~1.6x the MJX env steps/s on the CPU; 2
+        # iterations drifted 1.6-39x further from C MuJoCo (BENCHMARKS.md, solver rows).
+        "solver_iterations": 3,
+        "solver_ls_iterations": 4,
         "episode_s": 10.0,  # episode length of the Gymnasium env [s] (Brax: train.episode_length)
         # Start: tilted about the axle, rolling and turning, legs anywhere in leg_range.
         "init_pitch_deg": 15.0,
@@ -72,7 +78,7 @@ def config_problem(cfg: dict, timestep: float, leg_limits: tuple[float, float]) 
         return "ctrl_dt", f"{dt} s is shorter than the physics step {timestep} s (MJCF timestep)"
     if abs(dt / timestep - round(dt / timestep)) > 1e-6:
         return "ctrl_dt", f"{dt} s is not a whole number of physics steps of {timestep} s"
-    positive = ("episode_s", "fall_deg")
+    positive = ("episode_s", "fall_deg", "solver_iterations", "solver_ls_iterations")
     nonneg = (
         "init_pitch_deg", "init_pitch_rate", "init_speed", "init_yaw_rate", "command_speed",
         "command_yaw_rate", "command_resample_s", "push_interval_s", "push_speed", "com_shift",
