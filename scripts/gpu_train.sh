@@ -27,7 +27,8 @@ for cfg in "$@"; do
   timeout "$(left 120)" python3 scripts/bench_parity.py "checkpoints/shipped-$cfg" > "$out/parity_$cfg.txt" 2>&1
 done
 for run in ${EVAL_RUNS:-}; do  # full reports of runs trained earlier, computed here on the GPU
-  timeout "$(left 200)" python3 -m train eval "$run" lqr --episodes 16 --out "$out/eval_$(basename "$run")" \
-    > "$out/eval_$(basename "$run").log" 2>&1
+  name=eval_$(basename "$run")  # tarred: the device returns only a few files
+  timeout "$(left 200)" python3 -m train eval "$run" lqr --episodes 16 --out "/tmp/$name" > "$out/$name.log" 2>&1
+  tar czf "$out/$name.tgz" -C /tmp "$name"
 done
 timeout "$(left 90)" python3 scripts/bench_mjx.py ${BENCH_BATCHES:-4096 32768} > "$out/bench_mjx.txt" 2>&1
