@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple
 
+import numpy as np
+
 from envs.robot import Layout
 
 Array = Any
@@ -26,51 +28,70 @@ class Reading(NamedTuple):
     speed: Array  # speed of the axle midpoint [m/s]
 
 
-def _rotation_entries(xp, quat: Array) -> tuple[Array, ...]:
-    """R[i, j] of the base rotation (body to world) for a unit quaternion (w, x, y, z), row-major.
-
-    Entry by entry, no stacking: building the matrix with stack cost the numpy env more than its
-    physics (measured, scripts/bench_gym.py).
-    """
-    w, x, y, z = (quat[..., i] for i in range(4))
-    return (
-        1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
-        2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
-        2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
+def _quat_to_mat() -> np.ndarray:
+    """[16, 9]: R (row-major) = outer(q, q) (flattened) @ this, for a unit quaternion q = (w, x, y, z)."""
+    w, x, y, z = range(4)
+    terms = (  # R[i, j] as sum of coefficient * q_a * q_b
+        [(1, w, w), (1, x, x), (-1, y, y), (-1, z, z)], [(2, x, y), (-2, w, z)], [(2, x, z), (2, w, y)],
+        [(2, x, y), (2, w, z)], [(1, w, w), (-1, x, x), (1, y, y), (-1, z, z)], [(2, y, z), (-2, w, x)],
+        [(2, x, z), (-2, w, y)], [(2, y, z), (2, w, x)], [(1, w, w), (-1, x, x), (-1, y, y), (1, z, z)],
     )  # fmt: skip
+    table = np.zeros((4, 4, 9))
+    for k, entry in enumerate(terms):
+        for c, a, b in entry:
+            table[a, b, k] += c
+    return table.reshape(16, 9)
 
 
-def _down_in_body(r: tuple[Array, ...], down: Array) -> tuple[Array, Array, Array]:
-    """Unit gravity direction in the base frame, R^T down; `down` = world gravity direction.
+_QUAT_TO_MAT = _quat_to_mat()
+
+
+def _rotation(xp, quat: Array) -> Array:
+    """[..., 3, 3] base rotation (body to world) from unit quaternions [..., 4] (w, x, y, z).
+
+    One outer product and one matmul: numpy pays per call, and entry by entry the 9 entries took
+    ~40 calls (measured, scripts/bench_gym.py).
+    """
+    batch = quat.shape[:-1]
+    outer = (quat[..., :, None] * quat[..., None, :]).reshape(batch + (16,))
+    return (outer @ _QUAT_TO_MAT).reshape(batch + (3, 3))
+
+
+def _down_in_body(r: Array, down: Array) -> Array:
+    """[..., 3] unit gravity direction in the base frame, R^T down; `down` [..., 3] = world gravity direction.
 
     `down` is (0, 0, -1) on flat ground and tilted on a slope (the envs tilt gravity instead of
     the floor, see envs/terrain.py), so attitude is always measured against true vertical.
     """
-    return tuple(r[j] * down[0] + r[3 + j] * down[1] + r[6 + j] * down[2] for j in range(3))
+    return (down[..., None, :] @ r)[..., 0, :]
 
 
-def _attitude(xp, g: tuple[Array, Array, Array]) -> tuple[Array, Array]:
+def _attitude(xp, g: Array) -> tuple[Array, Array]:
     """Pitch (top forward > 0) and roll (left side up > 0) against gravity, from _down_in_body."""
-    return xp.arcsin(xp.clip(g[0], -1.0, 1.0)), xp.arctan2(-g[1], -g[2])
+    return xp.arcsin(xp.clip(g[..., 0], -1.0, 1.0)), xp.arctan2(-g[..., 1], -g[..., 2])
+
+
+def _yaw(xp, r: Array) -> Array:
+    return xp.arctan2(r[..., 1, 0], r[..., 0, 0])
 
 
 def pitch_roll_yaw(xp, quat: Array, down: Array = (0.0, 0.0, -1.0)) -> tuple[Array, Array, Array]:
     """Pitch and roll against gravity, yaw = heading in the world frame (Z-Y-X on flat ground)."""
-    r = _rotation_entries(xp, quat)
-    pitch, roll = _attitude(xp, _down_in_body(r, down))
-    return pitch, roll, xp.arctan2(r[3], r[0])
+    r = _rotation(xp, xp.asarray(quat))
+    pitch, roll = _attitude(xp, _down_in_body(r, xp.asarray(down, dtype=r.dtype)))
+    return pitch, roll, _yaw(xp, r)
 
 
 def read(xp, qpos: Array, qvel: Array, layout: Layout, wheel_radius: float, down: Array) -> Reading:
     """Every sensor quantity the task uses, from one pass over the base quaternion."""
-    r = _rotation_entries(xp, qpos[..., 3:7])
+    r = _rotation(xp, qpos[..., 3:7])
     g = _down_in_body(r, down)
     pitch, roll = _attitude(xp, g)
     return Reading(
-        gravity=xp.stack(g, axis=-1),
+        gravity=g,
         pitch=pitch,
         roll=roll,
-        yaw=xp.arctan2(r[3], r[0]),
+        yaw=_yaw(xp, r),
         odometry=_rolled(xp, qpos, layout, wheel_radius, r),
         speed=forward_speed(xp, qvel, layout, wheel_radius),
     )
@@ -86,11 +107,11 @@ def odometry(xp, qpos: Array, layout: Layout, wheel_radius: float) -> Array:
 
     (The floor is the world's z = 0 plane, also where gravity is tilted for a slope.)
     """
-    return _rolled(xp, qpos, layout, wheel_radius, _rotation_entries(xp, qpos[..., 3:7]))
+    return _rolled(xp, qpos, layout, wheel_radius, _rotation(xp, qpos[..., 3:7]))
 
 
-def _rolled(xp, qpos: Array, layout: Layout, wheel_radius: float, r: tuple[Array, ...]) -> Array:
-    pitch = xp.arcsin(xp.clip(-r[6], -1.0, 1.0))
+def _rolled(xp, qpos: Array, layout: Layout, wheel_radius: float, r: Array) -> Array:
+    pitch = xp.arcsin(xp.clip(-r[..., 2, 0], -1.0, 1.0))
     left, right = layout.wheel_qpos  # two scalar reads: .mean() costs numpy more than the sum
     return wheel_radius * (0.5 * (qpos[..., left] + qpos[..., right]) + pitch)
 

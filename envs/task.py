@@ -2,8 +2,10 @@
 
 Functions take `xp` (numpy or jax.numpy) and uniform/normal samples drawn by the caller, so the
 MJX env (jax.random) and the Gymnasium env (numpy Generator) run the very same definitions; the
-parity test in tests/test_parity.py proves it. Balance and drive differ only in their configs
-(envs/tasks/): command ranges, reward scales, pushes.
+parity tests in tests/test_mjx_env.py prove it. Every function takes leading batch dims (`x[..., i]`,
+stacks and reductions on the last axis): the MJX env calls them per env under jax.vmap, the C
+MuJoCo batch (envs/cpu_batch.py) once for all of its envs, so numpy's per-call cost is paid once.
+Balance and drive differ only in their configs (envs/tasks/): command ranges, reward scales, pushes.
 """
 
 from __future__ import annotations
@@ -63,6 +65,7 @@ class TaskSpec:
     leg_hi: float
     obs_scale: np.ndarray  # [OBS_SIZE]
     noise_std: np.ndarray  # [OBS_SIZE], in scaled units
+    ctrl_order: np.ndarray  # [nu]: for each actuator (MJCF order), the index of its action in ACTIONS
 
     @classmethod
     def build(cls, cfg: dict, model: mujoco.MjModel) -> TaskSpec:
@@ -73,9 +76,10 @@ class TaskSpec:
         for name, sl in obs_slices().items():
             scale[sl] = _OBS_SCALE.get(name, 1.0)
             noise[sl] = cfg["obs_noise"].get(name, 0.0) * scale[sl]
+        layout = Layout.of(model)
         return cls(
             cfg=cfg,
-            layout=Layout.of(model),
+            layout=layout,
             substeps=round(cfg["ctrl_dt"] / model.opt.timestep),
             wheel_radius=p.wheel_radius,
             track_width=p.track_width,
@@ -85,6 +89,7 @@ class TaskSpec:
             leg_hi=hi,
             obs_scale=scale,
             noise_std=noise,
+            ctrl_order=np.argsort(np.concatenate([layout.wheel_act, layout.leg_act])),
         )
 
     @property
@@ -106,18 +111,18 @@ def reset_state(xp, spec: TaskSpec, nq: int, nv: int, qpos0: Array, u: Array, do
     The tilt is against gravity (`down`, tilted on a slope); the wheels stand on the floor.
     """
     c = spec.cfg
-    yaw = xp.pi * (2 * u[3] - 1)
-    pitch = xp.deg2rad(c["init_pitch_deg"]) * (2 * u[0] - 1) + terrain.upright_pitch(xp, down, yaw)
-    pitch_rate = c["init_pitch_rate"] * (2 * u[1] - 1)
-    speed = c["init_speed"] * (2 * u[2] - 1)
-    yaw_rate = c["init_yaw_rate"] * (2 * u[4] - 1)
-    leg = _lerp(c["leg_range"][0], c["leg_range"][1], u[5])
-    latency = xp.floor(u[6] * (c["latency_substeps_max"] + 1 - 1e-6))
+    yaw = xp.pi * (2 * u[..., 3] - 1)
+    pitch = xp.deg2rad(c["init_pitch_deg"]) * (2 * u[..., 0] - 1) + terrain.upright_pitch(xp, down, yaw)
+    pitch_rate = c["init_pitch_rate"] * (2 * u[..., 1] - 1)
+    speed = c["init_speed"] * (2 * u[..., 2] - 1)
+    yaw_rate = c["init_yaw_rate"] * (2 * u[..., 4] - 1)
+    leg = _lerp(c["leg_range"][0], c["leg_range"][1], u[..., 5])
+    latency = xp.floor(u[..., 6] * (c["latency_substeps_max"] + 1 - 1e-6))
 
     h = spec.base_height0 + leg  # axle to base origin
     cy, sy, cp, sp_ = xp.cos(yaw), xp.sin(yaw), xp.cos(pitch), xp.sin(pitch)
     lay = spec.layout
-    base = xp.stack([h * sp_ * cy, h * sp_ * sy, spec.wheel_radius + h * cp])
+    base = xp.stack([h * sp_ * cy, h * sp_ * sy, spec.wheel_radius + h * cp], axis=-1)
     # q = q_yaw * q_pitch (rotate about the heading's y axis, then about world z)
     quat = xp.stack(
         [
@@ -125,67 +130,69 @@ def reset_state(xp, spec: TaskSpec, nq: int, nv: int, qpos0: Array, u: Array, do
             -xp.sin(yaw / 2) * xp.sin(pitch / 2),
             xp.cos(yaw / 2) * xp.sin(pitch / 2),
             xp.sin(yaw / 2) * xp.cos(pitch / 2),
-        ]
+        ],
+        axis=-1,
     )
     fwd = speed + h * cp * pitch_rate  # base origin velocity, heading frame
-    lin = xp.stack([fwd * cy, fwd * sy, -h * sp_ * pitch_rate])
+    lin = xp.stack([fwd * cy, fwd * sy, -h * sp_ * pitch_rate], axis=-1)
     # Angular velocity in the base frame: R^T (pitch_rate * y_heading + yaw_rate * z_world).
-    ang = xp.stack([-yaw_rate * sp_, pitch_rate, yaw_rate * cp])
+    ang = xp.stack([-yaw_rate * sp_, pitch_rate, yaw_rate * cp], axis=-1)
     half = 0.5 * spec.track_width
     wheel_l = (speed - yaw_rate * half) / spec.wheel_radius - pitch_rate
     wheel_r = (speed + yaw_rate * half) / spec.wheel_radius - pitch_rate
 
+    batch = yaw.shape
     qpos = _assemble(
         xp,
-        qpos0,
+        xp.broadcast_to(qpos0, batch + (nq,)),
         [
             (slice(0, 3), base),
             (slice(3, 7), quat),
-            (lay.leg_qpos, xp.stack([leg, leg])),
-            (lay.wheel_qpos, xp.stack([-pitch, -pitch])),
+            (lay.leg_qpos, xp.stack([leg, leg], axis=-1)),
+            (lay.wheel_qpos, xp.stack([-pitch, -pitch], axis=-1)),
         ],
     )
     qvel = _assemble(
         xp,
-        xp.zeros(nv),
-        [(slice(0, 3), lin), (slice(3, 6), ang), (lay.wheel_qvel, xp.stack([wheel_l, wheel_r]))],
+        xp.zeros(batch + (nv,)),
+        [(slice(0, 3), lin), (slice(3, 6), ang), (lay.wheel_qvel, xp.stack([wheel_l, wheel_r], axis=-1))],
     )
     return qpos, qvel, leg, latency
 
 
 def _assemble(xp, base: Array, parts: list) -> Array:
-    """`base` with parts[i] = (index, values) written in; works for numpy and jax alike."""
-    out = base
+    """`base` [..., n] with base[..., index] = values for each part; works for numpy and jax alike."""
+    if hasattr(base, "at"):
+        for idx, val in parts:
+            base = base.at[..., idx].set(val)
+        return base
+    out = np.array(base)
     for idx, val in parts:
-        if hasattr(out, "at"):
-            out = out.at[idx].set(val)
-        else:
-            out = out.copy()
-            out[idx] = val
+        out[..., idx] = val
     return out
 
 
 def sample_command(xp, spec: TaskSpec, u: Array) -> Array:
-    """[3] command (speed, yaw rate, leg height in m); a share of commands is 'stand still'."""
+    """[..., 3] command (speed, yaw rate, leg height in m); a share of commands is 'stand still'."""
     c = spec.cfg
-    moving = u[0] >= c["command_still_prob"]
-    speed = xp.where(moving, c["command_speed"] * (2 * u[1] - 1), 0.0)
-    yaw_rate = xp.where(moving, c["command_yaw_rate"] * (2 * u[2] - 1), 0.0)
-    height = _lerp(c["leg_range"][0], c["leg_range"][1], u[3])
-    return xp.stack([speed, yaw_rate, height])
+    moving = u[..., 0] >= c["command_still_prob"]
+    speed = xp.where(moving, c["command_speed"] * (2 * u[..., 1] - 1), 0.0)
+    yaw_rate = xp.where(moving, c["command_yaw_rate"] * (2 * u[..., 2] - 1), 0.0)
+    height = _lerp(c["leg_range"][0], c["leg_range"][1], u[..., 3])
+    return xp.stack([speed, yaw_rate, height], axis=-1)
 
 
 def first_command(xp, spec: TaskSpec, command: Array, leg: Array) -> Array:
     """The episode's first command: a task without motion commands (balance) holds its start height."""
     if spec.cfg["command_speed"] == 0 and spec.cfg["command_yaw_rate"] == 0:
-        return xp.stack([command[0], command[1], leg])
+        return xp.stack([command[..., 0], command[..., 1], leg], axis=-1)
     return command
 
 
 def references(xp, spec: TaskSpec, pos_ref: Array, yaw_ref: Array, command: Array):
     """Commanded position and heading, advanced by one control period."""
     dt = spec.cfg["ctrl_dt"]
-    return pos_ref + command[0] * dt, sensors.wrap_angle(xp, yaw_ref + command[1] * dt)
+    return pos_ref + command[..., 0] * dt, sensors.wrap_angle(xp, yaw_ref + command[..., 1] * dt)
 
 
 def read(xp, spec: TaskSpec, qpos: Array, qvel: Array, down: Array) -> sensors.Reading:
@@ -196,34 +203,35 @@ def read(xp, spec: TaskSpec, qpos: Array, qvel: Array, down: Array) -> sensors.R
 def observe(
     xp, spec: TaskSpec, s: sensors.Reading, qpos, qvel, command, pos_ref, yaw_ref, last_action, noise
 ):
-    """[OBS_SIZE] scaled observation; `noise` is a standard normal sample of the same size."""
+    """[..., OBS_SIZE] scaled observation; `noise` is a standard normal sample of the same shape."""
     lay = spec.layout
-    leg = (qpos[lay.leg_qpos] - spec.leg_mid) / spec.leg_half
-    cmd = xp.stack([command[0], command[1], (command[2] - spec.leg_mid) / spec.leg_half])
+    leg = (qpos[..., lay.leg_qpos] - spec.leg_mid) / spec.leg_half
+    cmd = xp.stack(
+        [command[..., 0], command[..., 1], (command[..., 2] - spec.leg_mid) / spec.leg_half], axis=-1
+    )
     raw = xp.concatenate(
         [
             s.gravity,
-            qvel[3:6],
-            qvel[lay.wheel_qvel],
+            qvel[..., 3:6],
+            qvel[..., lay.wheel_qvel],
             leg,
-            qvel[lay.leg_qvel],
-            xp.clip(s.odometry - pos_ref, -1.0, 1.0)[None],
-            sensors.wrap_angle(xp, s.yaw - yaw_ref)[None],
+            qvel[..., lay.leg_qvel],
+            xp.clip(s.odometry - pos_ref, -1.0, 1.0)[..., None],
+            sensors.wrap_angle(xp, s.yaw - yaw_ref)[..., None],
             cmd,
             last_action,
-        ]
+        ],
+        axis=-1,
     )
     return raw * spec.obs_scale + noise * spec.noise_std
 
 
 def action_to_ctrl(xp, spec: TaskSpec, action: Array) -> Array:
-    """[nu] actuator commands from [-1, 1] actions (order ACTIONS, actuator order in the MJCF)."""
+    """[..., nu] actuator commands from [..., 4] actions in [-1, 1] (order ACTIONS; ctrl in MJCF order)."""
     a = xp.clip(action, -1.0, 1.0)
-    torque = a[:2] * spec.torque_limit
-    leg = spec.leg_mid + a[2:] * spec.leg_half
-    ctrl = xp.concatenate([torque, leg])
-    order = np.concatenate([spec.layout.wheel_act, spec.layout.leg_act])
-    return ctrl[np.argsort(order)]
+    torque = a[..., :2] * spec.torque_limit
+    leg = spec.leg_mid + a[..., 2:] * spec.leg_half
+    return xp.concatenate([torque, leg], axis=-1)[..., spec.ctrl_order]
 
 
 def fallen(xp, spec: TaskSpec, s: sensors.Reading) -> Array:
@@ -239,18 +247,19 @@ def reward_terms(
     pitch = s.pitch
     pos_err = s.odometry - pos_ref
     yaw_err = sensors.wrap_angle(xp, s.yaw - yaw_ref)
-    leg = qpos[spec.layout.leg_qpos]
+    left, right = spec.layout.leg_qpos  # two reads: .mean() costs numpy more than the sum
+    leg = 0.5 * (qpos[..., left] + qpos[..., right])
     return {
         "alive": xp.ones_like(pitch),
-        "speed": xp.exp(-(((s.speed - command[0]) / 0.25) ** 2)),
-        "yaw_rate": xp.exp(-(((qvel[5] - command[1]) / 0.25) ** 2)),
+        "speed": xp.exp(-(((s.speed - command[..., 0]) / 0.25) ** 2)),
+        "yaw_rate": xp.exp(-(((qvel[..., 5] - command[..., 1]) / 0.25) ** 2)),
         "position": xp.exp(-((pos_err / 0.1) ** 2)),
         "heading": xp.exp(-((yaw_err / 0.2) ** 2)),
-        "height": xp.exp(-(((leg.mean() - command[2]) / 0.02) ** 2)),
+        "height": xp.exp(-(((leg - command[..., 2]) / 0.02) ** 2)),
         "pitch": -(pitch**2),
-        "pitch_rate": -(qvel[4] ** 2),
+        "pitch_rate": -(qvel[..., 4] ** 2),
         "roll": -(s.roll**2),
-        "torque": -xp.mean(action[:2] ** 2),
-        "action_rate": -xp.mean((action - last_action) ** 2),
+        "torque": -0.5 * (action[..., :2] ** 2).sum(axis=-1),  # means; .mean costs numpy twice the sum
+        "action_rate": -0.25 * ((action - last_action) ** 2).sum(axis=-1),
         "fall": -xp.asarray(fell, dtype=pitch.dtype),
     }

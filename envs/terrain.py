@@ -55,36 +55,38 @@ def bump_geoms(m: mujoco.MjModel) -> np.ndarray:
 
 
 def down(xp, cfg: dict, u: Array) -> Array:
-    """[3] unit gravity direction: tilted by U(0, slope_deg) towards a uniform random heading."""
-    tilt = xp.deg2rad(cfg["slope_deg"]) * u[0]
-    heading = 2 * xp.pi * u[1]
-    return xp.stack([xp.sin(tilt) * xp.cos(heading), xp.sin(tilt) * xp.sin(heading), -xp.cos(tilt)])
+    """[..., 3] unit gravity direction: tilted by U(0, slope_deg) towards a uniform random heading."""
+    tilt = xp.deg2rad(cfg["slope_deg"]) * u[..., 0]
+    heading = 2 * xp.pi * u[..., 1]
+    return xp.stack([xp.sin(tilt) * xp.cos(heading), xp.sin(tilt) * xp.sin(heading), -xp.cos(tilt)], axis=-1)
 
 
 def bump_fields(xp, m: mujoco.MjModel, nominal: dict[str, Array], cfg: dict, u: Array) -> dict:
-    """geom_pos and geom_quat with the bumps laid out for one episode (u: this module's uniforms)."""
+    """geom_pos and geom_quat [..., ngeom, k] with the bumps laid out (u [..., UNIFORMS]: this module's)."""
     ids = bump_geoms(m)
     n = len(ids)
-    heading = 2 * xp.pi * u[2]  # the direction the bumps follow each other in
-    along = xp.stack([xp.cos(heading), xp.sin(heading)])
-    offsets = (np.arange(n) - (n - 1) / 2 + u[3] - 0.5) * cfg["bump_spacing"]  # the start sits among them
-    height = cfg["bump_height"] * u[4]
+    heading = 2 * xp.pi * u[..., 2]  # the direction the bumps follow each other in
+    along = xp.stack([xp.cos(heading), xp.sin(heading)], axis=-1)
+    offsets = (np.arange(n) - (n - 1) / 2 + u[..., 3, None] - 0.5) * cfg["bump_spacing"]  # start among them
+    height = cfg["bump_height"] * u[..., 4]
     z = xp.where(height > 1e-3, height - cfg["bump_height"], HIDDEN_Z)
-    pos = xp.concatenate([offsets[:, None] * along[None, :], xp.broadcast_to(z, (n, 1))], axis=1)
+    batch = heading.shape
+    z = xp.broadcast_to(z[..., None, None], batch + (n, 1))
+    pos = xp.concatenate([offsets[..., None] * along[..., None, :], z], axis=-1)
     # capsule axis (local z) laid flat, across `along`: yaw(heading) * rotx(-90 deg)
     c, w, s = np.sqrt(0.5), xp.cos(heading / 2), xp.sin(heading / 2)
-    quat = c * xp.stack([w, -w, -s, s])
-    if hasattr(nominal["geom_pos"], "at"):
-        return {
-            "geom_pos": nominal["geom_pos"].at[ids].set(pos),
-            "geom_quat": nominal["geom_quat"].at[ids].set(xp.broadcast_to(quat, (n, 4))),
-        }
-    geom_pos, geom_quat = np.array(nominal["geom_pos"]), np.array(nominal["geom_quat"])
-    geom_pos[ids], geom_quat[ids] = pos, quat
+    quat = xp.broadcast_to((c * xp.stack([w, -w, -s, s], axis=-1))[..., None, :], batch + (n, 4))
+    geom_pos = xp.broadcast_to(nominal["geom_pos"], batch + nominal["geom_pos"].shape)
+    geom_quat = xp.broadcast_to(nominal["geom_quat"], batch + nominal["geom_quat"].shape)
+    if hasattr(geom_pos, "at"):
+        pos, quat = geom_pos.at[..., ids, :].set(pos), geom_quat.at[..., ids, :].set(quat)
+        return {"geom_pos": pos, "geom_quat": quat}
+    geom_pos, geom_quat = np.array(geom_pos), np.array(geom_quat)
+    geom_pos[..., ids, :], geom_quat[..., ids, :] = pos, quat
     return {"geom_pos": geom_pos, "geom_quat": geom_quat}
 
 
 def upright_pitch(xp, down_world: Array, yaw: Array) -> Array:
     """Pitch about the heading's axle that puts the body upright against `down_world` (0 on flat)."""
-    up_forward = -(down_world[0] * xp.cos(yaw) + down_world[1] * xp.sin(yaw))
-    return xp.arctan2(up_forward, -down_world[2])
+    up_forward = -(down_world[..., 0] * xp.cos(yaw) + down_world[..., 1] * xp.sin(yaw))
+    return xp.arctan2(up_forward, -down_world[..., 2])

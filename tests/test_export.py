@@ -31,8 +31,8 @@ def meta(spec) -> dict:
 
 
 def to_ctrl(spec: TaskSpec, actions: np.ndarray) -> np.ndarray:
-    """envs.task.action_to_ctrl over a batch (it indexes the first axis, so go through .T)."""
-    return np.asarray(action_to_ctrl(np, spec, np.asarray(actions).T).T)
+    """envs.task.action_to_ctrl over a batch of actions [..., 4]."""
+    return np.asarray(action_to_ctrl(np, spec, np.asarray(actions)))
 
 
 def check_parity(spec, module, obs: np.ndarray, ref_actions: np.ndarray) -> None:

@@ -23,7 +23,7 @@ TINY = SB3PPO(
 KEYS = {"step", "wall_s", "compile_s", "train_s", "steps_per_s", "eta_s", "eval/episodes"}
 
 
-def _train(hp, restore=None, checkpoint_every=512, vec_env="dummy", seed=0):
+def _train(hp, restore=None, checkpoint_every=512, seed=0):
     ckpts, progress = [], []
     result = sb3_ppo.train(
         "balance",
@@ -34,7 +34,6 @@ def _train(hp, restore=None, checkpoint_every=512, vec_env="dummy", seed=0):
         checkpoint_cb=lambda step, payload: ckpts.append((step, payload)),
         progress_cb=progress.append,
         restore=restore,
-        vec_env=vec_env,
     )
     return result, ckpts, progress
 
@@ -118,13 +117,6 @@ def test_numpy_policy_matches_predict(tiny_run):
     )
 
 
-def test_subproc_vec_env_trains():
-    """The path `vec_env='auto'` takes on machines of 4+ cores: env factories pickle, workers run."""
-    hp = dataclasses.replace(TINY, total_timesteps=256)
-    result, ckpts, progress = _train(hp, vec_env="subproc")
-    assert result.step == 256 and [s for s, _ in ckpts] == [256] and progress[-1]["step"] == 256
-
-
 def test_bad_arguments_fail_before_training():
     with pytest.raises(KeyError, match="no_such_key"):
         sb3_ppo.train(
@@ -136,13 +128,11 @@ def test_bad_arguments_fail_before_training():
             checkpoint_cb=None,
             progress_cb=None,
         )
-    with pytest.raises(ValueError, match="vec_env"):
-        sb3_ppo.make_vec_env("balance", {}, 2, vec_env="threads")
 
 
 def _random_policy_reward(episodes: int = 64) -> tuple[float, float]:
     """Mean episode reward and length of uniform random actions on the same env."""
-    venv = sb3_ppo.make_vec_env("balance", {}, 4, vec_env="dummy")
+    venv = sb3_ppo.make_vec_env("balance", {}, 4)
     venv.seed(123)
     venv.reset()
     rng = np.random.default_rng(0)

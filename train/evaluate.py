@@ -256,37 +256,35 @@ class MJXSim:
 
 
 class MujocoSim:
-    """The same batch on C MuJoCo Gymnasium envs, stepped one by one."""
+    """The same batch on C MuJoCo: one envs.cpu_batch.CpuBatch, episode i seeded with seed + i."""
 
     def __init__(self, env_cfg: dict, episodes: list[Episode], seed: int):
-        from envs.gym_env import TwoWheelGymEnv
+        from envs.cpu_batch import CpuBatch
 
-        self.envs = [TwoWheelGymEnv("balance", **env_cfg) for _ in episodes]
-        self._obs = np.stack(
-            [
-                env.reset(
-                    seed=seed + i, options={"start": e.start, "model": e.model_u, "command": e.commands[0]}
-                )[0]
-                for i, (env, e) in enumerate(zip(self.envs, episodes))
-            ]
-        )
+        self.batch = CpuBatch(env_cfg, len(episodes))
+        self.batch.rngs = [np.random.default_rng(seed + i) for i in range(len(episodes))]
+        options = [{"start": e.start, "model": e.model_u, "command": e.commands[0]} for e in episodes]
+        self._obs = self.batch.reset(range(len(episodes)), options)
         self._done = np.zeros(len(episodes), bool)
+        b = self.batch
+        self._frozen = b.qpos.copy(), b.qvel.copy(), b.pos_ref.copy()
 
     def obs(self) -> np.ndarray:
         return self._obs
 
     def step(self, action, command, kick):
-        for i, env in enumerate(self.envs):
-            if self._done[i]:
-                continue  # a fallen robot stays where it fell
-            env.command = np.array(command[i], dtype=np.float64)
-            env.data.qvel[:2] += kick[i]
-            self._obs[i], _, done, _, _ = env.step(action[i])
-            self._done[i] |= done
-        qpos = np.stack([e.data.qpos for e in self.envs])
-        qvel = np.stack([e.data.qvel for e in self.envs])
-        pos_ref = np.array([e.pos_ref for e in self.envs])
-        return qpos, qvel, pos_ref, self._done.astype(np.float32)
+        b = self.batch
+        b.command[:] = command
+        for i in np.flatnonzero(np.any(kick != 0, axis=1)):
+            b.datas[i].qvel[:2] += kick[i]
+        obs, _, done, _ = b.step(action)
+        # A fallen robot stays where it fell: its rows keep the state of the step it fell on.
+        live = ~self._done
+        self._obs[live] = obs[live]
+        for frozen, now in zip(self._frozen, (b.qpos, b.qvel, b.pos_ref)):
+            frozen[live] = now[live]
+        self._done |= done
+        return *(x.copy() for x in self._frozen), self._done.astype(np.float32)
 
 
 def run_suite(scenarios: list[Scenario], controller: Controller, sim: str, seed: int) -> dict[str, dict]:
@@ -311,7 +309,7 @@ def run_suite(scenarios: list[Scenario], controller: Controller, sim: str, seed:
         action = np.asarray(controller(batch.obs()), dtype=np.float64)
         qpos, qvel, pos_ref, done = batch.step(action, commands[t], kick)
         fallen[t] = (done > 0) | (fallen[t - 1] if t else False)
-        reading = task.read(np, spec, qpos, qvel, down.T)  # one pass over the quaternions, as the envs
+        reading = task.read(np, spec, qpos, qvel, down)  # one pass over the quaternions, as the envs
         trace["pitch"].append(np.where(fallen[t], np.nan, reading.pitch))
         trace["roll"].append(np.where(fallen[t], np.nan, reading.roll))
         trace["speed"].append(reading.speed)

@@ -56,8 +56,7 @@ def make_meta(spec: Any, *, ctrl_dt: float, kind: str | None = None, **extra: An
 
     if not (isinstance(ctrl_dt, int | float) and np.isfinite(ctrl_dt) and ctrl_dt > 0):
         raise ExportError(f"ctrl_dt must be a positive number of seconds, got {ctrl_dt!r}")
-    order = np.concatenate([spec.layout.wheel_act, spec.layout.leg_act])
-    commands = [ACTIONS[i] for i in np.argsort(order)]  # action_to_ctrl's output order
+    commands = [ACTIONS[i] for i in spec.ctrl_order]  # action_to_ctrl's output order
     meta = {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,

@@ -30,29 +30,23 @@ learner, and an env step (~0.7 ms of MuJoCo and task code) outweighs the pipe ro
 from __future__ import annotations
 
 import dataclasses
-import functools
 import io
-import multiprocessing
-import os
 import time
 from collections.abc import Callable
 from typing import Any
 
-import gymnasium
 import numpy as np
 import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.torch_layers import FlattenExtractor
-from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecMonitor
+from stable_baselines3.common.vec_env import VecMonitor
 
-import envs
 from train import stop
+from train.vec_env import BatchVecEnv
 
 ProgressCb = Callable[[dict[str, Any]], None]
 CheckpointCb = Callable[[int, bytes], None]
-
-_SUBPROC_MIN_CPUS = 4  # measured: Dummy beats Subproc on 2 cores (module docstring)
 
 _ACTIVATIONS: dict[type, str] = {torch.nn.Tanh: "tanh", torch.nn.ReLU: "relu"}
 
@@ -70,39 +64,11 @@ class TrainResult:
     wall_s: float  # seconds of the whole call, env start-up included
 
 
-def _cpus() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        return os.cpu_count() or 1
-
-
-def _make_env(task: str, env_cfg: dict[str, Any], max_steps: int) -> gymnasium.Env:
-    """One Gymnasium env with the episode's time limit (runs in a worker under SubprocVecEnv)."""
-    if multiprocessing.parent_process() is not None:  # a SubprocVecEnv worker: it only steps MuJoCo
-        torch.set_num_threads(1)
-    from envs.gym_env import TwoWheelGymEnv
-
-    return gymnasium.wrappers.TimeLimit(TwoWheelGymEnv(task, **env_cfg), max_episode_steps=max_steps)
-
-
-def make_vec_env(task: str, env_cfg: dict[str, Any], n_envs: int, vec_env: str = "auto") -> VecMonitor:
+def make_vec_env(task: str, env_cfg: dict[str, Any], n_envs: int) -> VecMonitor:
     """`n_envs` envs of `task` (env_cfg: overrides or the full resolved config) in a VecMonitor.
 
-    vec_env: "auto" (see the module docstring), "dummy" or "subproc". Unknown env keys raise
-    KeyError here, in this process, before any worker starts."""
-    cfg = envs.resolve_config(task, dict(env_cfg))
-    max_steps = round(cfg["episode_s"] / cfg["ctrl_dt"])
-    if vec_env == "auto":
-        vec_env = "subproc" if n_envs > 1 and _cpus() >= _SUBPROC_MIN_CPUS else "dummy"
-    fns = [functools.partial(_make_env, task, cfg, max_steps) for _ in range(n_envs)]
-    if vec_env == "dummy":
-        venv: VecEnv = DummyVecEnv(fns)
-    elif vec_env == "subproc":
-        venv = SubprocVecEnv(fns)
-    else:
-        raise ValueError(f"vec_env must be 'auto', 'dummy' or 'subproc', got {vec_env!r}")
-    return VecMonitor(venv)
+    One train.vec_env.BatchVecEnv (see the module docstring); unknown env keys raise KeyError."""
+    return VecMonitor(BatchVecEnv(task, env_cfg, n_envs))
 
 
 class _Callback(BaseCallback):
@@ -235,7 +201,6 @@ def train(
     checkpoint_cb: CheckpointCb | None,
     progress_cb: ProgressCb | None,
     restore: bytes | None = None,
-    vec_env: str = "auto",
 ) -> TrainResult:
     """Train PPO on `task` until hp.total_timesteps env steps; see the module docstring.
 
@@ -251,9 +216,9 @@ def train(
     if checkpoint_every <= 0:
         raise ValueError(f"checkpoint_every must be positive, got {checkpoint_every}")
     threads = torch.get_num_threads()
-    torch.set_num_threads(1)  # a 64x64 MLP gains nothing from a pool that fights the env workers
+    torch.set_num_threads(1)  # a 64x64 MLP gains nothing from a pool that fights the env for cores
     t0 = time.time()
-    venv = make_vec_env(task, env_cfg, int(hp.n_envs), vec_env)
+    venv = make_vec_env(task, env_cfg, int(hp.n_envs))
     try:
         if restore is None:
             model = PPO(

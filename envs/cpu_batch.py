@@ -1,0 +1,184 @@
+"""N envs on C MuJoCo stepped as one: the task math (envs/task.py) batched, only the physics per env.
+
+numpy costs ~1 us a call whatever the array size, and a step of the task makes ~150 calls: for one
+env that is several times its physics. Here each call covers all N envs, so the task's share of a
+step shrinks as 1 / N while mj_step (and a few reads of its results) stays per env. This is the one
+definition of the Gymnasium step on C MuJoCo: `TwoWheelGymEnv` is its N = 1 view, train/'s SB3 VecEnv
+the N > 1 one. Each env draws from its own numpy Generator (`rngs`), as a Gymnasium env would.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Sequence
+
+import gymnasium
+import mujoco
+import numpy as np
+
+from envs import randomize, task, terrain
+
+# C MuJoCo resets the data itself when it meets NaN/Inf (and warns): the step counts that as a blow-up.
+_W = mujoco.mjtWarning
+_BLOWUP_WARNINGS = [int(w) for w in (_W.mjWARN_BADQPOS, _W.mjWARN_BADQVEL, _W.mjWARN_BADQACC)]
+# The per-env state, row i belonging to env i (what a VecEnv's get_attr/set_attr reach).
+PER_ENV = (
+    "models", "datas", "rngs", "qpos", "qvel", "down", "command", "pos_ref", "yaw_ref",
+    "last_action", "last_ctrl", "latency", "push_countdown", "command_countdown",
+)  # fmt: skip
+
+
+def spaces() -> tuple[gymnasium.spaces.Box, gymnasium.spaces.Box]:
+    """(observation space, action space) of one env (fresh objects: spaces carry their own rng)."""
+    obs = gymnasium.spaces.Box(-np.inf, np.inf, (task.OBS_SIZE,), np.float32)
+    return obs, gymnasium.spaces.Box(-1.0, 1.0, (len(task.ACTIONS),), np.float32)
+
+
+def split_info(info: dict[str, np.ndarray]) -> list[dict]:
+    """A step's batched info as one dict per env: floats per reward term, bool nonfinite, torque [2]."""
+    keys = [k for k in info if k.startswith("reward/")]
+    rows = np.stack([info[k] for k in keys], axis=1).tolist()
+    return [
+        {**dict(zip(keys, row)), "nonfinite": bad, "torque": torque}
+        for row, bad, torque in zip(rows, info["nonfinite"].tolist(), info["torque"])
+    ]
+
+
+class CpuBatch:
+    """N envs of one resolved env config: private MjModels (randomization writes them), MjDatas, state."""
+
+    def __init__(self, cfg: dict, n: int):
+        self.cfg, self.n = cfg, n
+        base = terrain.model(cfg["bumps"], cfg["bump_height"])
+        self.models = [copy.deepcopy(base) for _ in range(n)]
+        self.datas = [mujoco.MjData(m) for m in self.models]
+        self.rngs = [np.random.default_rng() for _ in range(n)]
+        self.spec = task.TaskSpec.build(cfg, base)
+        self._nominal = randomize.nominal(base)
+        self._g = float(np.linalg.norm(base.opt.gravity))
+        dt = cfg["ctrl_dt"]
+        self._push_steps = round(cfg["push_interval_s"] / dt) if cfg["push_interval_s"] else 0
+        self._cmd_steps = round(cfg["command_resample_s"] / dt)
+        # Copies of every MjData's qpos, qvel after the last step or reset (the MjData stay the truth).
+        self.qpos, self.qvel = np.zeros((n, base.nq)), np.zeros((n, base.nv))
+        self.down = np.tile([0.0, 0.0, -1.0], (n, 1))  # unit gravity direction (tilted on a slope)
+        self.command = np.zeros((n, 3))
+        self.pos_ref, self.yaw_ref = np.zeros(n), np.zeros(n)
+        self.last_action, self.last_ctrl = np.zeros((n, len(task.ACTIONS))), np.zeros((n, base.nu))
+        self.latency = np.zeros(n, int)  # physics substeps each env applies its action late
+        self.push_countdown, self.command_countdown = np.full(n, -1), np.full(n, -1)
+        self._warnings = np.zeros((n, len(self.datas[0].warning)), int)  # MjData.warning.number
+
+    def _countdown(self, rng: np.random.Generator, period: int) -> int:
+        """Steps until the next event, U(0.5, 1.5) x period (-1: events off)."""
+        return int(rng.integers(period // 2, period + period // 2 + 1)) if period else -1
+
+    def reset(self, idx: Sequence[int], options: Sequence[dict | None] | None = None) -> np.ndarray:
+        """New episodes for envs `idx` -> their obs [len(idx), OBS_SIZE].
+
+        options[j] (for env idx[j]) may fix `start`, `model` (uniform draws) and `command` (eval); every
+        draw is made either way, so an env's random stream does not depend on the options.
+        """
+        idx = np.asarray(idx, int)
+        k, spec = len(idx), self.spec
+        start, model_u = np.empty((k, task.RESET_UNIFORMS)), np.empty((k, randomize.UNIFORMS))
+        cmd_u, noise = np.empty((k, task.COMMAND_UNIFORMS)), np.empty((k, task.OBS_SIZE))
+        fixed = {}
+        for j, (i, opt) in enumerate(zip(idx, options or [None] * k, strict=True)):
+            rng, opt = self.rngs[i], opt or {}
+            start[j] = opt.get("start", rng.uniform(size=task.RESET_UNIFORMS))
+            model_u[j] = opt.get("model", rng.uniform(size=randomize.UNIFORMS))
+            cmd_u[j] = rng.uniform(size=task.COMMAND_UNIFORMS)
+            if "command" in opt:
+                fixed[j] = opt["command"]
+            self.push_countdown[i] = self._countdown(rng, self._push_steps)
+            self.command_countdown[i] = self._countdown(rng, self._cmd_steps)
+            rng.standard_normal(out=noise[j])
+        command = task.sample_command(np, spec, cmd_u)
+        for j, value in fixed.items():
+            command[j] = value
+        down = randomize.down(np, self.cfg, model_u)
+        m0 = self.models[0]
+        qpos, qvel, leg, latency = task.reset_state(np, spec, m0.nq, m0.nv, m0.qpos0, start, down)
+        fields = randomize.randomized(np, m0, self._nominal, self.cfg, model_u)
+        fields = {name: np.broadcast_to(v, (k,) + self._nominal[name].shape) for name, v in fields.items()}
+        for j, i in enumerate(idx):
+            m, d = self.models[i], self.datas[i]
+            for name, value in fields.items():
+                getattr(m, name)[:] = value[j]
+            m.opt.gravity[:] = self._g * down[j]
+            mujoco.mj_resetData(m, d)
+            d.qpos[:], d.qvel[:] = qpos[j], qvel[j]
+            mujoco.mj_forward(m, d)
+        reading = task.read(np, spec, qpos, qvel, down)
+        last_action = np.zeros((k, len(task.ACTIONS)))
+        last_action[:, 2:] = ((leg - spec.leg_mid) / spec.leg_half)[:, None]  # the legs start held
+        self.qpos[idx], self.qvel[idx], self.down[idx] = qpos, qvel, down
+        self.command[idx] = task.first_command(np, spec, command, leg)
+        self.pos_ref[idx], self.yaw_ref[idx] = 0.0, reading.yaw  # reset_state starts the odometry at 0
+        self.last_action[idx], self.last_ctrl[idx] = last_action, task.action_to_ctrl(np, spec, last_action)
+        self.latency[idx] = latency
+        self._warnings[idx] = 0  # mj_resetData clears them
+        obs = task.observe(
+            np, spec, reading, qpos, qvel, self.command[idx], 0.0, self.yaw_ref[idx], last_action, noise
+        )
+        return obs.astype(np.float32)
+
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+        """One control period of every env: (obs [N, OBS_SIZE], reward [N], terminated [N], info).
+
+        info: `reward/<term>` [N] (scaled), `nonfinite` [N] (the physics blew up), `torque` [N, 2].
+        """
+        spec, cfg, n = self.spec, self.cfg, self.n
+        actions = np.asarray(actions, dtype=np.float64).reshape(n, len(task.ACTIONS))
+        ctrl = task.action_to_ctrl(np, spec, actions)
+        force, warnings = np.empty((n, self.models[0].nu)), np.empty_like(self._warnings)
+        for i, (m, d, late) in enumerate(zip(self.models, self.datas, self.latency.tolist())):
+            if late:
+                d.ctrl[:] = self.last_ctrl[i]
+                mujoco.mj_step(m, d, late)
+            d.ctrl[:] = ctrl[i]
+            mujoco.mj_step(m, d, spec.substeps - late)
+            self.qpos[i], self.qvel[i] = d.qpos, d.qvel
+            force[i], warnings[i] = d.actuator_force, d.warning.number
+        self._events()
+        self.pos_ref, self.yaw_ref = task.references(np, spec, self.pos_ref, self.yaw_ref, self.command)
+        blowups = (warnings != self._warnings)[:, _BLOWUP_WARNINGS].any(axis=1)
+        self._warnings = warnings
+        finite = ~blowups & np.isfinite(self.qpos).all(axis=1) & np.isfinite(self.qvel).all(axis=1)
+        reading = task.read(np, spec, self.qpos, self.qvel, self.down)
+        fell = task.fallen(np, spec, reading) | ~finite
+        terms = task.reward_terms(
+            np, spec, reading, self.qpos, self.qvel, self.command, self.pos_ref, self.yaw_ref,
+            actions, self.last_action, fell,
+        )  # fmt: skip
+        scales = cfg["reward_scales"]
+        info = {f"reward/{k}": scales[k] * v for k, v in terms.items()}
+        reward = np.where(finite, sum(info.values()), -scales["fall"])
+        info["nonfinite"], info["torque"] = ~finite, force[:, spec.layout.wheel_act]
+        self.last_action, self.last_ctrl = np.clip(actions, -1.0, 1.0), ctrl
+        noise = np.empty((n, task.OBS_SIZE))
+        for rng, row in zip(self.rngs, noise):
+            rng.standard_normal(out=row)
+        obs = task.observe(
+            np, spec, reading, self.qpos, self.qvel, self.command, self.pos_ref, self.yaw_ref,
+            self.last_action, noise,
+        )  # fmt: skip
+        obs[~finite] = 0.0  # a blown-up env ends its episode; its observation carries nothing
+        return obs.astype(np.float32), reward, fell, info
+
+    def _events(self) -> None:
+        """Pushes (a velocity kick to the base, random horizontal direction) and command resamples."""
+        push, resample = self.push_countdown == 0, self.command_countdown == 0
+        self.push_countdown -= 1
+        self.command_countdown -= 1
+        for i in np.flatnonzero(push):
+            rng, d = self.rngs[i], self.datas[i]
+            angle = rng.uniform(0, 2 * np.pi)
+            d.qvel[:2] += rng.uniform(0, self.cfg["push_speed"]) * np.array([np.cos(angle), np.sin(angle)])
+            self.qvel[i] = d.qvel
+            self.push_countdown[i] = self._countdown(rng, self._push_steps)
+        for i in np.flatnonzero(resample):
+            rng = self.rngs[i]
+            self.command[i] = task.sample_command(np, self.spec, rng.uniform(size=task.COMMAND_UNIFORMS))
+            self.command_countdown[i] = self._countdown(rng, self._cmd_steps)
