@@ -1,4 +1,4 @@
-# Balance with stable-baselines3 PPO on the Gymnasium env over C MuJoCo (CPU; ~3-4k env steps/s).
+# Balance with stable-baselines3 PPO on the Gymnasium env over C MuJoCo (CPU; ~4-5k env steps/s).
 #   twowheel train configs/balance_sb3.yaml [KEY=VALUE ...]
 # Every key is checked before anything starts; defaults live in train/config.py.
 task: balance

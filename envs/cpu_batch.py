@@ -24,7 +24,7 @@ _BLOWUP_WARNINGS = [int(w) for w in (_W.mjWARN_BADQPOS, _W.mjWARN_BADQVEL, _W.mj
 # The per-env state, row i belonging to env i (what a VecEnv's get_attr/set_attr reach).
 PER_ENV = (
     "models", "datas", "rngs", "qpos", "qvel", "down", "command", "pos_ref", "yaw_ref",
-    "last_action", "last_ctrl", "latency", "push_countdown", "command_countdown",
+    "last_action", "last_ctrl", "latency", "countdown",
 )  # fmt: skip
 
 
@@ -52,6 +52,8 @@ class CpuBatch:
         base = terrain.model(cfg["bumps"], cfg["bump_height"])
         self.models = [copy.deepcopy(base) for _ in range(n)]
         self.datas = [mujoco.MjData(m) for m in self.models]
+        # Each MjData's arrays the step reads and writes, looked up once (each lookup costs a view)
+        self._views = [(d.ctrl, d.qpos, d.qvel, d.actuator_force) for d in self.datas]
         self.rngs = [np.random.default_rng() for _ in range(n)]
         self.spec = task.TaskSpec.build(cfg, base)
         self._nominal = randomize.nominal(base)
@@ -59,6 +61,8 @@ class CpuBatch:
         dt = cfg["ctrl_dt"]
         self._push_steps = round(cfg["push_interval_s"] / dt) if cfg["push_interval_s"] else 0
         self._cmd_steps = round(cfg["command_resample_s"] / dt)
+        self._scales = cfg["reward_scales"]
+        self._scale_row = np.array(list(self._scales.values()))
         # Copies of every MjData's qpos, qvel after the last step or reset (the MjData stay the truth).
         self.qpos, self.qvel = np.zeros((n, base.nq)), np.zeros((n, base.nv))
         self.down = np.tile([0.0, 0.0, -1.0], (n, 1))  # unit gravity direction (tilted on a slope)
@@ -66,7 +70,7 @@ class CpuBatch:
         self.pos_ref, self.yaw_ref = np.zeros(n), np.zeros(n)
         self.last_action, self.last_ctrl = np.zeros((n, len(task.ACTIONS))), np.zeros((n, base.nu))
         self.latency = np.zeros(n, int)  # physics substeps each env applies its action late
-        self.push_countdown, self.command_countdown = np.full(n, -1), np.full(n, -1)
+        self.countdown = np.full((n, 2), -1)  # control steps to the next push, command resample (-1: off)
         self._warnings = np.zeros((n, len(self.datas[0].warning)), int)  # MjData.warning.number
 
     def _countdown(self, rng: np.random.Generator, period: int) -> int:
@@ -91,8 +95,7 @@ class CpuBatch:
             cmd_u[j] = rng.uniform(size=task.COMMAND_UNIFORMS)
             if "command" in opt:
                 fixed[j] = opt["command"]
-            self.push_countdown[i] = self._countdown(rng, self._push_steps)
-            self.command_countdown[i] = self._countdown(rng, self._cmd_steps)
+            self.countdown[i] = self._countdown(rng, self._push_steps), self._countdown(rng, self._cmd_steps)
             rng.standard_normal(out=noise[j])
         command = task.sample_command(np, spec, cmd_u)
         for j, value in fixed.items():
@@ -101,11 +104,10 @@ class CpuBatch:
         m0 = self.models[0]
         qpos, qvel, leg, latency = task.reset_state(np, spec, m0.nq, m0.nv, m0.qpos0, start, down)
         fields = randomize.randomized(np, m0, self._nominal, self.cfg, model_u)
-        fields = {name: np.broadcast_to(v, (k,) + self._nominal[name].shape) for name, v in fields.items()}
         for j, i in enumerate(idx):
             m, d = self.models[i], self.datas[i]
-            for name, value in fields.items():
-                getattr(m, name)[:] = value[j]
+            for name, value in fields.items():  # a field no draw changed is the nominal one, unbatched
+                getattr(m, name)[:] = value if value is self._nominal[name] else value[j]
             m.opt.gravity[:] = self._g * down[j]
             mujoco.mj_resetData(m, d)
             d.qpos[:], d.qvel[:] = qpos[j], qvel[j]
@@ -129,18 +131,18 @@ class CpuBatch:
 
         info: `reward/<term>` [N] (scaled), `nonfinite` [N] (the physics blew up), `torque` [N, 2].
         """
-        spec, cfg, n = self.spec, self.cfg, self.n
+        spec, n = self.spec, self.n
         actions = np.asarray(actions, dtype=np.float64).reshape(n, len(task.ACTIONS))
         ctrl = task.action_to_ctrl(np, spec, actions)
         force, warnings = np.empty((n, self.models[0].nu)), np.empty_like(self._warnings)
-        for i, (m, d, late) in enumerate(zip(self.models, self.datas, self.latency.tolist())):
+        rows = zip(self.models, self.datas, self._views, self.latency.tolist(), self.last_ctrl, ctrl)
+        for i, (m, d, (d_ctrl, d_qpos, d_qvel, d_force), late, held, new) in enumerate(rows):
             if late:
-                d.ctrl[:] = self.last_ctrl[i]
+                d_ctrl[:] = held
                 mujoco.mj_step(m, d, late)
-            d.ctrl[:] = ctrl[i]
+            d_ctrl[:] = new
             mujoco.mj_step(m, d, spec.substeps - late)
-            self.qpos[i], self.qvel[i] = d.qpos, d.qvel
-            force[i], warnings[i] = d.actuator_force, d.warning.number
+            self.qpos[i], self.qvel[i], force[i], warnings[i] = d_qpos, d_qvel, d_force, d.warning.number
         self._events()
         self.pos_ref, self.yaw_ref = task.references(np, spec, self.pos_ref, self.yaw_ref, self.command)
         blowups = (warnings != self._warnings)[:, _BLOWUP_WARNINGS].any(axis=1)
@@ -152,9 +154,12 @@ class CpuBatch:
             np, spec, reading, self.qpos, self.qvel, self.command, self.pos_ref, self.yaw_ref,
             actions, self.last_action, fell,
         )  # fmt: skip
-        scales = cfg["reward_scales"]
-        info = {f"reward/{k}": scales[k] * v for k, v in terms.items()}
-        reward = np.where(finite, sum(info.values()), -scales["fall"])
+        scaled = np.empty((n, len(self._scales)))  # [N, terms]: scaled and summed in one call each
+        for j, k in enumerate(self._scales):
+            scaled[:, j] = terms[k]
+        scaled *= self._scale_row
+        info = {f"reward/{k}": scaled[:, j] for j, k in enumerate(self._scales)}
+        reward = np.where(finite, scaled.sum(axis=1), -self._scales["fall"])
         info["nonfinite"], info["torque"] = ~finite, force[:, spec.layout.wheel_act]
         self.last_action, self.last_ctrl = np.clip(actions, -1.0, 1.0), ctrl
         noise = np.empty((n, task.OBS_SIZE))
@@ -169,16 +174,17 @@ class CpuBatch:
 
     def _events(self) -> None:
         """Pushes (a velocity kick to the base, random horizontal direction) and command resamples."""
-        push, resample = self.push_countdown == 0, self.command_countdown == 0
-        self.push_countdown -= 1
-        self.command_countdown -= 1
-        for i in np.flatnonzero(push):
+        due = self.countdown == 0
+        self.countdown -= 1
+        if not due.any():  # the usual step: one check for both events of every env
+            return
+        for i in np.flatnonzero(due[:, 0]):
             rng, d = self.rngs[i], self.datas[i]
             angle = rng.uniform(0, 2 * np.pi)
             d.qvel[:2] += rng.uniform(0, self.cfg["push_speed"]) * np.array([np.cos(angle), np.sin(angle)])
             self.qvel[i] = d.qvel
-            self.push_countdown[i] = self._countdown(rng, self._push_steps)
-        for i in np.flatnonzero(resample):
+            self.countdown[i, 0] = self._countdown(rng, self._push_steps)
+        for i in np.flatnonzero(due[:, 1]):
             rng = self.rngs[i]
             self.command[i] = task.sample_command(np, self.spec, rng.uniform(size=task.COMMAND_UNIFORMS))
-            self.command_countdown[i] = self._countdown(rng, self._cmd_steps)
+            self.countdown[i, 1] = self._countdown(rng, self._cmd_steps)

@@ -27,8 +27,6 @@ class TwoWheelGymEnv(gymnasium.Env):
     """`TwoWheel-Balance-v0` / `TwoWheel-Drive-v0`; `**overrides` change the task's env config."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
-    model = _row("models")  # private: randomization writes into it
-    data = _row("datas")
     command = _row("command")
     pos_ref = _row("pos_ref", float)
     yaw_ref = _row("yaw_ref", float)
@@ -45,6 +43,15 @@ class TwoWheelGymEnv(gymnasium.Env):
         self.render_mode = render_mode
         self._renderer = None
         self.observation_space, self.action_space = spaces()
+
+    @property
+    def model(self) -> mujoco.MjModel:
+        """This env's own MjModel: randomization writes into it."""
+        return self._batch.models[0]
+
+    @property
+    def data(self) -> mujoco.MjData:
+        return self._batch.datas[0]
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Random episode; `options` may fix `start`, `model` (uniform draws) and `command` (eval)."""

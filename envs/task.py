@@ -93,6 +93,14 @@ class TaskSpec:
         )
 
     @property
+    def action_gain(self) -> np.ndarray:
+        return np.array([self.torque_limit] * 2 + [self.leg_half] * 2)
+
+    @property
+    def action_offset(self) -> np.ndarray:
+        return np.array([0.0, 0.0, self.leg_mid, self.leg_mid])
+
+    @property
     def leg_mid(self) -> float:
         return 0.5 * (self.leg_lo + self.leg_hi)
 
@@ -228,10 +236,8 @@ def observe(
 
 def action_to_ctrl(xp, spec: TaskSpec, action: Array) -> Array:
     """[..., nu] actuator commands from [..., 4] actions in [-1, 1] (order ACTIONS; ctrl in MJCF order)."""
-    a = xp.clip(action, -1.0, 1.0)
-    torque = a[..., :2] * spec.torque_limit
-    leg = spec.leg_mid + a[..., 2:] * spec.leg_half
-    return xp.concatenate([torque, leg], axis=-1)[..., spec.ctrl_order]
+    # torque = a * limit for the wheels, leg target = mid + a * half for the legs
+    return (xp.clip(action, -1.0, 1.0) * spec.action_gain + spec.action_offset)[..., spec.ctrl_order]
 
 
 def fallen(xp, spec: TaskSpec, s: sensors.Reading) -> Array:

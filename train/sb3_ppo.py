@@ -10,21 +10,26 @@ once more at the end: a checkpoint's step is exactly the number of env steps its
 on. The zip holds policy, value net and Adam state, so a resumed run continues the optimizer too
 (unlike brax); it gets fresh environments (reset on load) and a fresh seed derived from (seed, step).
 
-Vectorized env (`vec_env="auto"`): DummyVecEnv (every env in this process) unless n_envs > 1 and
-the process may use at least `_SUBPROC_MIN_CPUS` CPU cores; then SubprocVecEnv (forkserver, SB3's
-default start method). Measured on this project's 2-core CPU box (Python 3.11, mujoco 3.17, SB3
-2.9.2, torch 1 thread, balance task, SB3PPO defaults, rollouts of 4096 steps: n_steps 1024 for 4
-envs, 512 for 8), env steps/s over whole PPO training (rollouts + updates), 16384 steps a run, three
-rounds while other jobs kept the load average at 4-7 (so the spread is the box, not the code):
+Vectorized env: one train.vec_env.BatchVecEnv, every env in this process and each numpy call of
+the task code made once for all of them (envs/cpu_batch.py; only mj_step runs env by env). It
+replaced DummyVecEnv and SubprocVecEnv over TwoWheelGymEnv and runs the same episodes: a seed
+gives the same rollouts up to float rounding (Dummy and Batch runs of one seed below end on equal
+rewards). Measured on this project's 2-core CPU box (Python 3.11, mujoco 3.17, SB3 2.9.2, torch 1
+thread, balance task, SB3PPO defaults, rollouts of 4096 steps), env steps/s over whole PPO training
+(rollouts + updates), 16384 steps a run (episodes of ~16 steps, so a reset every ~16 env steps),
+three rounds in each of two sessions (the second after a few more numpy calls were cut), load
+average 0.3-1.3; DummyVecEnv over the TwoWheelGymEnv of before (commit 031952e):
 
-    n_envs=4  DummyVecEnv   1210 /  662 /  864    SubprocVecEnv  739 / 564 /  771
-    n_envs=8  DummyVecEnv    991 / 1034 / 1062    SubprocVecEnv  566 / 759 / 1013
+    n_envs=4, n_steps=1024  DummyVecEnv  2518 / 2598 / 2336, 1900 / 1951 / 2151
+                            BatchVecEnv  3090 / 3224 / 3673, 2792 / 2947 / 2905
+    n_envs=8, n_steps=512   DummyVecEnv  2097 / 2650 / 2976, 2971 / 2946 / 3121
+                            BatchVecEnv  3928 / 4696 / 5236, 4943 / 4780 / 4415
+    n_envs=16, n_steps=256  BatchVecEnv  6630 / 6513 / 6128, 5000 / 5610 / 6195
+    n_envs=32, n_steps=128  BatchVecEnv  6244 / 5840 / 5255, 6489 / 7084 / 6717
 
-SubprocVecEnv never won on 2 cores and costs 8-29 s of start-up (each forkserver worker imports
-torch, SB3 and MuJoCo) against 1-2 s. With a lighter load, DummyVecEnv with 4 envs and n_steps 256
-ran at ~1650 env steps/s. The >= 4 core threshold for SubprocVecEnv is not measured here (no such
-CPU box); the reasoning: the workers then get cores of their own instead of sharing two with the
-learner, and an env step (~0.7 ms of MuJoCo and task code) outweighs the pipe round trip.
+SubprocVecEnv had never won on 2 cores (and cost 8-29 s of start-up); on more cores it was chosen
+without a measurement. Several batches in worker processes would be the way to use more cores; not
+built, as no such CPU box was at hand.
 """
 
 from __future__ import annotations
