@@ -72,6 +72,7 @@ def _attitude(xp, g: Array) -> tuple[Array, Array]:
 
 
 def _yaw(xp, r: Array) -> Array:
+    """Heading [rad] of the body's x axis in the world frame, from _rotation."""
     return xp.arctan2(r[..., 1, 0], r[..., 0, 0])
 
 

@@ -94,10 +94,12 @@ class TaskSpec:
 
     @property
     def action_gain(self) -> np.ndarray:
+        """[4] ctrl per unit action, in ACTIONS order: torque limit (wheels), half travel (legs)."""
         return np.array([self.torque_limit] * 2 + [self.leg_half] * 2)
 
     @property
     def action_offset(self) -> np.ndarray:
+        """[4] ctrl at action 0, in ACTIONS order: no torque, legs at mid travel."""
         return np.array([0.0, 0.0, self.leg_mid, self.leg_mid])
 
     @property
