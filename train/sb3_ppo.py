@@ -10,49 +10,48 @@ once more at the end: a checkpoint's step is exactly the number of env steps its
 on. The zip holds policy, value net and Adam state, so a resumed run continues the optimizer too
 (unlike brax); it gets fresh environments (reset on load) and a fresh seed derived from (seed, step).
 
-Vectorized env (`vec_env="auto"`): DummyVecEnv (every env in this process) unless n_envs > 1 and
-the process may use at least `_SUBPROC_MIN_CPUS` CPU cores; then SubprocVecEnv (forkserver, SB3's
-default start method). Measured on this project's 2-core CPU box (Python 3.11, mujoco 3.17, SB3
-2.9.2, torch 1 thread, balance task, SB3PPO defaults, rollouts of 4096 steps: n_steps 1024 for 4
-envs, 512 for 8), env steps/s over whole PPO training (rollouts + updates), 16384 steps a run, three
-rounds while other jobs kept the load average at 4-7 (so the spread is the box, not the code):
+Vectorized env: one train.vec_env.BatchVecEnv, every env in this process and each numpy call of
+the task code made once for all of them (envs/cpu_batch.py; only mj_step runs env by env). It
+replaced DummyVecEnv and SubprocVecEnv over TwoWheelGymEnv and runs the same episodes: a seed
+gives the same rollouts up to float rounding (Dummy and Batch runs of one seed below end on equal
+rewards). Measured on this project's 2-core CPU box (Python 3.11, mujoco 3.17, SB3 2.9.2, torch 1
+thread, balance task, SB3PPO defaults, rollouts of 4096 steps), env steps/s over whole PPO training
+(rollouts + updates), 16384 steps a run (episodes of ~16 steps, so a reset every ~16 env steps),
+three rounds in each of two sessions (the second after a few more numpy calls were cut), load
+average 0.3-1.3; DummyVecEnv over the TwoWheelGymEnv of before (commit 031952e):
 
-    n_envs=4  DummyVecEnv   1210 /  662 /  864    SubprocVecEnv  739 / 564 /  771
-    n_envs=8  DummyVecEnv    991 / 1034 / 1062    SubprocVecEnv  566 / 759 / 1013
+    n_envs=4, n_steps=1024  DummyVecEnv  2518 / 2598 / 2336, 1900 / 1951 / 2151
+                            BatchVecEnv  3090 / 3224 / 3673, 2792 / 2947 / 2905
+    n_envs=8, n_steps=512   DummyVecEnv  2097 / 2650 / 2976, 2971 / 2946 / 3121
+                            BatchVecEnv  3928 / 4696 / 5236, 4943 / 4780 / 4415
+    n_envs=16, n_steps=256  BatchVecEnv  6630 / 6513 / 6128, 5000 / 5610 / 6195
+    n_envs=32, n_steps=128  BatchVecEnv  6244 / 5840 / 5255, 6489 / 7084 / 6717
 
-SubprocVecEnv never won on 2 cores and costs 8-29 s of start-up (each forkserver worker imports
-torch, SB3 and MuJoCo) against 1-2 s. With a lighter load, DummyVecEnv with 4 envs and n_steps 256
-ran at ~1650 env steps/s. The >= 4 core threshold for SubprocVecEnv is not measured here (no such
-CPU box); the reasoning: the workers then get cores of their own instead of sharing two with the
-learner, and an env step (~0.7 ms of MuJoCo and task code) outweighs the pipe round trip.
+SubprocVecEnv had never won on 2 cores (and cost 8-29 s of start-up); on more cores it was chosen
+without a measurement. Several batches in worker processes would be the way to use more cores; not
+built, as no such CPU box was at hand.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import functools
 import io
-import multiprocessing
-import os
 import time
 from collections.abc import Callable
 from typing import Any
 
-import gymnasium
 import numpy as np
 import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.torch_layers import FlattenExtractor
-from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecMonitor
+from stable_baselines3.common.vec_env import VecMonitor
 
-import envs
 from train import stop
+from train.vec_env import BatchVecEnv
 
 ProgressCb = Callable[[dict[str, Any]], None]
 CheckpointCb = Callable[[int, bytes], None]
-
-_SUBPROC_MIN_CPUS = 4  # measured: Dummy beats Subproc on 2 cores (module docstring)
 
 _ACTIVATIONS: dict[type, str] = {torch.nn.Tanh: "tanh", torch.nn.ReLU: "relu"}
 
@@ -70,39 +69,11 @@ class TrainResult:
     wall_s: float  # seconds of the whole call, env start-up included
 
 
-def _cpus() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        return os.cpu_count() or 1
-
-
-def _make_env(task: str, env_cfg: dict[str, Any], max_steps: int) -> gymnasium.Env:
-    """One Gymnasium env with the episode's time limit (runs in a worker under SubprocVecEnv)."""
-    if multiprocessing.parent_process() is not None:  # a SubprocVecEnv worker: it only steps MuJoCo
-        torch.set_num_threads(1)
-    from envs.gym_env import TwoWheelGymEnv
-
-    return gymnasium.wrappers.TimeLimit(TwoWheelGymEnv(task, **env_cfg), max_episode_steps=max_steps)
-
-
-def make_vec_env(task: str, env_cfg: dict[str, Any], n_envs: int, vec_env: str = "auto") -> VecMonitor:
+def make_vec_env(task: str, env_cfg: dict[str, Any], n_envs: int) -> VecMonitor:
     """`n_envs` envs of `task` (env_cfg: overrides or the full resolved config) in a VecMonitor.
 
-    vec_env: "auto" (see the module docstring), "dummy" or "subproc". Unknown env keys raise
-    KeyError here, in this process, before any worker starts."""
-    cfg = envs.resolve_config(task, dict(env_cfg))
-    max_steps = round(cfg["episode_s"] / cfg["ctrl_dt"])
-    if vec_env == "auto":
-        vec_env = "subproc" if n_envs > 1 and _cpus() >= _SUBPROC_MIN_CPUS else "dummy"
-    fns = [functools.partial(_make_env, task, cfg, max_steps) for _ in range(n_envs)]
-    if vec_env == "dummy":
-        venv: VecEnv = DummyVecEnv(fns)
-    elif vec_env == "subproc":
-        venv = SubprocVecEnv(fns)
-    else:
-        raise ValueError(f"vec_env must be 'auto', 'dummy' or 'subproc', got {vec_env!r}")
-    return VecMonitor(venv)
+    One train.vec_env.BatchVecEnv (see the module docstring); unknown env keys raise KeyError."""
+    return VecMonitor(BatchVecEnv(task, env_cfg, n_envs))
 
 
 class _Callback(BaseCallback):
@@ -235,7 +206,6 @@ def train(
     checkpoint_cb: CheckpointCb | None,
     progress_cb: ProgressCb | None,
     restore: bytes | None = None,
-    vec_env: str = "auto",
 ) -> TrainResult:
     """Train PPO on `task` until hp.total_timesteps env steps; see the module docstring.
 
@@ -251,9 +221,9 @@ def train(
     if checkpoint_every <= 0:
         raise ValueError(f"checkpoint_every must be positive, got {checkpoint_every}")
     threads = torch.get_num_threads()
-    torch.set_num_threads(1)  # a 64x64 MLP gains nothing from a pool that fights the env workers
+    torch.set_num_threads(1)  # a 64x64 MLP gains nothing from a pool that fights the env for cores
     t0 = time.time()
-    venv = make_vec_env(task, env_cfg, int(hp.n_envs), vec_env)
+    venv = make_vec_env(task, env_cfg, int(hp.n_envs))
     try:
         if restore is None:
             model = PPO(
