@@ -46,7 +46,7 @@ def _quat_to_mat() -> np.ndarray:
 _QUAT_TO_MAT = _quat_to_mat()
 
 
-def _rotation(xp, quat: Array) -> Array:
+def rotation(xp, quat: Array) -> Array:
     """[..., 3, 3] base rotation (body to world) from unit quaternions [..., 4] (w, x, y, z).
 
     One outer product and one matmul: numpy pays per call, and entry by entry the 9 entries took
@@ -72,20 +72,20 @@ def _attitude(xp, g: Array) -> tuple[Array, Array]:
 
 
 def _yaw(xp, r: Array) -> Array:
-    """Heading [rad] of the body's x axis in the world frame, from _rotation."""
+    """Heading [rad] of the body's x axis in the world frame, from rotation."""
     return xp.arctan2(r[..., 1, 0], r[..., 0, 0])
 
 
 def pitch_roll_yaw(xp, quat: Array, down: Array = (0.0, 0.0, -1.0)) -> tuple[Array, Array, Array]:
     """Pitch and roll against gravity, yaw = heading in the world frame (Z-Y-X on flat ground)."""
-    r = _rotation(xp, xp.asarray(quat))
+    r = rotation(xp, xp.asarray(quat))
     pitch, roll = _attitude(xp, _down_in_body(r, xp.asarray(down, dtype=r.dtype)))
     return pitch, roll, _yaw(xp, r)
 
 
 def read(xp, qpos: Array, qvel: Array, layout: Layout, wheel_radius: float, down: Array) -> Reading:
     """Every sensor quantity the task uses, from one pass over the base quaternion."""
-    r = _rotation(xp, qpos[..., 3:7])
+    r = rotation(xp, qpos[..., 3:7])
     g = _down_in_body(r, down)
     pitch, roll = _attitude(xp, g)
     return Reading(
@@ -108,7 +108,7 @@ def odometry(xp, qpos: Array, layout: Layout, wheel_radius: float) -> Array:
 
     (The floor is the world's z = 0 plane, also where gravity is tilted for a slope.)
     """
-    return _rolled(xp, qpos, layout, wheel_radius, _rotation(xp, qpos[..., 3:7]))
+    return _rolled(xp, qpos, layout, wheel_radius, rotation(xp, qpos[..., 3:7]))
 
 
 def _rolled(xp, qpos: Array, layout: Layout, wheel_radius: float, r: Array) -> Array:

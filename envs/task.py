@@ -210,6 +210,27 @@ def read(xp, spec: TaskSpec, qpos: Array, qvel: Array, down: Array) -> sensors.R
     return sensors.read(xp, qpos, qvel, spec.layout, spec.wheel_radius, down)
 
 
+def ground_speed(xp, spec: TaskSpec, qpos: Array, qvel: Array) -> Array:
+    """True forward speed of the axle midpoint over the floor [m/s]: privileged, for reward and eval.
+
+    Not a sensor: the encoder estimate (Reading.speed) counts a wheel spinning in the air as speed,
+    and a drive policy rewarded on it learned to rock onto one wheel and spin the other (the first
+    GPU drive run: 0.5 m/s "measured" while it rolled backwards). The axle sits `depth` below the
+    base origin along the base's -z (the legs slide along it), so its velocity is the base's plus
+    omega x (0, 0, -depth) and the legs' own slide rate, rotated to the world (free-joint qvel:
+    world linear, body angular velocity); forward is along the heading over the floor (z = 0 plane).
+    """
+    lay = spec.layout
+    depth = spec.base_height0 + 0.5 * (qpos[..., lay.leg_qpos[0]] + qpos[..., lay.leg_qpos[1]])
+    leg_rate = 0.5 * (qvel[..., lay.leg_qvel[0]] + qvel[..., lay.leg_qvel[1]])
+    w = qvel[..., 3:6]
+    rel = xp.stack([-depth * w[..., 1], depth * w[..., 0], -leg_rate], axis=-1)  # base frame
+    r = sensors.rotation(xp, qpos[..., 3:7])
+    v = qvel[..., 0:3] + (r @ rel[..., None])[..., 0]
+    yaw = xp.arctan2(r[..., 1, 0], r[..., 0, 0])
+    return v[..., 0] * xp.cos(yaw) + v[..., 1] * xp.sin(yaw)
+
+
 def observe(
     xp, spec: TaskSpec, s: sensors.Reading, qpos, qvel, command, pos_ref, yaw_ref, last_action, noise
 ):
@@ -259,7 +280,7 @@ def reward_terms(
     leg = 0.5 * (qpos[..., left] + qpos[..., right])
     return {
         "alive": xp.ones_like(pitch),
-        "speed": xp.exp(-(((s.speed - command[..., 0]) / 0.25) ** 2)),
+        "speed": xp.exp(-(((ground_speed(xp, spec, qpos, qvel) - command[..., 0]) / 0.25) ** 2)),
         "yaw_rate": xp.exp(-(((qvel[..., 5] - command[..., 1]) / 0.25) ** 2)),
         "position": xp.exp(-((pos_err / 0.1) ** 2)),
         "heading": xp.exp(-((yaw_err / 0.2) ** 2)),

@@ -312,7 +312,7 @@ def run_suite(scenarios: list[Scenario], controller: Controller, sim: str, seed:
         reading = task.read(np, spec, qpos, qvel, down)  # one pass over the quaternions, as the envs
         trace["pitch"].append(np.where(fallen[t], np.nan, reading.pitch))
         trace["roll"].append(np.where(fallen[t], np.nan, reading.roll))
-        trace["speed"].append(reading.speed)
+        trace["speed"].append(task.ground_speed(np, spec, qpos, qvel))  # true speed: not the encoders
         trace["yaw_rate"].append(qvel[:, 5])
         trace["pos_err"].append(reading.odometry - pos_ref)
         trace["leg"].append(qpos[:, spec.layout.leg_qpos].mean(axis=1))
