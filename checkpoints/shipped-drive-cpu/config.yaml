@@ -4,6 +4,8 @@ algo: brax_ppo
 seed: 0
 env:
   ctrl_dt: 0.02
+  solver_iterations: 3
+  solver_ls_iterations: 4
   episode_s: 12.0
   init_pitch_deg: 10.0
   init_pitch_rate: 1.0
@@ -32,6 +34,10 @@ env:
   friction: [0.7, 1.2]
   motor_strength: [0.85, 1.1]
   leg_stiffness: [0.8, 1.2]
+  slope_deg: 0.0
+  bumps: 0
+  bump_height: 0.03
+  bump_spacing: 1.5
   reward_scales:
     alive: 1.0
     speed: 1.5
@@ -69,3 +75,4 @@ eval:
   episodes: 2
   suite: drive
 checkpoint_every: 600000
+keep_checkpoints: 3
