@@ -21,16 +21,18 @@ from envs.cpu_batch import PER_ENV, CpuBatch, spaces, split_info
 class BatchVecEnv(VecEnv):
     """`n_envs` envs of `task` (env_cfg: overrides or the resolved config; unknown keys raise KeyError)."""
 
+    actions: np.ndarray  # of the pending step (step_async)
+
     def __init__(self, task: str, env_cfg: dict[str, Any], n_envs: int):
         self.cfg = envs.resolve_config(task, dict(env_cfg))
         self.batch = CpuBatch(self.cfg, n_envs)
         self.max_steps = round(self.cfg["episode_s"] / self.cfg["ctrl_dt"])
         self.render_mode = None  # what VecEnv.__init__ reads back through get_attr
-        self._steps = np.zeros(n_envs, int)
-        self._actions = np.zeros((n_envs, 4))
+        self._steps = np.zeros(n_envs, int)  # of each env's episode so far
         super().__init__(n_envs, *spaces())
 
     def reset(self) -> np.ndarray:
+        """New episodes for every env, with the seeds and options set since the last reset."""
         for i, seed in enumerate(self._seeds):
             if seed is not None:
                 self.batch.rngs[i] = np.random.default_rng(seed)  # what gymnasium's reset(seed=) makes
@@ -42,10 +44,11 @@ class BatchVecEnv(VecEnv):
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = actions
+        self.actions = actions
 
     def step_wait(self) -> VecEnvStepReturn:
-        obs, reward, terminated, info = self.batch.step(self._actions)
+        """(obs, reward, done, infos) of every env; a finished env's obs is its next episode's first."""
+        obs, reward, terminated, info = self.batch.step(self.actions)
         self._steps += 1
         out_of_time = self._steps >= self.max_steps
         dones = terminated | out_of_time
