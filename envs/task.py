@@ -17,6 +17,7 @@ import mujoco
 import numpy as np
 
 from envs import sensors, terrain
+from envs.arrays import written
 from envs.robot import Layout, leg_range, params_at
 
 Array = Any
@@ -152,34 +153,24 @@ def reset_state(xp, spec: TaskSpec, nq: int, nv: int, qpos0: Array, u: Array, do
     wheel_r = (speed + yaw_rate * half) / spec.wheel_radius - pitch_rate
 
     batch = yaw.shape
-    qpos = _assemble(
-        xp,
+    qpos = written(
         xp.broadcast_to(qpos0, batch + (nq,)),
         [
-            (slice(0, 3), base),
-            (slice(3, 7), quat),
-            (lay.leg_qpos, xp.stack([leg, leg], axis=-1)),
-            (lay.wheel_qpos, xp.stack([-pitch, -pitch], axis=-1)),
+            ((slice(0, 3),), base),
+            ((slice(3, 7),), quat),
+            ((lay.leg_qpos,), xp.stack([leg, leg], axis=-1)),
+            ((lay.wheel_qpos,), xp.stack([-pitch, -pitch], axis=-1)),
         ],
     )
-    qvel = _assemble(
-        xp,
+    qvel = written(
         xp.zeros(batch + (nv,)),
-        [(slice(0, 3), lin), (slice(3, 6), ang), (lay.wheel_qvel, xp.stack([wheel_l, wheel_r], axis=-1))],
+        [
+            ((slice(0, 3),), lin),
+            ((slice(3, 6),), ang),
+            ((lay.wheel_qvel,), xp.stack([wheel_l, wheel_r], axis=-1)),
+        ],
     )
     return qpos, qvel, leg, latency
-
-
-def _assemble(xp, base: Array, parts: list) -> Array:
-    """`base` [..., n] with base[..., index] = values for each part; works for numpy and jax alike."""
-    if hasattr(base, "at"):
-        for idx, val in parts:
-            base = base.at[..., idx].set(val)
-        return base
-    out = np.array(base)
-    for idx, val in parts:
-        out[..., idx] = val
-    return out
 
 
 def sample_command(xp, spec: TaskSpec, u: Array) -> Array:

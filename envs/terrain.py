@@ -16,6 +16,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from envs.arrays import written
 from envs.robot import MJCF_PATH, WHEEL_JOINTS, load_model
 
 Array = Any
@@ -87,14 +88,12 @@ def bump_fields(xp, m: mujoco.MjModel, nominal: dict[str, Array], cfg: dict, u: 
     # capsule axis (local z) laid flat, across `along`: yaw(heading) * rotx(-90 deg)
     c, w, s = np.sqrt(0.5), xp.cos(heading / 2), xp.sin(heading / 2)
     quat = xp.broadcast_to((c * xp.stack([w, -w, -s, s], axis=-1))[..., None, :], batch + (n, 4))
-    geom_pos = xp.broadcast_to(nominal["geom_pos"], batch + nominal["geom_pos"].shape)
-    geom_quat = xp.broadcast_to(nominal["geom_quat"], batch + nominal["geom_quat"].shape)
-    if hasattr(geom_pos, "at"):
-        pos, quat = geom_pos.at[..., ids, :].set(pos), geom_quat.at[..., ids, :].set(quat)
-        return {"geom_pos": pos, "geom_quat": quat}
-    geom_pos, geom_quat = np.array(geom_pos), np.array(geom_quat)
-    geom_pos[..., ids, :], geom_quat[..., ids, :] = pos, quat
-    return {"geom_pos": geom_pos, "geom_quat": geom_quat}
+    return {
+        name: written(
+            xp.broadcast_to(nominal[name], batch + nominal[name].shape), [((ids, slice(None)), value)]
+        )
+        for name, value in (("geom_pos", pos), ("geom_quat", quat))
+    }
 
 
 def upright_pitch(xp, down_world: Array, yaw: Array) -> Array:
