@@ -71,7 +71,7 @@ def _attitude(xp, g: Array) -> tuple[Array, Array]:
     return xp.arcsin(xp.clip(g[..., 0], -1.0, 1.0)), xp.arctan2(-g[..., 1], -g[..., 2])
 
 
-def _yaw(xp, r: Array) -> Array:
+def heading(xp, r: Array) -> Array:
     """Heading [rad] of the body's x axis in the world frame, from rotation."""
     return xp.arctan2(r[..., 1, 0], r[..., 0, 0])
 
@@ -80,7 +80,7 @@ def pitch_roll_yaw(xp, quat: Array, down: Array = (0.0, 0.0, -1.0)) -> tuple[Arr
     """Pitch and roll against gravity, yaw = heading in the world frame (Z-Y-X on flat ground)."""
     r = rotation(xp, xp.asarray(quat))
     pitch, roll = _attitude(xp, _down_in_body(r, xp.asarray(down, dtype=r.dtype)))
-    return pitch, roll, _yaw(xp, r)
+    return pitch, roll, heading(xp, r)
 
 
 def read(xp, qpos: Array, qvel: Array, layout: Layout, wheel_radius: float, down: Array) -> Reading:
@@ -92,7 +92,7 @@ def read(xp, qpos: Array, qvel: Array, layout: Layout, wheel_radius: float, down
         gravity=g,
         pitch=pitch,
         roll=roll,
-        yaw=_yaw(xp, r),
+        yaw=heading(xp, r),
         odometry=_rolled(xp, qpos, layout, wheel_radius, r),
         speed=forward_speed(xp, qvel, layout, wheel_radius),
     )

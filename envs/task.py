@@ -218,7 +218,7 @@ def ground_speed(xp, spec: TaskSpec, qpos: Array, qvel: Array) -> Array:
     rel = xp.stack([-depth * w[..., 1], depth * w[..., 0], -leg_rate], axis=-1)  # base frame
     r = sensors.rotation(xp, qpos[..., 3:7])
     v = qvel[..., 0:3] + (r @ rel[..., None])[..., 0]
-    yaw = xp.arctan2(r[..., 1, 0], r[..., 0, 0])
+    yaw = sensors.heading(xp, r)
     return v[..., 0] * xp.cos(yaw) + v[..., 1] * xp.sin(yaw)
 
 
