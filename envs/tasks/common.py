@@ -9,8 +9,8 @@ def base_config() -> dict:
         "ctrl_dt": CONTROL_DT,  # control period [s]; physics substeps = ctrl_dt / MJCF timestep
         # Newton solver caps, set on the compiled model (both sims; the MJCF says 4 and 8). MJX runs
         # them out in float32 where C MuJoCo stops early: 3 and 4 gave the same MJX-vs-C agreement
-        # as 4 and 8 (tests/test_mjx_env.py, to 1e-9) at ~1.6x the MJX env steps/s on the CPU; 2
-        # iterations drifted 1.6-39x further from C MuJoCo (BENCHMARKS.md, solver rows).
+        # as 4 and 8 (scripts/bench_solver.py) at ~1.6x the MJX env steps/s on the CPU; 2 iterations
+        # put MJX 6-750x further from C MuJoCo (BENCHMARKS.md, solver rows).
         "solver_iterations": 3,
         "solver_ls_iterations": 4,
         "episode_s": 10.0,  # episode length of the Gymnasium env [s] (Brax: train.episode_length)
