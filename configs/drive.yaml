@@ -10,11 +10,11 @@ checkpoint_every: 5_000_000   # env steps between checkpoints in <run>/ckpt/ (ta
 env: {}
 
 train:
-  num_timesteps: 80_000_000    # env steps in total: tracking takes longer to learn than standing
-  num_envs: 8192               # parallel MJX envs
+  num_timesteps: 200_000_000   # env steps in total: the speed reward still climbed at 80M (session 3)
+  num_envs: 16384              # parallel MJX envs: 1.4x the env steps/s of 8192 on an H100
   batch_size: 1024             # batch_size * num_minibatches must be a multiple of num_envs
   num_minibatches: 16
-  unroll_length: 20            # one update = 1024 * 16 * 20 = 327_680 env steps
+  unroll_length: 20            # one update = 1024 * 16 * 20 = 327_680 env steps, one unroll per env
   num_updates_per_batch: 4
   learning_rate: 3.0e-4
   entropy_cost: 1.0e-3
@@ -26,7 +26,7 @@ train:
   max_grad_norm: 1.0
   policy_hidden: [128, 128, 128, 128]
   value_hidden: [256, 256, 256, 256, 256]
-  num_evals: 12                # progress points (metrics.jsonl lines, checkpoints)
+  num_evals: 20                # progress points (metrics.jsonl lines, checkpoints)
   episode_length: 600          # env steps (12 s at 50 Hz)
   action_repeat: 1
 
