@@ -29,9 +29,11 @@ class RedrawResetWrapper(Wrapper):
             return jnp.where(done > 0, new, old)
 
         info = jax.tree.map(pick, fresh.info, state.info)
-        # PPO bootstraps from the stepped transition: keep its truncation flag and step count.
-        info["truncation"] = state.info["truncation"]
-        info["steps"] = state.info["steps"]
+        # PPO bootstraps from the stepped transition: keep its truncation flag and step count; the
+        # finished episode's sums stay readable (training-rollout metrics) until EpisodeWrapper's
+        # next step clears them on `episode_done`.
+        for key in ("truncation", "steps", "episode_metrics", "episode_done"):
+            info[key] = state.info[key]
         return state.replace(
             pipeline_state=jax.tree.map(pick, fresh.pipeline_state, state.pipeline_state),
             obs=pick(fresh.obs, state.obs),

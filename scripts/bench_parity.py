@@ -54,7 +54,7 @@ def main() -> None:
     print(f"LQR: success {base_ok:.3f}, tracking error {base_err:.3f}")
     print("| checkpoint step | wall_s | success | tracking error | parity |")
     print("| --- | --- | --- | --- | --- |")
-    first = None
+    metric, first = f"ppo_{cfg.task}_seconds_to_lqr_parity", None
     for ck in run.checkpoints():
         _, payload = run.load_checkpoint(ck, expected=checkpoint_meta(cfg))
         fn = brax_ppo.make_inference_fn(task.OBS_SIZE, len(task.ACTIONS), cfg.train, pickle.loads(payload))
@@ -62,15 +62,13 @@ def main() -> None:
         ok, err = score(cfg.task, scenarios, act, args.sim)
         parity = ok >= base_ok and (cfg.task == "balance" or err <= base_err)
         t = wall.get(ck.step)
-        if parity and first is None:
-            first = (ck.step, t)
         shown = "?" if t is None else f"{t:.1f}"
         print(f"| {ck.step:,d} | {shown} | {ok:.3f} | {err:.3f} | {'yes' if parity else 'no'} |", flush=True)
-    metric = f"ppo_{cfg.task}_seconds_to_lqr_parity"
+        if parity and first is None:  # printed now: a timeout on the later checkpoints keeps it
+            first = ck.step
+            print(f"| {metric} | {shown} | s (launch to the first checkpoint at parity, step {ck.step:,d}) |")
     if first is None:
         print(f"| {metric} | not reached in {run.checkpoints()[-1].step:,d} env steps | s |")
-    else:
-        print(f"| {metric} | {first[1]} | s (launch to the first checkpoint at parity, step {first[0]:,d}) |")
 
 
 if __name__ == "__main__":

@@ -4,7 +4,8 @@
 # the time-to-LQR-parity and throughput benchmarks; logs, GPU memory samples and a tarball of each
 # run land in $OUT. Every stage is cut to what is left of DEADLINE_S (one device call: 600 s).
 #   bash .whl/install.sh && export PYTHONPATH=/tmp/site:$PWD && bash scripts/gpu_train.sh balance drive
-# Env: DEADLINE_S, BUDGET_S (per training), EVAL_RUNS (run dirs to report on), BENCH_BATCHES.
+# Env: DEADLINE_S, BUDGET_S (per training), EVAL_RUNS (run dirs to report on), BENCH_BATCHES,
+# MEM_ENVS (batch sizes for one balance training update each, to measure peak GPU memory).
 set -uo pipefail
 out=${OUT:-/tmp/out}; mkdir -p "$out"
 end=$((SECONDS + ${DEADLINE_S:-560}))
@@ -30,5 +31,15 @@ for run in ${EVAL_RUNS:-}; do  # full reports of runs trained earlier, computed 
   name=eval_$(basename "$run")  # tarred: the device returns only a few files
   timeout "$(left 200)" python3 -m train eval "$run" lqr --episodes 16 --out "/tmp/$name" > "$out/$name.log" 2>&1
   tar czf "$out/$name.tgz" -C /tmp "$name"
+done
+for n in ${MEM_ENVS:-}; do  # peak memory of PPO at n envs: one update, no evals, a 1-episode report
+  echo "# MEM_ENVS=$n" >> "$out/gpu_mem.csv"  # its samples follow (the device returns only 8 files)
+  nvidia-smi --query-gpu=timestamp,memory.used --format=csv,noheader -lms 200 >> "$out/gpu_mem.csv" 2>&1 &
+  sampler=$!
+  timeout "$(left 150)" python3 -m train train configs/balance.yaml train.num_envs="$n" \
+    train.batch_size=$((n / 16)) train.num_timesteps=$((n * 20)) train.num_evals=2 eval.episodes=1 \
+    --run-dir "/tmp/mem_$n" >> "$out/mem.log" 2>&1
+  echo "MEM_ENVS=$n exit $?" >> "$out/mem.log"
+  kill "$sampler"
 done
 timeout "$(left 90)" python3 scripts/bench_mjx.py ${BENCH_BATCHES:-4096 32768} > "$out/bench_mjx.txt" 2>&1

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import subprocess
 import sys
@@ -133,6 +134,33 @@ def test_train_reports_and_checkpoints(run: dict) -> None:
         f"\ncompile_s={result.compile_s:.1f} train_s={result.train_s:.2f} wall_s={result.wall_s:.1f} "
         f"steps_per_s={last['steps_per_s']:.0f}"
     )
+
+
+@pytest.mark.slow
+def test_progress_from_training_rollouts_without_evals() -> None:
+    """run_evals off: no evaluator unroll compiles, and progress is the training episodes' means."""
+    progress: list[dict] = []
+    compiled: list[str] = []
+
+    def listen(event: str, duration: float, fun_name: str = "", **_) -> None:
+        if event.endswith("backend_compile_duration"):
+            compiled.append(fun_name)
+
+    jax.monitoring.register_event_duration_secs_listener(listen)
+    hp = dataclasses.replace(HP, run_evals=False)
+    result = brax_ppo.train(
+        Pendulum(), hp, seed=0, episode_length=4, checkpoint_cb=None, progress_cb=progress.append
+    )
+    assert result.step >= HP.num_timesteps
+    assert [p["step"] for p in progress] == [64, 128]  # no eval at step 0
+    assert not any("eval" in name for name in compiled), compiled
+    last = progress[-1]
+    # every env finishes a 4-step episode every 4 steps: 64 steps = 16 episodes per epoch
+    assert last["eval/episodes"] == 16 and last["eval/episode_length"] == pytest.approx(4.0)
+    terms = last["eval/episode_reward/upright"] + last["eval/episode_reward/effort"]
+    assert last["eval/episode_reward"] == pytest.approx(terms, rel=1e-5)
+    assert 0 < last["eval/episode_reward/upright"] <= 4.0
+    assert 0 < result.train_jit_s <= result.compile_s and last["train_jit_s"] == result.train_jit_s
 
 
 @pytest.mark.slow

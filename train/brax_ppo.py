@@ -22,6 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from brax.training import acting
+from brax.training import logger as brax_logger
 from brax.training import types as brax_types
 from brax.training.acme import running_statistics
 from brax.training.agents.ppo import networks as ppo_networks
@@ -58,6 +59,7 @@ class PPOConfig:
     action_repeat: int = 1
     num_eval_envs: int = 128  # optional on other hp objects (default 128, as brax's)
     deterministic_eval: bool = True  # optional; True judges the policy that gets exported
+    run_evals: bool = True  # optional; False: progress from the training rollouts (see `train`)
 
 
 @dataclasses.dataclass
@@ -68,6 +70,7 @@ class TrainResult:
     step: int  # env steps, counting those of the restored run
     metrics: dict[str, Any]  # the last progress dict
     compile_s: float  # seconds spent tracing/compiling (all of it, training and eval)
+    train_jit_s: float  # of which inside training epochs: the training step's trace and compile
     train_s: float  # seconds inside training epochs, compiles excluded
     wall_s: float
     make_policy: Callable[..., Any]  # brax's own make_policy(brax_params, deterministic=...)
@@ -128,6 +131,48 @@ class _Evaluator(acting.Evaluator):
         # The first state comes uncommitted out of jit(reset); later ones come committed (they
         # follow the committed params) and jit compiles once per commitment: this saves a compile.
         self._eval_state_to_donate = jax.device_put(self._eval_state_to_donate, jax.local_devices()[0])
+
+
+class _NoEvaluator:
+    """Stands in for brax's Evaluator when evals are off: its constructor compiles a batched reset."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        pass
+
+
+class _EpisodeSums:
+    """The training rollouts' finished episodes, in place of brax's EpisodeMetricsLogger.
+
+    With evals off brax hands every training step's episode sums and done flags ([T, B] arrays)
+    to `update_episode_metrics` from a host callback. brax's logger would call progress_fn itself
+    each training step with a 100-episode moving window; this keeps sums and a count, and `take`
+    gives the means over all episodes finished since the last progress report.
+    """
+
+    def __init__(self, **_: Any) -> None:
+        self._lock = threading.Lock()
+        self._sums: dict[str, float] = {}
+        self._count = 0
+
+    def update_episode_metrics(self, episode_metrics: dict, dones: Any, train_metrics: dict) -> None:
+        done = np.asarray(dones) > 0
+        n = int(done.sum())
+        if n:
+            with self._lock:
+                self._count += n
+                for k, v in episode_metrics.items():
+                    self._sums[k] = self._sums.get(k, 0.0) + float(np.asarray(v)[done].sum())
+
+    def take(self) -> dict[str, float]:
+        """Means per finished episode under the evaluator's keys (`eval/episode_reward`, ...)."""
+        with self._lock:
+            sums, n, self._sums, self._count = self._sums, self._count, {}, 0
+        if not n:
+            return {}
+        out = {"eval/episodes": float(n)}
+        for k, v in sums.items():
+            out["eval/episode_reward" if k == "sum_reward" else f"eval/episode_{k}"] = v / n
+        return out
 
 
 def _check(hp: Any, devices: int) -> None:
@@ -207,9 +252,13 @@ def train(
 ) -> TrainResult:
     """Train PPO on `env`; call checkpoint_cb(step, numpy params) then progress_cb(dict) per eval.
 
-    Progress dicts hold `step`, `wall_s`, `compile_s`, `train_s`, `steps_per_s` (training time,
-    compiles excluded), `eta_s` and every brax metric as a float (`eval/episode_reward`,
-    `eval/episode_reward/<term>` for each `reward/<term>` in state.metrics, `training/...`).
+    Progress dicts hold `step`, `wall_s`, `compile_s`, `train_jit_s` (the part of compile_s inside
+    training epochs), `train_s`, `steps_per_s` (training time, compiles excluded), `eta_s` and every
+    brax metric as a float (`eval/episode_reward`, `eval/episode_reward/<term>` for each
+    `reward/<term>` in state.metrics, `training/...`). With `hp.run_evals` off brax's evaluator is
+    not built, which saves compiling its episode-long unroll (about a third of a launch's JIT,
+    measured), and the `eval/episode_*` figures are means over the episodes the training rollouts
+    finished since the last report (stochastic policy, as SB3 reports), with no report at step 0.
     `restore={'step': int, 'params': params}` resumes: see the module docstring for what carries.
     """
     # force: jax 0.9's own device_put_replicated lays arrays out on a mesh axis pmap doesn't use,
@@ -230,24 +279,31 @@ def train(
         seed = (seed * 1_000_003 + step0) % 2**31  # fresh rollouts, not a replay of the first run
 
     t0 = time.time()
-    clock: dict[str, Any] = {"epoch_end": t0, "walltime": 0.0, "train_s": 0.0, "last": {}}
+    clock: dict[str, Any] = {"epoch_end": t0, "walltime": 0.0, "train_s": 0.0, "train_jit_s": 0.0, "last": {}}
     box: dict[str, Any] = {"step": step0}
+    run_evals = bool(getattr(hp, "run_evals", True))
+    episodes = None if run_evals else _EpisodeSums()
 
     def report(step: int, metrics: dict[str, Any]) -> None:
         now = time.time()
         m = _floats(metrics)
+        if episodes is not None:
+            m.update(episodes.take())
         if "training/walltime" in m:
             # brax times each epoch (compile included); its window ends just before on_params ran
             dt = m["training/walltime"] - clock["walltime"]
             clock["walltime"] = m["training/walltime"]
             end = clock["epoch_end"]
-            clock["train_s"] += max(dt - _CompileClock.seconds(end - dt, end), 0.0)
+            jit = _CompileClock.seconds(end - dt, end)
+            clock["train_s"] += max(dt - jit, 0.0)
+            clock["train_jit_s"] += jit
         train_s, compile_s = clock["train_s"], _CompileClock.seconds(t0, now)
         left = max(total - step0 - step, 0)
         out = {
             "step": step0 + step,
             "wall_s": now - t0,
             "compile_s": compile_s,
+            "train_jit_s": clock["train_jit_s"],
             "train_s": train_s,
             "steps_per_s": step / train_s if step and train_s > 0 else 0.0,
             "eta_s": left * (now - t0 - compile_s) / step if step else None,  # evals included
@@ -264,7 +320,11 @@ def train(
             checkpoint_cb(step0 + step, params_to_numpy(params))
 
     _CompileClock.start()
-    brax_evaluator, acting.Evaluator = acting.Evaluator, _Evaluator  # ppo.train reads acting.Evaluator
+    # ppo.train reads both from their modules at call time; put back in `finally`
+    brax_evaluator, acting.Evaluator = acting.Evaluator, _Evaluator if run_evals else _NoEvaluator
+    brax_episode_logger = brax_logger.EpisodeMetricsLogger
+    if episodes is not None:
+        brax_logger.EpisodeMetricsLogger = lambda **_: episodes
     try:
         if num_timesteps == 0:
             params = params_to_brax(restore["params"])  # nothing left to train
@@ -291,6 +351,8 @@ def train(
                 network_factory=_network_factory(hp),
                 num_eval_envs=getattr(hp, "num_eval_envs", 128),
                 deterministic_eval=getattr(hp, "deterministic_eval", True),
+                run_evals=run_evals,
+                log_training_metrics=not run_evals,
                 seed=seed,
                 progress_fn=report,
                 policy_params_fn=on_params,
@@ -304,6 +366,7 @@ def train(
             step=box["step"],
             metrics=last,
             compile_s=_CompileClock.seconds(t0, time.time()),
+            train_jit_s=clock["train_jit_s"],
             train_s=last.get("train_s", 0.0),
             wall_s=wall,
             make_policy=box.get("make_policy")
@@ -311,6 +374,7 @@ def train(
         )
     finally:
         acting.Evaluator = brax_evaluator
+        brax_logger.EpisodeMetricsLogger = brax_episode_logger
         _CompileClock.stop()
 
 

@@ -81,6 +81,9 @@ class BraxPPO:
     policy_hidden: tuple[int, ...] = positive((128, 128, 128, 128))
     value_hidden: tuple[int, ...] = positive((256, 256, 256, 256, 256))
     num_evals: int = positive(10)  # evaluations over the run (brax's progress points)
+    # false: no evaluator (its episode-long unroll is about a third of a launch's compile); progress
+    # then comes from the episodes the training rollouts finished (stochastic policy, as SB3's)
+    run_evals: bool = True
     episode_length: int = positive(1000)  # env steps per episode
     action_repeat: int = positive(1)
 

@@ -57,6 +57,7 @@ class Progress:
             "steps_per_s": p.get("steps_per_s"),
             "reward": reward,
             "compile_s": p.get("compile_s"),
+            "train_jit_s": p.get("train_jit_s"),  # of compile_s, inside training epochs
             "train_s": p.get("train_s"),
             "episode_length": p.get("eval/episode_length"),
             "nonfinite": p.get("eval/episode_nonfinite"),  # fraction of episodes whose physics blew up
