@@ -64,7 +64,7 @@ def test_tiny_run_leaves_the_full_run_directory(tiny_run):
     assert set(report["results"]) == {"run", "lqr"}
 
 
-TIMING = {"wall_time", "wall_s", "steps_per_s", "compile_s", "train_s"}
+TIMING = {"wall_time", "wall_s", "steps_per_s", "compile_s", "train_jit_s", "train_s"}
 
 
 def test_same_config_and_seed_give_the_same_metrics(tiny_run, tmp_path):
