@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The GPU machine's session (see BENCHMARKS.md): trains each config given into
-# checkpoints/shipped-<config>/ (every eval's checkpoint kept, for the parity benchmark), then runs
-# the time-to-LQR-parity and throughput benchmarks; logs, GPU memory samples and a tarball of each
-# run land in $OUT. Every stage is cut to what is left of DEADLINE_S (one device call: 600 s).
+# checkpoints/shipped-<config>/ (every eval's checkpoint kept) and runs its time-to-LQR-parity
+# benchmark, then the throughput benchmarks; logs, GPU memory samples and a tarball of each run
+# land in $OUT. Every stage is cut to what is left of DEADLINE_S (one device call: 600 s).
 #   bash .whl/install.sh && export PYTHONPATH=/tmp/site:$PWD && bash scripts/gpu_train.sh balance drive
 # Env: DEADLINE_S, BUDGET_S (per training), EVAL_RUNS (run dirs to report on), BENCH_BATCHES,
 # MEM_ENVS (batch sizes for one balance training update each, to measure peak GPU memory).
@@ -16,17 +16,17 @@ nvidia-smi --query-gpu=name,memory.total --format=csv,noheader > "$out/gpu.txt" 
 python3 -c "import jax, brax, mujoco; print('jax', jax.__version__, 'brax', brax.__version__, 'mujoco', mujoco.__version__, jax.devices())" >> "$out/gpu.txt" 2>&1
 nvidia-smi --query-gpu=timestamp,memory.used --format=csv,noheader -lms 500 > "$out/gpu_mem.csv" 2>&1 &
 sampler=$!
-for cfg in "$@"; do
+for cfg in "$@"; do  # one log for all trainings, one for all parity tables: 8 files come back at most
+  echo "=== $cfg" >> "$out/train.log"
   /usr/bin/time -v timeout "$(left "${BUDGET_S:-400}")" python3 -m train train "configs/$cfg.yaml" \
-    keep_checkpoints=100 --run-dir "checkpoints/shipped-$cfg" > "$out/train_$cfg.log" 2>&1
-  echo "exit $?" >> "$out/train_$cfg.log"
+    keep_checkpoints=100 --run-dir "checkpoints/shipped-$cfg" >> "$out/train.log" 2>&1
+  echo "=== $cfg exit $?" >> "$out/train.log"
   old=$(ls -d "checkpoints/shipped-$cfg"/ckpt/[0-9]* 2>/dev/null | sort | head -n -1)  # newest comes back
   tar czf "$out/run_$cfg.tgz" $(printf -- '--exclude=%s ' $old) "checkpoints/shipped-$cfg"
+  echo "=== $cfg" >> "$out/parity.txt"  # right away: a later stage cut by the deadline keeps it
+  timeout "$(left 120)" python3 scripts/bench_parity.py "checkpoints/shipped-$cfg" >> "$out/parity.txt" 2>&1
 done
 kill "$sampler"
-for cfg in "$@"; do
-  timeout "$(left 120)" python3 scripts/bench_parity.py "checkpoints/shipped-$cfg" > "$out/parity_$cfg.txt" 2>&1
-done
 for run in ${EVAL_RUNS:-}; do  # full reports of runs trained earlier, computed here on the GPU
   name=eval_$(basename "$run")  # tarred: the device returns only a few files
   timeout "$(left 200)" python3 -m train eval "$run" lqr --episodes 16 --out "/tmp/$name" > "$out/$name.log" 2>&1
