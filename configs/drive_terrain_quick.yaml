@@ -31,6 +31,7 @@ train:
   policy_hidden: [64, 64, 64]
   value_hidden: [128, 128, 128]
   num_evals: 5                 # progress points (metrics.jsonl lines, checkpoints)
+  run_evals: false             # progress from the training episodes: no evaluator to compile (~1/3 of the JIT)
   episode_length: 600          # env steps (12 s at 50 Hz)
   action_repeat: 1
 

@@ -163,6 +163,18 @@ def test_progress_from_training_rollouts_without_evals() -> None:
     assert 0 < result.train_jit_s <= result.compile_s and last["train_jit_s"] == result.train_jit_s
 
 
+def test_recent_episodes_window_spans_reports():
+    """A report between time-out bursts still sees the burst, not only the episodes that fell."""
+    window = brax_ppo._RecentEpisodes(size=4)
+    assert window.take() == {}
+    sums = {"sum_reward": np.array([[10.0, 10.0, 10.0, 10.0]]), "length": np.full((1, 4), 500.0)}
+    window.update_episode_metrics(sums, np.ones((1, 4)), {})  # all four envs time out together
+    assert window.take() == {"eval/episodes": 4.0, "eval/episode_reward": 10.0, "eval/episode_length": 500.0}
+    fell = {"sum_reward": np.array([[2.0, 0.0, 0.0, 0.0]]), "length": np.array([[100.0, 0, 0, 0]])}
+    window.update_episode_metrics(fell, np.array([[1.0, 0.0, 0.0, 0.0]]), {})  # one falls
+    assert window.take() == {"eval/episodes": 1.0, "eval/episode_reward": 8.0, "eval/episode_length": 400.0}
+
+
 @pytest.mark.slow
 def test_resume_continues_step_count(run: dict) -> None:
     step, params = run["ckpts"][0]

@@ -140,38 +140,41 @@ class _NoEvaluator:
         pass
 
 
-class _EpisodeSums:
-    """The training rollouts' finished episodes, in place of brax's EpisodeMetricsLogger.
+class _RecentEpisodes:
+    """The training rollouts' last finished episodes, in place of brax's EpisodeMetricsLogger.
 
     With evals off brax hands every training step's episode sums and done flags ([T, B] arrays)
-    to `update_episode_metrics` from a host callback. brax's logger would call progress_fn itself
-    each training step with a 100-episode moving window; this keeps sums and a count, and `take`
-    gives the means over all episodes finished since the last progress report.
+    to `update_episode_metrics` from a host callback. brax's own logger keeps a 100-episode window
+    and calls progress_fn itself every training step; this keeps a window of `size` episodes (one
+    per env) for our progress reports. A window, not "since the last report": envs start together,
+    so time-outs come in bursts, and a report between bursts would see only the episodes that fell.
     """
 
-    def __init__(self, **_: Any) -> None:
+    def __init__(self, size: int) -> None:
         self._lock = threading.Lock()
-        self._sums: dict[str, float] = {}
-        self._count = 0
+        self._size = size
+        self._window: dict[str, np.ndarray] = {}
+        self._new = 0
 
     def update_episode_metrics(self, episode_metrics: dict, dones: Any, train_metrics: dict) -> None:
         done = np.asarray(dones) > 0
         n = int(done.sum())
         if n:
             with self._lock:
-                self._count += n
+                self._new += n
                 for k, v in episode_metrics.items():
-                    self._sums[k] = self._sums.get(k, 0.0) + float(np.asarray(v)[done].sum())
+                    old = self._window.get(k, np.zeros(0))
+                    self._window[k] = np.concatenate([old, np.asarray(v, np.float64)[done]])[-self._size :]
 
     def take(self) -> dict[str, float]:
-        """Means per finished episode under the evaluator's keys (`eval/episode_reward`, ...)."""
+        """Means over the window under the evaluator's keys (`eval/episode_reward`, ...); {} before any."""
         with self._lock:
-            sums, n, self._sums, self._count = self._sums, self._count, {}, 0
-        if not n:
+            window, new, self._new = dict(self._window), self._new, 0
+        if not window:
             return {}
-        out = {"eval/episodes": float(n)}
-        for k, v in sums.items():
-            out["eval/episode_reward" if k == "sum_reward" else f"eval/episode_{k}"] = v / n
+        out = {"eval/episodes": float(new)}  # finished since the last report
+        for k, v in window.items():
+            out["eval/episode_reward" if k == "sum_reward" else f"eval/episode_{k}"] = float(v.mean())
         return out
 
 
@@ -257,8 +260,8 @@ def train(
     brax metric as a float (`eval/episode_reward`, `eval/episode_reward/<term>` for each
     `reward/<term>` in state.metrics, `training/...`). With `hp.run_evals` off brax's evaluator is
     not built, which saves compiling its episode-long unroll (about a third of a launch's JIT,
-    measured), and the `eval/episode_*` figures are means over the episodes the training rollouts
-    finished since the last report (stochastic policy, as SB3 reports), with no report at step 0.
+    measured), and the `eval/episode_*` figures are means over the last `num_envs` episodes the
+    training rollouts finished (stochastic policy, as SB3 reports), with no report at step 0.
     `restore={'step': int, 'params': params}` resumes: see the module docstring for what carries.
     """
     # force: jax 0.9's own device_put_replicated lays arrays out on a mesh axis pmap doesn't use,
@@ -282,7 +285,7 @@ def train(
     clock: dict[str, Any] = {"epoch_end": t0, "walltime": 0.0, "train_s": 0.0, "train_jit_s": 0.0, "last": {}}
     box: dict[str, Any] = {"step": step0}
     run_evals = bool(getattr(hp, "run_evals", True))
-    episodes = None if run_evals else _EpisodeSums()
+    episodes = None if run_evals else _RecentEpisodes(int(hp.num_envs))
 
     def report(step: int, metrics: dict[str, Any]) -> None:
         now = time.time()
