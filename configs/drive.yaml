@@ -10,7 +10,7 @@ checkpoint_every: 5_000_000   # env steps between checkpoints in <run>/ckpt/ (ta
 env: {}
 
 train:
-  num_timesteps: 200_000_000   # env steps in total: the speed reward still climbed at 80M (session 3)
+  num_timesteps: 150_000_000   # env steps in total: the speed reward still climbed at 80M (session 3)
   num_envs: 16384              # parallel MJX envs: 1.4x the env steps/s of 8192 on an H100
   batch_size: 1024             # batch_size * num_minibatches must be a multiple of num_envs
   num_minibatches: 16
