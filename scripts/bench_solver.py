@@ -3,7 +3,7 @@
     python scripts/bench_solver.py ITERATIONS LS_ITERATIONS
 
 Prints one `| metric | value | unit |` row each (pair it with `bench_mjx.py --opt` for the speed):
-- the open-loop scenario of tests/test_mjx_env.py (turning on the spot while the legs pump, 1.5 s,
+- the open-loop scenario of envs/sim_parity.py (turning on the spot while the legs pump, 1.5 s,
   same start in both sims): worst heading, wheel angle, leg and body-height difference;
 - the LQR driving at 0.8 m/s while turning, 5 s, in C MuJoCo at these caps against the same run at
   100 iterations (tolerance 1e-12): worst base x difference.
@@ -16,39 +16,23 @@ import jax.numpy as jnp
 import numpy as np
 
 import envs
-from envs import sensors
 from envs.gym_env import TwoWheelGymEnv
 from envs.robot import CONTROL_DT, load_model
+from envs.sim_parity import UPRIGHT_START, turn_and_pump
 from train.lqr import LQRPolicy
 
 CLEAN = {"randomize": False, "push_interval_s": 0.0, "latency_substeps_max": 0, "command_resample_s": 0.0}
-START = np.array([0.5, 0.5, 0.5, 0.6, 0.5, 0.5, 0.0])  # upright, at rest, heading 0.6 pi
 
 
 def mjx_vs_c(caps: dict) -> np.ndarray:
     """[heading, wheel, leg, height] worst |MJX - C| over the open-loop scenario."""
     cfg = {**CLEAN, **caps, "obs_noise": {k: 0.0 for k in envs.default_config("balance")["obs_noise"]}}
     env, c_env = envs.make("balance", **cfg), TwoWheelGymEnv("balance", **cfg)
-    c_env.reset(seed=0, options={"start": START, "model": np.full(11, 0.5), "command": np.zeros(3)})
+    c_env.reset(seed=0, options={"start": UPRIGHT_START, "model": np.full(11, 0.5), "command": np.zeros(3)})
     state = jax.jit(env.reset_with)(
-        jax.random.PRNGKey(0), jnp.asarray(START), jnp.full(11, 0.5), jnp.asarray(c_env.command)
+        jax.random.PRNGKey(0), jnp.asarray(UPRIGHT_START), jnp.full(11, 0.5), jnp.asarray(c_env.command)
     )
-    step, lay, worst = jax.jit(env.step), c_env.task_spec.layout, np.zeros(4)
-    for k in range(75):
-        turn, legs = 0.4 * np.sin(k / 8), 0.8 * np.sin(k / 5)
-        action = np.array([turn, -turn, legs, legs])
-        c_env.step(action)
-        state = step(state, jnp.asarray(action, jnp.float32))
-        q_c, q_j = c_env.data.qpos, np.asarray(state.pipeline_state.qpos)
-        yaw_c, yaw_j = (sensors.pitch_roll_yaw(np, q[3:7])[2] for q in (q_c, q_j))
-        diff = [
-            abs(sensors.wrap_angle(np, yaw_c - yaw_j)),
-            np.abs(q_c[lay.wheel_qpos] - q_j[lay.wheel_qpos]).max(),
-            np.abs(q_c[lay.leg_qpos] - q_j[lay.leg_qpos]).max(),
-            abs(q_c[2] - q_j[2]),
-        ]
-        worst = np.maximum(worst, diff)
-    return worst
+    return turn_and_pump(c_env, jax.jit(env.step), state)
 
 
 def c_drift(caps: dict) -> float:
@@ -59,7 +43,7 @@ def c_drift(caps: dict) -> float:
         env = TwoWheelGymEnv("drive", **CLEAN, **caps)
         if converged:
             env.model.opt.iterations, env.model.opt.ls_iterations, env.model.opt.tolerance = 100, 50, 1e-12
-        obs, _ = env.reset(seed=0, options={"start": START, "command": np.array([0.8, 0.6, 0.08])})
+        obs, _ = env.reset(seed=0, options={"start": UPRIGHT_START, "command": np.array([0.8, 0.6, 0.08])})
         xs = []
         for _ in range(250):
             obs, *_ = env.step(lqr.act(np, obs[None].astype(np.float64))[0])

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import envs
-from envs import sensors, task
+from envs import sensors, sim_parity, task
 from train.lqr import LQRPolicy
 
 CLEAN = {  # no randomization, pushes, latency or noise: the two sims must then agree
@@ -67,35 +67,16 @@ def test_mjx_agrees_with_c_mujoco_under_the_same_controller(clean_env, lqr):
 
 
 def test_mjx_agrees_with_c_mujoco_under_the_same_actions(clean_env):
-    """Open loop, same action sequence: turning on the spot while the legs pump, 1.5 s.
-
-    Pitch is unstable, so open-loop parity is tested on the motions that are not (yaw, wheels,
-    legs, body height) from upright, where fore-aft symmetry keeps the body upright in both sims.
-    """
+    """Open loop, same action sequence: turning on the spot while the legs pump, 1.5 s (sim_parity)."""
     _, _, step = clean_env
     gym_env = gymnasium.make("TwoWheel-Balance-v0", **CLEAN).unwrapped
-    start = np.array([0.5, 0.5, 0.5, 0.6, 0.5, 0.5, 0.0])  # upright, at rest, heading 0.6 pi
-    obs_c, _ = gym_env.reset(seed=2, options={"start": start})
+    obs_c, _ = gym_env.reset(seed=2, options={"start": sim_parity.UPRIGHT_START})
     state = _synced(clean_env, gym_env, obs_c)
-    yaw0, leg0 = gym_env.yaw_ref, gym_env.data.qpos[gym_env.task_spec.layout.leg_qpos].copy()
-    worst = np.zeros(4)
-    for k in range(75):
-        turn, legs = 0.4 * np.sin(k / 8), 0.8 * np.sin(k / 5)
-        action = np.array([turn, -turn, legs, legs])
-        gym_env.step(action)
-        state = step(state, jnp.asarray(action, jnp.float32))
-        q_c, q_j = gym_env.data.qpos, np.asarray(state.pipeline_state.qpos)
-        lay = gym_env.task_spec.layout
-        yaw_c, yaw_j = (sensors.pitch_roll_yaw(np, q[3:7])[2] for q in (q_c, q_j))
-        worst = np.maximum(
-            worst,
-            [
-                abs(sensors.wrap_angle(np, yaw_c - yaw_j)),
-                np.abs(q_c[lay.wheel_qpos] - q_j[lay.wheel_qpos]).max(),
-                np.abs(q_c[lay.leg_qpos] - q_j[lay.leg_qpos]).max(),
-                abs(q_c[2] - q_j[2]),
-            ],
-        )
+    lay = gym_env.task_spec.layout
+    yaw0, leg0 = gym_env.yaw_ref, gym_env.data.qpos[lay.leg_qpos].copy()
+    worst = sim_parity.turn_and_pump(gym_env, step, state)
+    q_c = gym_env.data.qpos
+    yaw_c = sensors.pitch_roll_yaw(np, q_c[3:7])[2]
     # It really turned and pumped (not a trivial rest): heading and legs moved.
     assert abs(sensors.wrap_angle(np, yaw_c - yaw0)) > 0.2 and np.abs(q_c[lay.leg_qpos] - leg0).max() > 0.02
     # Stated tolerance: heading 1 deg, wheel angle 0.06 rad (5 mm at the tread), legs and height 1 mm.
