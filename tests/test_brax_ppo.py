@@ -147,10 +147,13 @@ def test_progress_from_training_rollouts_without_evals() -> None:
             compiled.append(fun_name)
 
     jax.monitoring.register_event_duration_secs_listener(listen)
-    hp = dataclasses.replace(HP, run_evals=False)
-    result = brax_ppo.train(
-        Pendulum(), hp, seed=0, episode_length=4, checkpoint_cb=None, progress_cb=progress.append
-    )
+    try:
+        hp = dataclasses.replace(HP, run_evals=False)
+        result = brax_ppo.train(
+            Pendulum(), hp, seed=0, episode_length=4, checkpoint_cb=None, progress_cb=progress.append
+        )
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listen)
     assert result.step >= HP.num_timesteps
     assert [p["step"] for p in progress] == [64, 128]  # no eval at step 0
     assert not any("eval" in name for name in compiled), compiled
