@@ -3,12 +3,19 @@
 # checkpoints/shipped-<config>/ (every eval's checkpoint kept) and runs its time-to-LQR-parity
 # benchmark, then the throughput benchmarks; logs, GPU memory samples and a tarball of each run
 # land in $OUT. Every stage is cut to what is left of DEADLINE_S (one device call: 600 s).
-#   bash .whl/install.sh && export PYTHONPATH=/tmp/site:$PWD && bash scripts/gpu_train.sh balance drive
+#   bash scripts/gpu_train.sh balance drive
+# It installs the carried wheels (.whl/, see ../shared/device/fetch-wheels.sh) into /tmp/site first.
+# Write nothing else to $OUT: the device returns 8 files, and a 9th (session 5: an install log) cost
+# the train.log.
 # Env: DEADLINE_S, BUDGET_S (per training), EVAL_RUNS (run dirs to report on), BENCH_BATCHES,
 # MEM_ENVS (batch sizes for one balance training update each, to measure peak GPU memory).
 set -uo pipefail
 out=${OUT:-/tmp/out}; mkdir -p "$out"
 end=$((SECONDS + ${DEADLINE_S:-560}))
+if [ -f .whl/install.sh ]; then
+  bash .whl/install.sh >> "$out/train.log" 2>&1
+  export PYTHONPATH=/tmp/site:$PWD
+fi
 left() { local l=$((end - SECONDS)); echo $((l < $1 ? (l > 0 ? l : 1) : $1)); }
 export XLA_PYTHON_CLIENT_PREALLOCATE=false MUJOCO_GL=${MUJOCO_GL:-disable} PYTHONUNBUFFERED=1
 export JAX_COMPILATION_CACHE_DIR=/tmp/jax_cache JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS=1

@@ -4,6 +4,8 @@ algo: brax_ppo
 seed: 0
 env:
   ctrl_dt: 0.02
+  solver_iterations: 3
+  solver_ls_iterations: 4
   episode_s: 10.0
   init_pitch_deg: 15.0
   init_pitch_rate: 1.0
@@ -51,7 +53,7 @@ env:
     fall: 10.0
 train:
   num_timesteps: 50000000
-  num_envs: 8192
+  num_envs: 16384
   batch_size: 1024
   num_minibatches: 16
   unroll_length: 20
@@ -66,7 +68,8 @@ train:
   max_grad_norm: 1.0
   policy_hidden: [128, 128, 128, 128]
   value_hidden: [256, 256, 256, 256, 256]
-  num_evals: 12
+  num_evals: 25
+  run_evals: false
   episode_length: 500
   action_repeat: 1
 eval:

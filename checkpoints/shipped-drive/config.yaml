@@ -52,8 +52,8 @@ env:
     action_rate: 0.1
     fall: 10.0
 train:
-  num_timesteps: 80000000
-  num_envs: 8192
+  num_timesteps: 150000000
+  num_envs: 16384
   batch_size: 1024
   num_minibatches: 16
   unroll_length: 20
@@ -68,7 +68,8 @@ train:
   max_grad_norm: 1.0
   policy_hidden: [128, 128, 128, 128]
   value_hidden: [256, 256, 256, 256, 256]
-  num_evals: 12
+  num_evals: 20
+  run_evals: false
   episode_length: 600
   action_repeat: 1
 eval:
