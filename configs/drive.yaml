@@ -10,7 +10,7 @@ checkpoint_every: 5_000_000   # env steps between checkpoints in <run>/ckpt/ (ta
 env: {}
 
 train:
-  num_timesteps: 100_000_000   # env steps in total
+  num_timesteps: 150_000_000   # env steps in total (H200: 204 s from launch to the last)
   num_envs: 16384              # parallel MJX envs: 1.4x the env steps/s of 8192 on an H100
   batch_size: 1024             # batch_size * num_minibatches must be a multiple of num_envs
   num_minibatches: 16
@@ -18,7 +18,7 @@ train:
   num_updates_per_batch: 4
   learning_rate: 3.0e-4
   entropy_cost: 1.0e-3
-  discounting: 0.99            # per 20 ms step: a ~2 s horizon (0.97's 0.7 s plateaued at 2-3x the LQR's speed error)
+  discounting: 0.97            # 0.99 tracked worse on CPU and GPU (BENCHMARKS.md)
   gae_lambda: 0.95
   clipping_epsilon: 0.2
   reward_scaling: 1.0
@@ -26,7 +26,7 @@ train:
   max_grad_norm: 1.0
   policy_hidden: [128, 128, 128, 128]
   value_hidden: [256, 256, 256, 256, 256]
-  num_evals: 10                # progress points (metrics.jsonl lines, checkpoints)
+  num_evals: 20                # progress points (metrics.jsonl lines, checkpoints)
   run_evals: false             # progress from the training episodes: no evaluator to compile (~1/3 of the JIT)
   episode_length: 600          # env steps (12 s at 50 Hz)
   action_repeat: 1

@@ -269,10 +269,11 @@ def reward_terms(
     yaw_err = sensors.wrap_angle(xp, s.yaw - yaw_ref)
     left, right = spec.layout.leg_qpos  # two reads: .mean() costs numpy more than the sum
     leg = 0.5 * (qpos[..., left] + qpos[..., right])
+    speed_width, yaw_rate_width = spec.cfg["tracking_width"]
     return {
         "alive": xp.ones_like(pitch),
-        "speed": xp.exp(-(((ground_speed(xp, spec, qpos, qvel) - command[..., 0]) / 0.25) ** 2)),
-        "yaw_rate": xp.exp(-(((qvel[..., 5] - command[..., 1]) / 0.25) ** 2)),
+        "speed": xp.exp(-(((ground_speed(xp, spec, qpos, qvel) - command[..., 0]) / speed_width) ** 2)),
+        "yaw_rate": xp.exp(-(((qvel[..., 5] - command[..., 1]) / yaw_rate_width) ** 2)),
         "position": xp.exp(-((pos_err / 0.1) ** 2)),
         "heading": xp.exp(-((yaw_err / 0.2) ** 2)),
         "height": xp.exp(-(((leg - command[..., 2]) / 0.02) ** 2)),

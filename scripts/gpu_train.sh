@@ -2,7 +2,8 @@
 # The GPU machine's session (see BENCHMARKS.md): trains each config given into
 # checkpoints/shipped-<config>/ (every eval's checkpoint kept) and runs its time-to-LQR-parity
 # benchmark, then the throughput benchmarks; logs, GPU memory samples and a tarball of each run
-# land in $OUT. Every stage is cut to what is left of DEADLINE_S (one device call: 600 s).
+# land in $OUT, and $OUT/BENCHMARKS.md is the repo's with the throughput rows recorded
+# (scripts/bench_record.py). Every stage is cut to what is left of DEADLINE_S (one call: 600 s).
 #   bash scripts/gpu_train.sh balance drive
 # It installs the carried wheels (.whl/, see ../shared/device/fetch-wheels.sh) into /tmp/site first.
 # Write nothing else to $OUT: the device returns 8 files, and a 9th (session 5: an install log) cost
@@ -49,4 +50,6 @@ for n in ${MEM_ENVS:-}; do  # peak memory of PPO at n envs: one update, no evals
   echo "MEM_ENVS=$n exit $?" >> "$out/mem.log"
   kill "$sampler"
 done
-timeout "$(left 90)" python3 scripts/bench_mjx.py ${BENCH_BATCHES:-4096 32768} > "$out/bench_mjx.txt" 2>&1
+cp BENCHMARKS.md "$out/BENCHMARKS.md"  # comes back with the GPU's rows, card and versions in it
+timeout "$(left 90)" python3 scripts/bench_record.py --file "$out/BENCHMARKS.md" -- \
+  python3 scripts/bench_mjx.py ${BENCH_BATCHES:-4096 32768} >> "$out/train.log" 2>&1

@@ -26,6 +26,8 @@ def base_config() -> dict:
         "command_yaw_rate": 0.0,
         "command_still_prob": 1.0,
         "command_resample_s": 0.0,  # 0: one command per episode
+        # Widths of the exp(-(error / width)^2) tracking rewards: speed [m/s], yaw rate [rad/s].
+        "tracking_width": [0.25, 0.25],
         # Robustness: pushes (velocity kicks to the base), latency, sensor noise, randomization.
         "push_interval_s": 3.0,  # mean time between pushes; 0 disables
         "push_speed": 0.4,  # largest kick [m/s] (impulse = body mass * kick)
@@ -79,6 +81,8 @@ def config_problem(cfg: dict, timestep: float, leg_limits: tuple[float, float]) 
     if abs(dt / timestep - round(dt / timestep)) > 1e-6:
         return "ctrl_dt", f"{dt} s is not a whole number of physics steps of {timestep} s"
     positive = ("episode_s", "fall_deg", "solver_iterations", "solver_ls_iterations")
+    if not min(cfg["tracking_width"]) > 0:
+        return "tracking_width", f"must be > 0, got {cfg['tracking_width']}"
     nonneg = (
         "init_pitch_deg", "init_pitch_rate", "init_speed", "init_yaw_rate", "command_speed",
         "command_yaw_rate", "command_resample_s", "push_interval_s", "push_speed", "com_shift",
