@@ -84,8 +84,8 @@ def main() -> int:
     if not command:
         print("bench_record: no command given (put it after --)", file=sys.stderr)
         return 2
-    if not args.file.is_file():
-        print(f"bench_record: {args.file}: no such file", file=sys.stderr)
+    if not args.file.is_file() or "\n| metric |" not in "\n" + args.file.read_text():
+        print(f"bench_record: {args.file}: no such file, or no `| metric | ...` table in it", file=sys.stderr)
         return 2
     proc = subprocess.run(command, stdout=subprocess.PIPE, text=True)
     sys.stdout.write(proc.stdout)

@@ -39,9 +39,9 @@ def test_upsert_replaces_its_rows_and_appends_new_ones_to_the_first_table():
     assert out[7:] == TABLE.splitlines()[6:]  # the notes, untouched
 
 
-def _record(tmp_path: Path, code: str) -> tuple[subprocess.CompletedProcess, str]:
+def _record(tmp_path: Path, code: str, table: str = TABLE) -> tuple[subprocess.CompletedProcess, str]:
     path = tmp_path / "BENCHMARKS.md"
-    path.write_text(TABLE)
+    path.write_text(table)
     cmd = [sys.executable, str(SCRIPT), "--file", str(path), "--", sys.executable, "-c", code]
     proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
     return proc, path.read_text()
@@ -60,3 +60,10 @@ def test_a_failed_bench_writes_nothing(tmp_path):
     proc, text = _record(tmp_path, f"print({BENCH!r}); raise SystemExit(3)")
     assert proc.returncode == 3
     assert text == TABLE
+
+
+def test_a_file_without_the_table_is_one_line_exit_2(tmp_path):
+    proc, text = _record(tmp_path, f"print({BENCH!r})", table="# no table here\n")
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines()[-1].startswith("bench_record: ")
+    assert "Traceback" not in proc.stderr and text == "# no table here\n"
