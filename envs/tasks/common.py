@@ -81,8 +81,6 @@ def config_problem(cfg: dict, timestep: float, leg_limits: tuple[float, float]) 
     if abs(dt / timestep - round(dt / timestep)) > 1e-6:
         return "ctrl_dt", f"{dt} s is not a whole number of physics steps of {timestep} s"
     positive = ("episode_s", "fall_deg", "solver_iterations", "solver_ls_iterations")
-    if not min(cfg["tracking_width"]) > 0:
-        return "tracking_width", f"must be > 0, got {cfg['tracking_width']}"
     nonneg = (
         "init_pitch_deg", "init_pitch_rate", "init_speed", "init_yaw_rate", "command_speed",
         "command_yaw_rate", "command_resample_s", "push_interval_s", "push_speed", "com_shift",
@@ -94,6 +92,8 @@ def config_problem(cfg: dict, timestep: float, leg_limits: tuple[float, float]) 
     for key in nonneg:
         if not cfg[key] >= 0:
             return key, f"must be >= 0, got {cfg[key]}"
+    if not min(cfg["tracking_width"]) > 0:
+        return "tracking_width", f"must be > 0, got {cfg['tracking_width']}"
     if cfg["fall_deg"] > 90 or cfg["init_pitch_deg"] >= cfg["fall_deg"]:
         return "init_pitch_deg", f"{cfg['init_pitch_deg']} must be below fall_deg {cfg['fall_deg']} (<= 90)"
     if cfg["latency_substeps_max"] > round(dt / timestep):
