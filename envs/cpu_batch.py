@@ -144,11 +144,13 @@ class CpuBatch:
             mujoco.mj_step(m, d, spec.substeps - late)
             self.qpos[i], self.qvel[i], force[i], warnings[i] = d_qpos, d_qvel, d_force, d.warning.number
         self._events()
-        self.pos_ref, self.yaw_ref = task.references(np, spec, self.pos_ref, self.yaw_ref, self.command)
         blowups = (warnings != self._warnings)[:, _BLOWUP_WARNINGS].any(axis=1)
         self._warnings = warnings
         finite = ~blowups & np.isfinite(self.qpos).all(axis=1) & np.isfinite(self.qvel).all(axis=1)
         reading = task.read(np, spec, self.qpos, self.qvel, self.down)
+        self.pos_ref, self.yaw_ref = task.references(
+            np, spec, reading, self.pos_ref, self.yaw_ref, self.command
+        )
         fell = task.fallen(np, spec, reading) | ~finite
         terms = task.reward_terms(
             np, spec, reading, self.qpos, self.qvel, self.command, self.pos_ref, self.yaw_ref,

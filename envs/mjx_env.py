@@ -137,13 +137,13 @@ class TwoWheelEnv(Env):
                 resample, self._countdown(k_cmd, self._cmd_steps), info["command_countdown"] - 1
             )
 
-        info["pos_ref"], info["yaw_ref"] = task.references(
-            jnp, self.spec, info["pos_ref"], info["yaw_ref"], info["command"]
-        )
         finite = jnp.isfinite(data.qpos).all() & jnp.isfinite(data.qvel).all()
         # A blown-up env ends its episode; its state is replaced by the next reset.
         data = jax.tree.map(lambda new, old: jnp.where(finite, new, old), data, state.pipeline_state)
         reading = task.read(jnp, self.spec, data.qpos, data.qvel, info["down"])
+        info["pos_ref"], info["yaw_ref"] = task.references(
+            jnp, self.spec, reading, info["pos_ref"], info["yaw_ref"], info["command"]
+        )
         fell = task.fallen(jnp, self.spec, reading) | ~finite
         terms = task.reward_terms(
             jnp,

@@ -190,10 +190,19 @@ def first_command(xp, spec: TaskSpec, command: Array, leg: Array) -> Array:
     return command
 
 
-def references(xp, spec: TaskSpec, pos_ref: Array, yaw_ref: Array, command: Array):
-    """Commanded position and heading, advanced by one control period."""
+def references(xp, spec: TaskSpec, s: sensors.Reading, pos_ref: Array, yaw_ref: Array, command: Array):
+    """Commanded position and heading, advanced by one control period, kept on a leash of the robot's.
+
+    The leash is anti-windup: a reference that runs ahead while the robot lags a speed step stores
+    the whole lag, and a policy (or the LQR) acting on it must overshoot the commanded speed to pay
+    it back. Kept within `reference_leash` of the odometry and heading, the error says "catch up",
+    never "catch up by 2 m".
+    """
     dt = spec.cfg["ctrl_dt"]
-    return pos_ref + command[..., 0] * dt, sensors.wrap_angle(xp, yaw_ref + command[..., 1] * dt)
+    pos_leash, yaw_leash = spec.cfg["reference_leash"]
+    pos = xp.clip(pos_ref + command[..., 0] * dt, s.odometry - pos_leash, s.odometry + pos_leash)
+    yaw_err = xp.clip(sensors.wrap_angle(xp, yaw_ref + command[..., 1] * dt - s.yaw), -yaw_leash, yaw_leash)
+    return pos, sensors.wrap_angle(xp, s.yaw + yaw_err)
 
 
 def read(xp, spec: TaskSpec, qpos: Array, qvel: Array, down: Array) -> sensors.Reading:

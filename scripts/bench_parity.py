@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import pickle
+from collections.abc import Callable
 
 import jax.numpy as jnp
 import numpy as np
@@ -25,15 +26,28 @@ from train.launch import checkpoint_meta
 from train.runs import RunDir, read_metrics
 
 
-def score(task_name: str, scenarios, act, sim: str) -> tuple[float, float]:
-    """(success rate, tracking error or nan) of one controller on the parity scenarios."""
+def parity_scenarios(task_name: str, episodes: int) -> list:
+    """Balance: the tilt-recovery sweep; drive: the four tracking scenarios."""
+    scenarios = suite(task_name, episodes)
+    return scenarios[:1] if task_name == "balance" else [s for s in scenarios if s.kind == "tracking"]
+
+
+def policy_act(run: RunDir, ck) -> Callable[[np.ndarray], np.ndarray]:
+    """The deterministic policy of one checkpoint of a brax_ppo run."""
+    cfg = run.config
+    _, payload = run.load_checkpoint(ck, expected=checkpoint_meta(cfg))
+    fn = brax_ppo.make_inference_fn(task.OBS_SIZE, len(task.ACTIONS), cfg.train, pickle.loads(payload))
+    return lambda obs: np.asarray(fn(jnp.asarray(obs, jnp.float32)))
+
+
+def score(task_name: str, scenarios, act, sim: str, per_scenario: bool = False) -> tuple:
+    """(success rate, tracking error or nan[, [(speed, yaw-rate RMSE)] per scenario]) of one controller."""
     traces = run_suite(scenarios, act, sim, seed=0)
     rows = [metrics(sc, traces[sc.name]) for sc in scenarios]
     success = float(np.mean([r["success_rate"] for r in rows]))
-    if task_name == "balance":
-        return success, float("nan")
-    err = [r.get("speed_rmse_m_s", np.inf) + r.get("yaw_rate_rmse_rad_s", np.inf) for r in rows]
-    return success, float(np.mean(err))
+    pairs = [(r.get("speed_rmse_m_s", np.inf), r.get("yaw_rate_rmse_rad_s", np.inf)) for r in rows]
+    err = float("nan") if task_name == "balance" else float(np.mean([v + w for v, w in pairs]))
+    return (success, err, pairs) if per_scenario else (success, err)
 
 
 def main() -> None:
@@ -46,8 +60,7 @@ def main() -> None:
     cfg = run.config
     if cfg.algo != "brax_ppo":
         raise SystemExit(f"{args.run}: parity is benchmarked for brax_ppo runs, not {cfg.algo}")
-    scenarios = suite(cfg.task, args.episodes)
-    scenarios = scenarios[:1] if cfg.task == "balance" else [s for s in scenarios if s.kind == "tracking"]
+    scenarios = parity_scenarios(cfg.task, args.episodes)
     wall = {int(r["step"]): r.get("wall_s") for r in read_metrics(run.path)}
     lqr = controllers.load("lqr")
     base_ok, base_err = score(cfg.task, scenarios, lqr.act, args.sim)
@@ -56,10 +69,7 @@ def main() -> None:
     print("| --- | --- | --- | --- | --- |")
     metric, first = f"ppo_{cfg.task}_seconds_to_lqr_parity", None
     for ck in run.checkpoints():
-        _, payload = run.load_checkpoint(ck, expected=checkpoint_meta(cfg))
-        fn = brax_ppo.make_inference_fn(task.OBS_SIZE, len(task.ACTIONS), cfg.train, pickle.loads(payload))
-        act = lambda obs, fn=fn: np.asarray(fn(jnp.asarray(obs, jnp.float32)))  # noqa: E731
-        ok, err = score(cfg.task, scenarios, act, args.sim)
+        ok, err = score(cfg.task, scenarios, policy_act(run, ck), args.sim)
         parity = ok >= base_ok and (cfg.task == "balance" or err <= base_err)
         t = wall.get(ck.step)
         shown = "?" if t is None else f"{t:.1f}"

@@ -20,6 +20,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from train import atomic
+
 ROW = re.compile(r"^\|\s*([a-z][a-z0-9_]*)\s*\|([^|]*)\|([^|]*)\|\s*$")
 
 
@@ -94,9 +96,7 @@ def main() -> int:
         print(f"bench_record: nothing recorded (exit {proc.returncode}, {len(rows)} rows)", file=sys.stderr)
         return proc.returncode or 1
     text = upsert(args.file.read_text(), rows, card(), datetime.date.today().isoformat(), shlex.join(command))
-    tmp = args.file.with_name(args.file.name + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(args.file)  # atomic: an interrupted write leaves the old table
+    atomic.write(args.file, text)  # an interrupted write leaves the old table
     print(f"bench_record: {len(rows)} rows -> {args.file}", file=sys.stderr)
     return 0
 

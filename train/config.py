@@ -18,9 +18,7 @@ import difflib
 import functools
 import json
 import math
-import os
 import re
-import tempfile
 import typing
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -28,6 +26,8 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 import yaml
+
+from train import atomic
 
 TASKS = ("balance", "drive")
 ALGOS = ("brax_ppo", "sb3_ppo")
@@ -157,17 +157,7 @@ def save_config(cfg: Config, path: str | Path) -> None:
         "# Fully resolved config written by `twowheel train`; `twowheel train <this file>` reruns it.\n"
         + yaml.dump(cfg.to_dict(), Dumper=_Dumper, sort_keys=False, width=100)
     )
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic.write(path, text)
 
 
 def _env_defaults(task: str) -> dict:

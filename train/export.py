@@ -23,13 +23,14 @@ from __future__ import annotations
 import functools
 import json
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 from torch import nn
+
+from train import atomic
 
 FORMAT = "twowheel-policy"
 FORMAT_VERSION = 1
@@ -360,26 +361,15 @@ def _save(core: nn.Module, meta: dict[str, Any], path: str | os.PathLike) -> dic
     except (TypeError, ValueError) as e:
         raise ExportError(f"meta: not JSON-serializable ({e})") from None
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    side = Path(str(path) + ".json")
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        torch.jit.save(scripted, tmp, _extra_files={META_FILE: text})
+    with atomic.replacing(path) as tmp:
+        torch.jit.save(scripted, str(tmp), _extra_files={META_FILE: text})
         try:
             _, back = load_exported(tmp)  # the file we hand out must pass our own check
         except ExportError as e:
-            raise ExportError(str(e).replace(tmp, str(path))) from None
+            raise ExportError(str(e).replace(str(tmp), str(path))) from None
         if back != meta:
             raise ExportError(f"{path}: metadata did not survive the round trip")
-        fd, tmp_side = tempfile.mkstemp(dir=path.parent, prefix=f".{side.name}.", suffix=".tmp")
-        with os.fdopen(fd, "w") as f:
-            f.write(text + "\n")
-        os.replace(tmp, path)
-        os.replace(tmp_side, side)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    atomic.write(str(path) + ".json", text + "\n")  # the human-readable copy of the metadata
     return meta
 
 

@@ -36,6 +36,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
+from train import atomic
 from train.config import LENGTH_KEYS, Config, ConfigError, load_config, save_config
 
 CONFIG = "config.yaml"
@@ -386,13 +387,7 @@ class MetricsLog:
         if resume_step is not None:
             kept = [r for r in kept if r["step"] <= resume_step]
         if self.path.exists() and (resume_step is not None or not self.path.read_bytes().endswith(b"\n")):
-            text = "".join(json.dumps(r) + "\n" for r in kept)
-            fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", dir=self.path.parent)
-            with os.fdopen(fd, "wb") as f:
-                f.write(text.encode())
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, self.path)
+            atomic.write(self.path, "".join(json.dumps(r) + "\n" for r in kept))
         last_wall = kept[-1].get("wall_time") if kept else None
         self._wall_offset = float(last_wall) if isinstance(last_wall, int | float) else 0.0
         self._t0 = time.monotonic()
@@ -446,7 +441,6 @@ def plot_curves(run_dir: str | Path) -> Path | None:
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
     out = run_dir / CURVE
-    tmp = run_dir / f".{CURVE}.tmp"
-    fig.savefig(tmp, dpi=100, format="png")
-    os.replace(tmp, out)
+    with atomic.replacing(out) as tmp:
+        fig.savefig(tmp, dpi=100, format="png")
     return out

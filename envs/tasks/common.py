@@ -1,5 +1,7 @@
 """Defaults shared by every task; a task module changes only what makes it that task."""
 
+import math
+
 from envs.robot import CONTROL_DT
 
 
@@ -26,6 +28,10 @@ def base_config() -> dict:
         "command_yaw_rate": 0.0,
         "command_still_prob": 1.0,
         "command_resample_s": 0.0,  # 0: one command per episode
+        # Anti-windup: the commanded position [m] and heading [rad] stay this close to the robot's
+        # (task.references). Without it a drive policy lagging a speed step stored the lag and paid it
+        # back by overshooting (session 5: 0.5 m stored, 191% overshoot); pi: heading unleashed.
+        "reference_leash": [0.25, math.pi],
         # Widths of the exp(-(error / width)^2) tracking rewards: speed [m/s], yaw rate [rad/s].
         "tracking_width": [0.25, 0.25],
         # Robustness: pushes (velocity kicks to the base), latency, sensor noise, randomization.
@@ -92,6 +98,8 @@ def config_problem(cfg: dict, timestep: float, leg_limits: tuple[float, float]) 
     for key in nonneg:
         if not cfg[key] >= 0:
             return key, f"must be >= 0, got {cfg[key]}"
+    if len(cfg["reference_leash"]) != 2 or not min(cfg["reference_leash"]) > 0:
+        return "reference_leash", f"must be [position m, heading rad], both > 0, got {cfg['reference_leash']}"
     if not min(cfg["tracking_width"]) > 0:
         return "tracking_width", f"must be > 0, got {cfg['tracking_width']}"
     if cfg["fall_deg"] > 90 or cfg["init_pitch_deg"] >= cfg["fall_deg"]:
