@@ -279,9 +279,10 @@ def reward_terms(
     left, right = spec.layout.leg_qpos  # two reads: .mean() costs numpy more than the sum
     leg = 0.5 * (qpos[..., left] + qpos[..., right])
     speed_width, yaw_rate_width = spec.cfg["tracking_width"]
+    true_speed = ground_speed(xp, spec, qpos, qvel)
     return {
         "alive": xp.ones_like(pitch),
-        "speed": xp.exp(-(((ground_speed(xp, spec, qpos, qvel) - command[..., 0]) / speed_width) ** 2)),
+        "speed": xp.exp(-(((true_speed - command[..., 0]) / speed_width) ** 2)),
         "yaw_rate": xp.exp(-(((qvel[..., 5] - command[..., 1]) / yaw_rate_width) ** 2)),
         "position": xp.exp(-((pos_err / 0.1) ** 2)),
         "heading": xp.exp(-((yaw_err / 0.2) ** 2)),
@@ -289,6 +290,9 @@ def reward_terms(
         "pitch": -(pitch**2),
         "pitch_rate": -(qvel[..., 4] ** 2),
         "roll": -(s.roll**2),
+        # Encoders minus the truth: wheels slipping or spun in the air. The observation's odometry
+        # counts them as progress, and a drive policy learned to buy position reward that way.
+        "slip": -((s.speed - true_speed) ** 2),
         "torque": -0.5 * (action[..., :2] ** 2).sum(axis=-1),  # means; .mean costs numpy twice the sum
         "action_rate": -0.25 * ((action - last_action) ** 2).sum(axis=-1),
         "fall": -xp.asarray(fell, dtype=pitch.dtype),

@@ -50,3 +50,17 @@ def test_a_wheel_spinning_in_the_air_is_no_speed():
         np, SPEC, reading, qpos, qvel, np.array([0.8, 0.0, 0.08]), 0.0, 0.0, np.zeros(4), np.zeros(4), False
     )
     assert terms["speed"] < 1e-4  # commanded 0.8 m/s and standing: no speed reward (the estimate: 1)
+    assert terms["slip"] == pytest.approx(-(0.8**2))  # and the spin itself costs: encoders minus truth
+
+
+def test_rolling_without_slip_costs_nothing():
+    """Rolling on the floor (the reset's own consistent start): encoders and truth agree."""
+    qpos, qvel, _, _ = task.reset_state(
+        np, SPEC, MODEL.nq, MODEL.nv, MODEL.qpos0, np.array([0.3, 0.9, 0.8, 0.2, 0.7, 0.5, 0.0]),
+        np.array([0.0, 0.0, -1.0]),
+    )  # fmt: skip
+    reading = task.read(np, SPEC, qpos, qvel, np.array([0.0, 0.0, -1.0]))
+    terms = task.reward_terms(
+        np, SPEC, reading, qpos, qvel, np.zeros(3), 0.0, 0.0, np.zeros(4), np.zeros(4), False
+    )
+    assert abs(reading.speed) > 0.1 and terms["slip"] == pytest.approx(0.0, abs=1e-9)

@@ -14,5 +14,8 @@ def default_config() -> dict:
         command_resample_s=4.0,
         episode_s=12.0,
     )
-    cfg["reward_scales"].update(speed=1.5, yaw_rate=0.75, position=0.3, heading=0.2)
+    # No position term: the odometry is the encoders', and on it a policy was paid for spinning its
+    # wheels in place (H200, 50M steps, reference leash 0.25 m: tracking error 1.13 with the term,
+    # 0.34 without; with the slip penalty as well, 0.168 on an H100 against the LQR's 0.165).
+    cfg["reward_scales"].update(speed=1.5, yaw_rate=0.75, position=0.0, heading=0.2)
     return cfg
