@@ -17,6 +17,8 @@ env:
   command_yaw_rate: 1.5
   command_still_prob: 0.2
   command_resample_s: 4.0
+  reference_leash: [0.25, 3.141592653589793]
+  tracking_width: [0.25, 0.25]
   push_interval_s: 3.0
   push_speed: 0.4
   latency_substeps_max: 1
@@ -42,17 +44,18 @@ env:
     alive: 1.0
     speed: 1.5
     yaw_rate: 0.75
-    position: 0.3
+    position: 0.0
     heading: 0.2
     height: 0.5
     pitch: 1.0
     pitch_rate: 0.05
     roll: 5.0
+    slip: 1.0
     torque: 0.05
     action_rate: 0.1
     fall: 10.0
 train:
-  num_timesteps: 150000000
+  num_timesteps: 100000000
   num_envs: 16384
   batch_size: 1024
   num_minibatches: 16

@@ -68,7 +68,7 @@ def base_config() -> dict:
             "pitch": 1.0,
             "pitch_rate": 0.05,
             "roll": 5.0,
-            "slip": 1.0,
+            "slip": 0.0,  # drive's (envs/tasks/drive.py); balance recoveries need the traction limit
             "torque": 0.05,
             "action_rate": 0.1,
             "fall": 10.0,

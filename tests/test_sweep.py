@@ -1,0 +1,22 @@
+"""scripts/sweep.py: a variant that cannot start is a row of its own, and the sweep goes on."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_a_bad_variant_is_reported_in_the_table_and_leaves_no_run(tmp_path):
+    out = tmp_path / "sweep"
+    variants = ["typo=train.num_timestep=5", "range=env.reference_leash=[0.0,1.0]"]
+    script, config = ROOT / "scripts/sweep.py", ROOT / "configs/drive_quick.yaml"
+    cmd = [sys.executable, str(script), str(config), "--out", str(out), *variants]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    table = (out / "sweep.md").read_text().splitlines()
+    assert table[2].startswith("| typo | `train.num_timestep=5` | failed (exit 2), no checkpoint |")
+    assert table[3].startswith("| range | `env.reference_leash=[0.0,1.0]` | failed (exit 2), no checkpoint |")
+    assert "train.num_timestep" in (out / "typo.log").read_text()  # the loader's one line, kept
+    assert "reference_leash" in (out / "range.log").read_text()
+    assert not (out / "typo").exists() and not (out / "range").exists()
