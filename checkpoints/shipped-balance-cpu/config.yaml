@@ -4,6 +4,8 @@ algo: brax_ppo
 seed: 0
 env:
   ctrl_dt: 0.02
+  solver_iterations: 3
+  solver_ls_iterations: 4
   episode_s: 10.0
   init_pitch_deg: 15.0
   init_pitch_rate: 1.0
@@ -15,6 +17,8 @@ env:
   command_yaw_rate: 0.0
   command_still_prob: 1.0
   command_resample_s: 0.0
+  reference_leash: [0.25, 3.141592653589793]
+  tracking_width: [0.25, 0.25]
   push_interval_s: 3.0
   push_speed: 0.4
   latency_substeps_max: 1
@@ -32,6 +36,10 @@ env:
   friction: [0.7, 1.2]
   motor_strength: [0.85, 1.1]
   leg_stiffness: [0.8, 1.2]
+  slope_deg: 0.0
+  bumps: 0
+  bump_height: 0.03
+  bump_spacing: 1.5
   reward_scales:
     alive: 1.0
     speed: 0.0
@@ -42,6 +50,7 @@ env:
     pitch: 1.0
     pitch_rate: 0.05
     roll: 5.0
+    slip: 0.0
     torque: 0.05
     action_rate: 0.1
     fall: 10.0
@@ -63,9 +72,11 @@ train:
   policy_hidden: [64, 64, 64]
   value_hidden: [128, 128, 128]
   num_evals: 5
+  run_evals: false
   episode_length: 500
   action_repeat: 1
 eval:
   episodes: 2
   suite: balance
 checkpoint_every: 600000
+keep_checkpoints: 3
