@@ -10,7 +10,7 @@ checkpoint_every: 5_000_000   # env steps between checkpoints in <run>/ckpt/ (ta
 env: {}
 
 train:
-  num_timesteps: 100_000_000   # env steps in total (H100: 50M took 117 s from launch to done)
+  num_timesteps: 100_000_000   # env steps in total (H200: 105.8M in 171 s from launch to the last)
   num_envs: 16384              # parallel MJX envs: 1.4x the env steps/s of 8192 on an H100
   batch_size: 1024             # batch_size * num_minibatches must be a multiple of num_envs
   num_minibatches: 16

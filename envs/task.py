@@ -290,8 +290,8 @@ def reward_terms(
         "pitch": -(pitch**2),
         "pitch_rate": -(qvel[..., 4] ** 2),
         "roll": -(s.roll**2),
-        # Encoders minus the truth: wheels slipping or spun in the air. The observation's odometry
-        # counts them as progress, and a drive policy learned to buy position reward that way.
+        # Encoder speed (mean of both wheels) minus the axle's true speed: wheels slipping or spun in
+        # the air. The odometry counts them as progress, and a drive policy bought position reward so.
         "slip": -((s.speed - true_speed) ** 2),
         "torque": -0.5 * (action[..., :2] ** 2).sum(axis=-1),  # means; .mean costs numpy twice the sum
         "action_rate": -0.25 * ((action - last_action) ** 2).sum(axis=-1),

@@ -40,14 +40,16 @@ def policy_act(run: RunDir, ck) -> Callable[[np.ndarray], np.ndarray]:
     return lambda obs: np.asarray(fn(jnp.asarray(obs, jnp.float32)))
 
 
-def score(task_name: str, scenarios, act, sim: str, per_scenario: bool = False) -> tuple:
-    """(success rate, tracking error or nan[, [(speed, yaw-rate RMSE)] per scenario]) of one controller."""
+def score(task_name: str, scenarios, act, sim: str) -> tuple[float, float, list[tuple[float, float]]]:
+    """(success rate, tracking error or nan, [(speed, yaw-rate RMSE)] per scenario) of one controller."""
     traces = run_suite(scenarios, act, sim, seed=0)
     rows = [metrics(sc, traces[sc.name]) for sc in scenarios]
     success = float(np.mean([r["success_rate"] for r in rows]))
-    pairs = [(r.get("speed_rmse_m_s", np.inf), r.get("yaw_rate_rmse_rad_s", np.inf)) for r in rows]
-    err = float("nan") if task_name == "balance" else float(np.mean([v + w for v, w in pairs]))
-    return (success, err, pairs) if per_scenario else (success, err)
+    pairs = [(r.get("speed_rmse_m_s", np.nan), r.get("yaw_rate_rmse_rad_s", np.nan)) for r in rows]
+    if task_name == "balance":
+        return success, float("nan"), pairs
+    err = [v + w if np.isfinite(v + w) else np.inf for v, w in pairs]  # a scenario lost to falls: inf
+    return success, float(np.mean(err)), pairs
 
 
 def main() -> None:
@@ -63,13 +65,13 @@ def main() -> None:
     scenarios = parity_scenarios(cfg.task, args.episodes)
     wall = {int(r["step"]): r.get("wall_s") for r in read_metrics(run.path)}
     lqr = controllers.load("lqr")
-    base_ok, base_err = score(cfg.task, scenarios, lqr.act, args.sim)
+    base_ok, base_err, _ = score(cfg.task, scenarios, lqr.act, args.sim)
     print(f"LQR: success {base_ok:.3f}, tracking error {base_err:.3f}")
     print("| checkpoint step | wall_s | success | tracking error | parity |")
     print("| --- | --- | --- | --- | --- |")
     metric, first = f"ppo_{cfg.task}_seconds_to_lqr_parity", None
     for ck in run.checkpoints():
-        ok, err = score(cfg.task, scenarios, policy_act(run, ck), args.sim)
+        ok, err, _ = score(cfg.task, scenarios, policy_act(run, ck), args.sim)
         parity = ok >= base_ok and (cfg.task == "balance" or err <= base_err)
         t = wall.get(ck.step)
         shown = "?" if t is None else f"{t:.1f}"

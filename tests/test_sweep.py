@@ -20,3 +20,14 @@ def test_a_bad_variant_is_reported_in_the_table_and_leaves_no_run(tmp_path):
     assert "train.num_timestep" in (out / "typo.log").read_text()  # the loader's one line, kept
     assert "reference_leash" in (out / "range.log").read_text()
     assert not (out / "typo").exists() and not (out / "range").exists()
+
+
+def test_an_existing_run_dir_is_skipped_not_scored(tmp_path):
+    out = tmp_path / "sweep"
+    (out / "again").mkdir(parents=True)
+    script, config = ROOT / "scripts/sweep.py", ROOT / "configs/drive_quick.yaml"
+    cmd = [sys.executable, str(script), str(config), "--out", str(out), "again="]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert (out / "sweep.md").read_text().splitlines()[2].startswith("| again | `` | skipped: ")
+    assert not (out / "again.log").exists()  # nothing was launched

@@ -32,11 +32,17 @@ def replacing(path: str | Path) -> Iterator[Path]:
 
 def _mode_for(path: Path) -> int:
     """The replaced file's permissions, or those a plain open() would give a new file (0666 - umask)."""
-    if path.exists():
-        return path.stat().st_mode & 0o7777
-    mask = os.umask(0)
+    return path.stat().st_mode & 0o7777 if path.exists() else 0o666 & ~_UMASK
+
+
+def _umask() -> int:
+    """The process umask; read once at import, since reading it means setting it for a moment."""
+    mask = os.umask(0o022)
     os.umask(mask)
-    return 0o666 & ~mask
+    return mask
+
+
+_UMASK = _umask()
 
 
 def write(path: str | Path, data: str | bytes) -> None:

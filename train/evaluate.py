@@ -247,12 +247,7 @@ class MJXSim:
             jnp.asarray(kick, jnp.float32),
         )
         d = self.state.pipeline_state
-        return (
-            np.asarray(d.qpos),
-            np.asarray(d.qvel),
-            np.asarray(self.state.info["pos_ref"]),
-            np.asarray(self.state.done),
-        )
+        return np.asarray(d.qpos), np.asarray(d.qvel), np.asarray(self.state.done)
 
 
 class MujocoSim:
@@ -267,7 +262,7 @@ class MujocoSim:
         self._obs = self.batch.reset(range(len(episodes)), options)
         self._done = np.zeros(len(episodes), bool)
         b = self.batch
-        self._frozen = b.qpos.copy(), b.qvel.copy(), b.pos_ref.copy()
+        self._frozen = b.qpos.copy(), b.qvel.copy()
 
     def obs(self) -> np.ndarray:
         return self._obs
@@ -281,7 +276,7 @@ class MujocoSim:
         # A fallen robot stays where it fell: its rows keep the state of the step it fell on.
         live = ~self._done
         self._obs[live] = obs[live]
-        for frozen, now in zip(self._frozen, (b.qpos, b.qvel, b.pos_ref)):
+        for frozen, now in zip(self._frozen, (b.qpos, b.qvel)):
             frozen[live] = now[live]
         self._done |= done
         return *(x.copy() for x in self._frozen), self._done.astype(np.float32)
@@ -303,18 +298,18 @@ def run_suite(scenarios: list[Scenario], controller: Controller, sim: str, seed:
     )  # [T, B, 3]
     fallen = np.zeros((steps, len(eps)), bool)
     down = np.stack([randomize.down(np, env_cfg, e.model_u) for e in eps])  # [B, 3]
-    trace = {k: [] for k in ("pitch", "roll", "speed", "yaw_rate", "pos_err", "leg", "torque")}
+    trace = {k: [] for k in ("pitch", "roll", "speed", "yaw_rate", "xy", "leg", "torque")}
     for t in range(steps):
         kick = np.array([e.push if e.push_step == t else (0.0, 0.0) for e in eps])
         action = np.asarray(controller(batch.obs()), dtype=np.float64)
-        qpos, qvel, pos_ref, done = batch.step(action, commands[t], kick)
+        qpos, qvel, done = batch.step(action, commands[t], kick)
         fallen[t] = (done > 0) | (fallen[t - 1] if t else False)
         reading = task.read(np, spec, qpos, qvel, down)  # one pass over the quaternions, as the envs
         trace["pitch"].append(np.where(fallen[t], np.nan, reading.pitch))
         trace["roll"].append(np.where(fallen[t], np.nan, reading.roll))
         trace["speed"].append(task.ground_speed(np, spec, qpos, qvel))  # true speed: not the encoders
         trace["yaw_rate"].append(qvel[:, 5])
-        trace["pos_err"].append(reading.odometry - pos_ref)
+        trace["xy"].append(qpos[:, :2])  # the base over the floor: drift is the truth, not the encoders
         trace["leg"].append(qpos[:, spec.layout.leg_qpos].mean(axis=1))
         trace["torque"].append(np.clip(action[:, :2], -1, 1) * spec.torque_limit)
     full = {k: np.stack(v) for k, v in trace.items()}
@@ -359,7 +354,7 @@ def metrics(scenario: Scenario, tr: dict) -> dict:
         last = np.where(big.any(axis=0), big.shape[0] - np.argmax(big[::-1], axis=0), 0)
         out["settling_time_s"] = float(last.mean() * dt)
     if scenario.kind == "standing" and ok.any():
-        out["drift_m"] = float(np.abs(tr["pos_err"][-1, ok]).mean())
+        out["drift_m"] = float(np.linalg.norm(tr["xy"][-1, ok] - tr["xy"][0, ok], axis=-1).mean())
     if scenario.kind == "terrain" and ok.any():
         cmd = tr["commands"][:, ok]
         out["roll_rmse_deg"] = float(np.rad2deg(np.sqrt(np.mean(tr["roll"][:, ok] ** 2))))

@@ -2,15 +2,16 @@
 
 u = -K(leg) (x - x_ref), x = (x, pitch, yaw, v, pitch_rate, yaw_rate), u = wheel torques (L, R),
 clipped to the motors' limits. Tracking: x_ref = (x_ref, 0, yaw_ref, v_cmd, 0, yaw_rate_cmd), where
-the task integrates x_ref and yaw_ref from the commands, so a velocity command is held without
-steady-state error and "stand still" is the special case v_cmd = yaw_rate_cmd = 0.
+the task integrates x_ref and yaw_ref from the commands (kept on the env's `reference_leash` of the
+robot), so a velocity command is held without steady-state error and "stand still" is the special
+case v_cmd = yaw_rate_cmd = 0.
 
 Weights, by Bryson's rule (Q_ii = 1 / max_i^2, R_jj = 1 / max_j^2) from what a good balancer does:
 - pitch 0.05 rad (3 deg) and pitch rate 0.5 rad/s: the body is what must stay up; tight.
-- position 0.30 m, velocity 1.0 m/s: on a push it rolls with the push and comes back, instead of
-  fighting it. Measured on the eval suite (MJX, 2 episodes per value): with 0.10 m / 0.5 m/s it
-  recovered 30 deg tilts and 0.25 m/s kicks; with 0.30 m / 1.0 m/s, 40 deg and 0.5-0.75 m/s, and
-  it still returns within 5 cm in 5 s (tests/test_lqr.py).
+- position 0.30 m, velocity 1.0 m/s: on a push it rolls with the push and comes back (at most the
+  leash, 0.25 m), instead of fighting it. Measured on the eval suite (MJX, 2 episodes per value):
+  with 0.10 m / 0.5 m/s it recovered 30 deg tilts and 0.25 m/s kicks; with 0.30 m / 1.0 m/s,
+  40 deg and 0.5-0.75 m/s, and it still returns within 5 cm in 5 s (tests/test_lqr.py).
 - yaw 0.10 rad, yaw rate 0.5 rad/s: heading is decoupled and cheap to hold.
 - torque 1.5 N m per wheel (limit 5): a 10-15 deg tilt is caught without saturating for long,
   while larger ones use the full range (the controller is clipped, not redesigned).

@@ -30,7 +30,8 @@ def base_config() -> dict:
         "command_resample_s": 0.0,  # 0: one command per episode
         # Anti-windup: the commanded position [m] and heading [rad] stay this close to the robot's
         # (task.references). Without it a drive policy lagging a speed step stored the lag and paid it
-        # back by overshooting (session 5: 0.5 m stored, 191% overshoot); pi: heading unleashed.
+        # back by overshooting (session 5: 0.5 m stored, 191% overshoot). A heading leash of pi or
+        # more leaves the heading unleashed; [inf, pi] is the behaviour before the leash.
         "reference_leash": [0.25, math.pi],
         # Widths of the exp(-(error / width)^2) tracking rewards: speed [m/s], yaw rate [rad/s].
         "tracking_width": [0.25, 0.25],

@@ -16,7 +16,8 @@ def default_config() -> dict:
     )
     # No position term: the odometry is the encoders', and on it a policy was paid for spinning its
     # wheels in place (H200, 50M steps, reference leash 0.25 m: tracking error 1.13 with the term,
-    # 0.34 without; with the slip penalty as well, 0.168 on an H100 against the LQR's 0.165).
+    # 0.34 without; with the slip penalty as well, 0.168 against the LQR's 0.165 at 50M steps on an
+    # H100, and 0.141 for the shipped 105.8M-step run).
     # The slip penalty takes away what spinning buys; balance goes without it, since recovering a
     # big tilt or kick means driving the wheels at their traction limit (with it, balance on the
     # GPU recovered 62% of the tilts instead of 100%, and a CPU run did not learn to stand).
