@@ -42,7 +42,7 @@ env:
   bump_spacing: 1.5
   reward_scales:
     alive: 1.0
-    speed: 0.0
+    speed: 1.0
     yaw_rate: 0.0
     position: 1.0
     heading: 0.5

@@ -9,4 +9,10 @@ from envs.tasks.common import base_config
 
 def default_config() -> dict:
     """Stand still at a random height per episode; the commands stay zero."""
-    return base_config()
+    cfg = base_config()
+    # The position term reads the encoders' odometry, which a policy balancing on one wheel with the
+    # other lifted and spun backwards keeps at 0 while it rolls away (session 5's GPU policy: 40 m
+    # in the 30 s standing scenario). The speed term reads the axle's true speed: with it a CPU run
+    # drifted 1.7 m instead of 10-12 m (BENCHMARKS.md, balance_standing_true_drift_m).
+    cfg["reward_scales"].update(speed=1.0)
+    return cfg
