@@ -5,7 +5,8 @@
 For reward and hyperparameter experiments on the GPU, where one device call fits several short
 trainings: each variant trains into DIR/NAME (its overrides after the config's; `NAME=` alone is the
 config as it is), cut to what is left of the deadline, then meets the parity scenarios of
-scripts/bench_parity.py on MJX. Prints one table (and writes DIR/sweep.md) as variants finish, so
+scripts/bench_parity.py on MJX (balance runs also the 30 s standing scenario: the base's true drift,
+which the tilt sweep cannot see). Prints one table (and writes DIR/sweep.md) as variants finish, so
 a cut keeps the rows before it. A training past its share of the deadline is stopped as Ctrl-C
 stops it (it checkpoints first) and scored on what it has.
 
@@ -28,6 +29,7 @@ sys.path.insert(0, str(Path(__file__).parent))  # bench_parity sits beside this 
 from bench_parity import parity_scenarios, policy_act, score  # noqa: E402
 
 from train import controllers  # noqa: E402
+from train.evaluate import metrics, run_suite, suite  # noqa: E402
 from train.runs import RunDir, is_run_dir  # noqa: E402
 
 SCORE_RESERVE_S = 90.0  # kept back from each training for its scoring (an MJX compile, rollouts)
@@ -50,6 +52,15 @@ def train_until(cmd: list[str], log: Path, budget_s: float) -> int | str:
             return "stopped at the deadline"
 
 
+def standing_drift(task_name: str, act, episodes: int) -> str:
+    """Balance: mean true drift [m] of the base over the 30 s standing scenario on MJX; else blank."""
+    if task_name != "balance":
+        return ""
+    standing = [sc for sc in suite("balance", episodes) if sc.kind == "standing"]
+    row = metrics(standing[0], run_suite(standing, act, "mjx", seed=0)[standing[0].name])
+    return f"{row.get('drift_m', float('nan')):.2f}"  # nan: every episode fell
+
+
 def variant_row(
     config: str, name: str, overrides: str, run_dir: Path, budget_s: float, episodes: int
 ) -> tuple[str, str | None]:
@@ -61,12 +72,14 @@ def variant_row(
     wall = f"{time.time() - t0:.0f}" + ("" if rc == 0 else f" ({status})")  # launch to done
     run = RunDir.open(run_dir) if is_run_dir(run_dir) else None
     if run is None or not run.checkpoints():
-        return f"| {name} | `{overrides}` | failed ({status}), no checkpoint | | | | |", None
+        return f"| {name} | `{overrides}` | failed ({status}), no checkpoint | | | | | |", None
     scenarios = parity_scenarios(run.config.task, episodes)
     ck = run.checkpoints()[-1]
-    ok, err, per = score(run.config.task, scenarios, policy_act(run, ck), "mjx")
+    act = policy_act(run, ck)
+    ok, err, per = score(run.config.task, scenarios, act, "mjx")
+    drift = standing_drift(run.config.task, act, episodes)
     cells = " ".join(f"{sc.name}: {v:.2f}/{w:.2f}" for sc, (v, w) in zip(scenarios, per))
-    row = f"| {name} | `{overrides}` | {ck.step:,d} | {wall} | {ok:.3f} | {err:.3f} | {cells} |"
+    row = f"| {name} | `{overrides}` | {ck.step:,d} | {wall} | {ok:.3f} | {err:.3f} | {drift} | {cells} |"
     return row, run.config.task
 
 
@@ -81,24 +94,29 @@ def main() -> None:
     end = time.time() + args.deadline_s
     table = args.out / "sweep.md"
     args.out.mkdir(parents=True, exist_ok=True)
-    lines = ["| variant | overrides | env steps | wall_s | success | tracking error | per scenario (v, w) |"]
-    lines.append("| --- | --- | --- | --- | --- | --- | --- |")
+    lines = [
+        "| variant | overrides | env steps | wall_s | success | tracking error | standing drift m "
+        "| per scenario (v, w) |"
+    ]
+    lines.append("| --- | --- | --- | --- | --- | --- | --- | --- |")
     lqr_shown = False
     for variant in args.variants:
         name, _, overrides = variant.partition("=")
         run_dir = args.out / name
         left = end - time.time() - SCORE_RESERVE_S
         if run_dir.exists():  # a run dir of an earlier sweep would be scored as this variant's
-            lines.append(f"| {name} | `{overrides}` | skipped: {run_dir} exists | | | | |")
+            lines.append(f"| {name} | `{overrides}` | skipped: {run_dir} exists | | | | | |")
         elif left < 60:
-            lines.append(f"| {name} | `{overrides}` | skipped: {left + SCORE_RESERVE_S:.0f} s left | | | | |")
+            shown = f"{left + SCORE_RESERVE_S:.0f}"
+            lines.append(f"| {name} | `{overrides}` | skipped: {shown} s left | | | | | |")
         else:
             row, task_name = variant_row(args.config, name, overrides, run_dir, left, args.episodes)
             lines.append(row)
             if task_name and not lqr_shown:  # the LQR on the same scenarios, once, above the variants
                 lqr = controllers.load("lqr").act
                 ok, err, _ = score(task_name, parity_scenarios(task_name, args.episodes), lqr, "mjx")
-                lines.insert(2, f"| lqr | | | | {ok:.3f} | {err:.3f} | |")
+                drift = standing_drift(task_name, lqr, args.episodes)
+                lines.insert(2, f"| lqr | | | | {ok:.3f} | {err:.3f} | {drift} | |")
                 lqr_shown = True
         table.write_text("\n".join(lines) + "\n")
         print("\n".join(lines), flush=True)

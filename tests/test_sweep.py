@@ -31,3 +31,14 @@ def test_an_existing_run_dir_is_skipped_not_scored(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert (out / "sweep.md").read_text().splitlines()[2].startswith("| again | `` | skipped: ")
     assert not (out / "again.log").exists()  # nothing was launched
+
+
+def test_standing_drift_is_the_lqr_holding_its_ground_and_blank_for_drive():
+    sys.path.insert(0, str(ROOT / "scripts"))
+    from sweep import standing_drift
+
+    from train import controllers
+
+    drift = standing_drift("balance", controllers.load("lqr").act, 1)
+    assert 0.0 <= float(drift) < 0.1  # the LQR drifts ~0.01 m in 30 s; a policy rolling away, metres
+    assert standing_drift("drive", None, 1) == ""
