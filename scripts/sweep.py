@@ -1,4 +1,4 @@
-"""Train variants of one config one after another, each against the LQR on its tracking scenarios.
+"""Train variants of one config, one after another or all at once, each scored against the LQR.
 
     python scripts/sweep.py CONFIG --out DIR [--deadline-s S] "NAME=KEY=VALUE KEY=VALUE" ... NAME= ...
 
@@ -8,7 +8,9 @@ config as it is), cut to what is left of the deadline, then meets the parity sce
 scripts/bench_parity.py on MJX (balance runs also the 30 s standing scenario: the base's true drift,
 which the tilt sweep cannot see). Prints one table (and writes DIR/sweep.md) as variants finish, so
 a cut keeps the rows before it. A training past its share of the deadline is stopped as Ctrl-C
-stops it (it checkpoints first) and scored on what it has.
+stops it (it checkpoints first) and scored on what it has. With --parallel every variant trains at
+once on the one device (their compiles overlap; each gets a share of the GPU, so wall_s is not the
+time alone), and the scoring follows, one after another.
 
 Overrides are split on whitespace: write list values without spaces (`env.tracking_width=[0.5,0.25]`).
 An existing DIR/NAME is skipped, never scored as this sweep's. Every variant is scored in the eval
@@ -36,20 +38,33 @@ SCORE_RESERVE_S = 90.0  # kept back from each training for its scoring (an MJX c
 STOP_GRACE_S = 60.0  # after SIGTERM, the time train gets to checkpoint and leave
 
 
-def train_until(cmd: list[str], log: Path, budget_s: float) -> int | str:
-    """Run one training; past `budget_s`, stop it the way Ctrl-C does (it checkpoints), then kill."""
-    with open(log, "w") as out:
-        proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT)
+def start(config: str, overrides: str, run_dir: Path) -> subprocess.Popen:
+    """Launch one variant's training into `run_dir`, its output to DIR/NAME.log."""
+    cmd = [sys.executable, "-m", "train", "train", config, *overrides.split(), "--run-dir", str(run_dir)]
+    with open(run_dir.with_suffix(".log"), "w") as out:
+        return subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT)
+
+
+def wait_all(procs: list[subprocess.Popen], stop_at: float) -> list[tuple[int | str, float]]:
+    """(exit code or why stopped, seconds from now to its end) of each training; past `stop_at`
+    (time.time()) the ones left are stopped the way Ctrl-C stops them (they checkpoint), then killed."""
+    t0, ended = time.time(), {}
+    while len(ended) < len(procs) and time.time() < stop_at:
+        for i, proc in enumerate(procs):
+            if i not in ended and proc.poll() is not None:
+                ended[i] = (proc.returncode, time.time() - t0)
+        time.sleep(0.5)
+    late = [i for i in range(len(procs)) if i not in ended]
+    for i in late:
+        procs[i].terminate()  # train's SIGTERM handler saves a checkpoint at its next safe point
+    for i in late:
         try:
-            return proc.wait(timeout=max(budget_s, 1.0))
+            procs[i].wait(timeout=STOP_GRACE_S)
         except subprocess.TimeoutExpired:
-            proc.terminate()  # train's SIGTERM handler saves a checkpoint at its next safe point
-            try:
-                proc.wait(timeout=STOP_GRACE_S)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-            return "stopped at the deadline"
+            procs[i].kill()
+            procs[i].wait()
+        ended[i] = ("stopped at the deadline", time.time() - t0)
+    return [ended[i] for i in range(len(procs))]
 
 
 def standing_drift(task_name: str, act, episodes: int) -> str:
@@ -62,14 +77,11 @@ def standing_drift(task_name: str, act, episodes: int) -> str:
 
 
 def variant_row(
-    config: str, name: str, overrides: str, run_dir: Path, budget_s: float, episodes: int
+    name: str, overrides: str, run_dir: Path, rc: int | str, wall_s: float, episodes: int
 ) -> tuple[str, str | None]:
-    """Train one variant into `run_dir` and score its newest checkpoint: (table row, task or None)."""
-    t0 = time.time()
-    cmd = [sys.executable, "-m", "train", "train", config, *overrides.split(), "--run-dir", str(run_dir)]
-    rc = train_until(cmd, run_dir.with_suffix(".log"), budget_s)
+    """Score one trained variant's newest checkpoint: (table row, task or None)."""
     status = f"exit {rc}" if isinstance(rc, int) else rc
-    wall = f"{time.time() - t0:.0f}" + ("" if rc == 0 else f" ({status})")  # launch to done
+    wall = f"{wall_s:.0f}" + ("" if rc == 0 else f" ({status})")  # launch to done
     run = RunDir.open(run_dir) if is_run_dir(run_dir) else None
     if run is None or not run.checkpoints():
         return f"| {name} | `{overrides}` | failed ({status}), no checkpoint | | | | | |", None
@@ -90,6 +102,9 @@ def main() -> None:
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--deadline-s", type=float, default=560.0)
     ap.add_argument("--episodes", type=int, default=8)
+    ap.add_argument(
+        "--parallel", action="store_true", help="train every variant at once on the one device, then score"
+    )
     args = ap.parse_args()
     end = time.time() + args.deadline_s
     table = args.out / "sweep.md"
@@ -99,25 +114,44 @@ def main() -> None:
         "| per scenario (v, w) |"
     ]
     lines.append("| --- | --- | --- | --- | --- | --- | --- | --- |")
-    lqr_shown = False
+    todo = []  # (name, overrides, run dir) to train
     for variant in args.variants:
         name, _, overrides = variant.partition("=")
-        run_dir = args.out / name
-        left = end - time.time() - SCORE_RESERVE_S
-        if run_dir.exists():  # a run dir of an earlier sweep would be scored as this variant's
-            lines.append(f"| {name} | `{overrides}` | skipped: {run_dir} exists | | | | | |")
-        elif left < 60:
-            shown = f"{left + SCORE_RESERVE_S:.0f}"
-            lines.append(f"| {name} | `{overrides}` | skipped: {shown} s left | | | | | |")
+        if (args.out / name).exists():  # a run dir of an earlier sweep would be scored as this variant's
+            lines.append(f"| {name} | `{overrides}` | skipped: {args.out / name} exists | | | | | |")
         else:
-            row, task_name = variant_row(args.config, name, overrides, run_dir, left, args.episodes)
-            lines.append(row)
-            if task_name and not lqr_shown:  # the LQR on the same scenarios, once, above the variants
-                lqr = controllers.load("lqr").act
-                ok, err, _ = score(task_name, parity_scenarios(task_name, args.episodes), lqr, "mjx")
-                drift = standing_drift(task_name, lqr, args.episodes)
-                lines.insert(2, f"| lqr | | | | {ok:.3f} | {err:.3f} | {drift} | |")
-                lqr_shown = True
+            todo.append((name, overrides, args.out / name))
+    lqr_shown = False
+
+    def add(row: str, task_name: str | None) -> None:
+        nonlocal lqr_shown
+        lines.append(row)
+        if task_name and not lqr_shown:  # the LQR on the same scenarios, once, above the variants
+            lqr = controllers.load("lqr").act
+            ok, err, _ = score(task_name, parity_scenarios(task_name, args.episodes), lqr, "mjx")
+            drift = standing_drift(task_name, lqr, args.episodes)
+            lines.insert(2, f"| lqr | | | | {ok:.3f} | {err:.3f} | {drift} | |")
+            lqr_shown = True
+        table.write_text("\n".join(lines) + "\n")
+        print("\n".join(lines), flush=True)
+
+    if args.parallel and todo:  # every training at once, then the scoring one after another
+        stop_at = end - SCORE_RESERVE_S * len(todo)
+        if stop_at - time.time() < 60:
+            for name, overrides, _ in todo:
+                add(f"| {name} | `{overrides}` | skipped: {end - time.time():.0f} s left | | | | | |", None)
+        else:
+            ended = wait_all([start(args.config, o, d) for _, o, d in todo], stop_at)
+            for (name, overrides, run_dir), (rc, wall_s) in zip(todo, ended):
+                add(*variant_row(name, overrides, run_dir, rc, wall_s, args.episodes))
+    for name, overrides, run_dir in [] if args.parallel else todo:
+        left = end - time.time() - SCORE_RESERVE_S
+        if left < 60:
+            add(f"| {name} | `{overrides}` | skipped: {left + SCORE_RESERVE_S:.0f} s left | | | | | |", None)
+            continue
+        ((rc, wall_s),) = wait_all([start(args.config, overrides, run_dir)], time.time() + left)
+        add(*variant_row(name, overrides, run_dir, rc, wall_s, args.episodes))
+    if not todo:  # every variant skipped: the table of skips alone
         table.write_text("\n".join(lines) + "\n")
         print("\n".join(lines), flush=True)
 

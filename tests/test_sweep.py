@@ -2,16 +2,20 @@
 
 import subprocess
 import sys
+import time
 from pathlib import Path
+
+import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_a_bad_variant_is_reported_in_the_table_and_leaves_no_run(tmp_path):
+@pytest.mark.parametrize("mode", [[], ["--parallel"]], ids=["one_after_another", "parallel"])
+def test_a_bad_variant_is_reported_in_the_table_and_leaves_no_run(tmp_path, mode):
     out = tmp_path / "sweep"
     variants = ["typo=train.num_timestep=5", "range=env.reference_leash=[0.0,1.0]"]
     script, config = ROOT / "scripts/sweep.py", ROOT / "configs/drive_quick.yaml"
-    cmd = [sys.executable, str(script), str(config), "--out", str(out), *variants]
+    cmd = [sys.executable, str(script), str(config), "--out", str(out), *mode, *variants]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     table = (out / "sweep.md").read_text().splitlines()
@@ -31,6 +35,19 @@ def test_an_existing_run_dir_is_skipped_not_scored(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert (out / "sweep.md").read_text().splitlines()[2].startswith("| again | `` | skipped: ")
     assert not (out / "again.log").exists()  # nothing was launched
+
+
+def test_wait_all_stops_what_outruns_the_deadline_and_times_each_run():
+    sys.path.insert(0, str(ROOT / "scripts"))
+    from sweep import wait_all
+
+    slow = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    quick = subprocess.Popen([sys.executable, "-c", "pass"])
+    t0 = time.time()
+    (slow_rc, slow_s), (quick_rc, quick_s) = wait_all([slow, quick], stop_at=t0 + 3.0)
+    assert slow_rc == "stopped at the deadline" and 3.0 <= slow_s < 10.0
+    assert quick_rc == 0 and quick_s < 3.0
+    assert slow.poll() is not None  # nothing is left running
 
 
 def test_standing_drift_is_the_lqr_holding_its_ground_and_blank_for_drive():
