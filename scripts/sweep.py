@@ -135,22 +135,15 @@ def main() -> None:
         table.write_text("\n".join(lines) + "\n")
         print("\n".join(lines), flush=True)
 
-    if args.parallel and todo:  # every training at once, then the scoring one after another
-        stop_at = end - SCORE_RESERVE_S * len(todo)
+    for group in [todo] if args.parallel else [[v] for v in todo]:  # trained at once, scored in turn
+        stop_at = end - SCORE_RESERVE_S * len(group)  # each variant keeps its scoring time back
         if stop_at - time.time() < 60:
-            for name, overrides, _ in todo:
+            for name, overrides, _ in group:
                 add(f"| {name} | `{overrides}` | skipped: {end - time.time():.0f} s left | | | | | |", None)
-        else:
-            ended = wait_all([start(args.config, o, d) for _, o, d in todo], stop_at)
-            for (name, overrides, run_dir), (rc, wall_s) in zip(todo, ended):
-                add(*variant_row(name, overrides, run_dir, rc, wall_s, args.episodes))
-    for name, overrides, run_dir in [] if args.parallel else todo:
-        left = end - time.time() - SCORE_RESERVE_S
-        if left < 60:
-            add(f"| {name} | `{overrides}` | skipped: {left + SCORE_RESERVE_S:.0f} s left | | | | | |", None)
             continue
-        ((rc, wall_s),) = wait_all([start(args.config, overrides, run_dir)], time.time() + left)
-        add(*variant_row(name, overrides, run_dir, rc, wall_s, args.episodes))
+        ended = wait_all([start(args.config, overrides, run_dir) for _, overrides, run_dir in group], stop_at)
+        for (name, overrides, run_dir), (rc, wall_s) in zip(group, ended):
+            add(*variant_row(name, overrides, run_dir, rc, wall_s, args.episodes))
     if not todo:  # every variant skipped: the table of skips alone
         table.write_text("\n".join(lines) + "\n")
         print("\n".join(lines), flush=True)
