@@ -283,6 +283,9 @@ def reward_terms(
     return {
         "alive": xp.ones_like(pitch),
         "speed": xp.exp(-(((true_speed - command[..., 0]) / speed_width) ** 2)),
+        # The same error, squared: the kernel above is flat a metre per second out, so a policy that
+        # found a fast gait there is not paid for slowing down step by step; this one is.
+        "speed_error": -((true_speed - command[..., 0]) ** 2),
         "yaw_rate": xp.exp(-(((qvel[..., 5] - command[..., 1]) / yaw_rate_width) ** 2)),
         "position": xp.exp(-((pos_err / 0.1) ** 2)),
         "heading": xp.exp(-((yaw_err / 0.2) ** 2)),

@@ -50,6 +50,7 @@ def test_a_wheel_spinning_in_the_air_is_no_speed():
         np, SPEC, reading, qpos, qvel, np.array([0.8, 0.0, 0.08]), 0.0, 0.0, np.zeros(4), np.zeros(4), False
     )
     assert terms["speed"] < 1e-4  # commanded 0.8 m/s and standing: no speed reward (the estimate: 1)
+    assert terms["speed_error"] == pytest.approx(-(0.8**2))  # the squared error: 0.8 m/s short
     assert terms["slip"] == pytest.approx(-(0.8**2))  # and the spin itself costs: encoders minus truth
 
 
