@@ -14,5 +14,8 @@ def default_config() -> dict:
     # other lifted and spun backwards keeps at 0 while it rolls away (session 5's GPU policy: 40 m
     # in the 30 s standing scenario). The speed term reads the axle's true speed: with it a CPU run
     # drifted 1.7 m instead of 10-12 m (BENCHMARKS.md, balance_standing_true_drift_m).
-    cfg["reward_scales"].update(speed=1.0)
+    # The speed kernel is flat a metre per second out: session 8's GPU runs found a fast one-wheel
+    # gait there (the other wheel spun backwards to keep the odometry still) and drifted 15-46 m in
+    # 30 s, with slip 0.1-0.3 alone. The squared error pays for every step back towards standing.
+    cfg["reward_scales"].update(speed=1.0, speed_error=0.5, slip=0.1)
     return cfg
