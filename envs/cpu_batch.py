@@ -23,8 +23,8 @@ _W = mujoco.mjtWarning
 _BLOWUP_WARNINGS = [int(w) for w in (_W.mjWARN_BADQPOS, _W.mjWARN_BADQVEL, _W.mjWARN_BADQACC)]
 # The per-env state, row i belonging to env i (what a VecEnv's get_attr/set_attr reach).
 PER_ENV = (
-    "models", "datas", "rngs", "qpos", "qvel", "down", "command", "pos_ref", "yaw_ref",
-    "last_action", "last_ctrl", "latency", "countdown",
+    "models", "datas", "rngs", "qpos", "qvel", "down", "command", "pos_ref", "yaw_ref", "axle_xy",
+    "travel_error", "last_action", "last_ctrl", "latency", "countdown",
 )  # fmt: skip
 
 
@@ -68,6 +68,7 @@ class CpuBatch:
         self.down = np.tile([0.0, 0.0, -1.0], (n, 1))  # unit gravity direction (tilted on a slope)
         self.command = np.zeros((n, 3))
         self.pos_ref, self.yaw_ref = np.zeros(n), np.zeros(n)
+        self.axle_xy, self.travel_error = np.zeros((n, 2)), np.zeros(n)  # the reward's true travel
         self.last_action, self.last_ctrl = np.zeros((n, len(task.ACTIONS))), np.zeros((n, base.nu))
         self.latency = np.zeros(n, int)  # physics substeps each env applies its action late
         self.countdown = np.full((n, 2), -1)  # control steps to the next push, command resample (-1: off)
@@ -118,6 +119,7 @@ class CpuBatch:
         self.qpos[idx], self.qvel[idx], self.down[idx] = qpos, qvel, down
         self.command[idx] = task.first_command(np, spec, command, leg)
         self.pos_ref[idx], self.yaw_ref[idx] = 0.0, reading.yaw  # reset_state starts the odometry at 0
+        self.axle_xy[idx], self.travel_error[idx] = task.axle_xy(np, spec, qpos), 0.0
         self.last_action[idx], self.last_ctrl[idx] = last_action, task.action_to_ctrl(np, spec, last_action)
         self.latency[idx] = latency
         self._warnings[idx] = 0  # mj_resetData clears them
@@ -151,9 +153,12 @@ class CpuBatch:
         self.pos_ref, self.yaw_ref = task.references(
             np, spec, reading, self.pos_ref, self.yaw_ref, self.command
         )
+        self.axle_xy, self.travel_error = task.travel_error(
+            np, spec, reading, self.qpos, self.axle_xy, self.travel_error, self.command
+        )
         fell = task.fallen(np, spec, reading) | ~finite
         terms = task.reward_terms(
-            np, spec, reading, self.qpos, self.qvel, self.command, self.pos_ref, self.yaw_ref,
+            np, spec, reading, self.qpos, self.qvel, self.command, self.travel_error, self.yaw_ref,
             actions, self.last_action, fell,
         )  # fmt: skip
         scaled = np.empty((n, len(self._scales)))  # [N, terms]: scaled and summed in one call each

@@ -30,6 +30,8 @@ class TwoWheelGymEnv(gymnasium.Env):
     command = _row("command")
     pos_ref = _row("pos_ref", float)
     yaw_ref = _row("yaw_ref", float)
+    axle_xy = _row("axle_xy")
+    travel_error = _row("travel_error", float)
     last_action = _row("last_action")
     last_ctrl = _row("last_ctrl")
     latency = _row("latency", int)

@@ -77,6 +77,8 @@ class TwoWheelEnv(Env):
             "rng": rng,
             "command": command,
             "pos_ref": jnp.float32(0.0),  # reset_state starts the odometry at 0
+            "axle_xy": task.axle_xy(jnp, self.spec, qpos),
+            "travel_error": jnp.float32(0.0),
             "yaw_ref": reading.yaw,
             "last_action": last_action,
             "last_ctrl": task.action_to_ctrl(jnp, self.spec, last_action),
@@ -144,6 +146,9 @@ class TwoWheelEnv(Env):
         info["pos_ref"], info["yaw_ref"] = task.references(
             jnp, self.spec, reading, info["pos_ref"], info["yaw_ref"], info["command"]
         )
+        info["axle_xy"], info["travel_error"] = task.travel_error(
+            jnp, self.spec, reading, data.qpos, info["axle_xy"], info["travel_error"], info["command"]
+        )
         fell = task.fallen(jnp, self.spec, reading) | ~finite
         terms = task.reward_terms(
             jnp,
@@ -152,7 +157,7 @@ class TwoWheelEnv(Env):
             data.qpos,
             data.qvel,
             info["command"],
-            info["pos_ref"],
+            info["travel_error"],
             info["yaw_ref"],
             action,
             info["last_action"],

@@ -231,6 +231,30 @@ def ground_speed(xp, spec: TaskSpec, qpos: Array, qvel: Array) -> Array:
     return v[..., 0] * xp.cos(yaw) + v[..., 1] * xp.sin(yaw)
 
 
+def axle_xy(xp, spec: TaskSpec, qpos: Array) -> Array:
+    """[..., 2] world xy of the axle midpoint: `depth` below the base origin along the base's -z."""
+    left, right = spec.layout.leg_qpos
+    depth = spec.base_height0 + 0.5 * (qpos[..., left] + qpos[..., right])
+    r = sensors.rotation(xp, qpos[..., 3:7])
+    return qpos[..., 0:2] - depth[..., None] * r[..., 0:2, 2]
+
+
+def travel_error(xp, spec: TaskSpec, s: sensors.Reading, qpos, axle_prev, error, command):
+    """(axle xy [..., 2], travel error [...] [m]): the position error the odometry would show without slip.
+
+    Privileged, for the reward: the odometry counts a wheel slipping or spun in the air as travel,
+    and balance policies rewarded on it rode one wheel and spun the other backwards, odometry at 0
+    while they rolled 15-46 m (sessions 5 and 8 on the GPU). This is the axle's displacement over the
+    floor along the heading, minus the command's, on the same leash as the commanded position
+    (references: x - ref = clip(x_prev - ref_prev + dx - v dt, -leash, leash)).
+    """
+    axle = axle_xy(xp, spec, qpos)
+    step = axle - axle_prev
+    moved = step[..., 0] * xp.cos(s.yaw) + step[..., 1] * xp.sin(s.yaw)
+    leash = spec.cfg["reference_leash"][0]
+    return axle, xp.clip(error + moved - command[..., 0] * spec.cfg["ctrl_dt"], -leash, leash)
+
+
 def observe(
     xp, spec: TaskSpec, s: sensors.Reading, qpos, qvel, command, pos_ref, yaw_ref, last_action, noise
 ):
@@ -270,11 +294,14 @@ def fallen(xp, spec: TaskSpec, s: sensors.Reading) -> Array:
 
 
 def reward_terms(
-    xp, spec: TaskSpec, s: sensors.Reading, qpos, qvel, command, pos_ref, yaw_ref, action, last_action, fell
-):
-    """Named, unscaled reward terms; the reward is sum(scale[k] * term[k])."""
+    xp, spec: TaskSpec, s: sensors.Reading, qpos, qvel, command, travel_err, yaw_ref, action,
+    last_action, fell,
+):  # fmt: skip
+    """Named, unscaled reward terms; the reward is sum(scale[k] * term[k]).
+
+    `travel_err` is travel_error's, the true position error: the policy sees the odometry's.
+    """
     pitch = s.pitch
-    pos_err = s.odometry - pos_ref
     yaw_err = sensors.wrap_angle(xp, s.yaw - yaw_ref)
     left, right = spec.layout.leg_qpos  # two reads: .mean() costs numpy more than the sum
     leg = 0.5 * (qpos[..., left] + qpos[..., right])
@@ -283,11 +310,8 @@ def reward_terms(
     return {
         "alive": xp.ones_like(pitch),
         "speed": xp.exp(-(((true_speed - command[..., 0]) / speed_width) ** 2)),
-        # The same error, squared: the kernel above is flat a metre per second out, so a policy that
-        # found a fast gait there is not paid for slowing down step by step; this one is.
-        "speed_error": -((true_speed - command[..., 0]) ** 2),
         "yaw_rate": xp.exp(-(((qvel[..., 5] - command[..., 1]) / yaw_rate_width) ** 2)),
-        "position": xp.exp(-((pos_err / 0.1) ** 2)),
+        "position": xp.exp(-((travel_err / 0.1) ** 2)),
         "heading": xp.exp(-((yaw_err / 0.2) ** 2)),
         "height": xp.exp(-(((leg - command[..., 2]) / 0.02) ** 2)),
         "pitch": -(pitch**2),

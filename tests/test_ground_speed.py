@@ -1,5 +1,6 @@
-"""The reward's and the eval's speed is the axle's true speed, which a spinning wheel cannot fake."""
+"""The reward's speed and travel are the axle's true ones, which a spinning wheel cannot fake."""
 
+import gymnasium
 import mujoco
 import numpy as np
 import pytest
@@ -7,6 +8,7 @@ import pytest
 import envs
 from envs import task
 from envs.robot import load_model
+from train.lqr import LQRPolicy
 
 MODEL = load_model()
 SPEC = task.TaskSpec.build(envs.default_config("drive"), MODEL)
@@ -50,7 +52,6 @@ def test_a_wheel_spinning_in_the_air_is_no_speed():
         np, SPEC, reading, qpos, qvel, np.array([0.8, 0.0, 0.08]), 0.0, 0.0, np.zeros(4), np.zeros(4), False
     )
     assert terms["speed"] < 1e-4  # commanded 0.8 m/s and standing: no speed reward (the estimate: 1)
-    assert terms["speed_error"] == pytest.approx(-(0.8**2))  # the squared error: 0.8 m/s short
     assert terms["slip"] == pytest.approx(-(0.8**2))  # and the spin itself costs: encoders minus truth
 
 
@@ -65,3 +66,45 @@ def test_rolling_without_slip_costs_nothing():
         np, SPEC, reading, qpos, qvel, np.zeros(3), 0.0, 0.0, np.zeros(4), np.zeros(4), False
     )
     assert abs(reading.speed) > 0.1 and terms["slip"] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_travel_is_the_axles_displacement_along_the_heading():
+    """Wheels spun in place move no travel; the base carried along its heading does, 1:1."""
+    rng = np.random.default_rng(0)
+    qpos = MODEL.qpos0.copy()
+    quat = np.array([1.0, 0.02, 0.1, 0.3])  # pitched, slightly rolled, turned
+    qpos[3:7] = quat / np.linalg.norm(quat)
+    qpos[SPEC.layout.leg_qpos] = [0.05, 0.09]
+    down, cmd = np.array([0.0, 0.0, -1.0]), np.zeros(3)
+    reading = task.read(np, SPEC, qpos, np.zeros(MODEL.nv), down)
+    axle0 = task.axle_xy(np, SPEC, qpos)
+    spun = qpos.copy()
+    spun[SPEC.layout.wheel_qpos] += rng.uniform(5, 10, 2)  # the odometry says ~0.6 m
+    assert task.travel_error(np, SPEC, reading, spun, axle0, 0.0, cmd)[1] == pytest.approx(0.0, abs=1e-12)
+    carried = qpos.copy()
+    carried[:2] += 0.1 * np.array([np.cos(reading.yaw), np.sin(reading.yaw)])
+    axle, err = task.travel_error(np, SPEC, reading, carried, axle0, 0.02, cmd)
+    assert err == pytest.approx(0.12) and np.allclose(axle - axle0, carried[:2] - qpos[:2])
+    # A command moves the reference: 0.5 m/s over one control period is 1 cm more to go.
+    _, err = task.travel_error(np, SPEC, reading, qpos, axle0, 0.0, np.array([0.5, 0.0, 0.08]))
+    assert err == pytest.approx(-0.5 * SPEC.cfg["ctrl_dt"])
+    _, err = task.travel_error(np, SPEC, reading, carried, axle0, 0.2, cmd)  # past the leash: held there
+    assert err == pytest.approx(SPEC.cfg["reference_leash"][0])
+
+
+def test_travel_error_is_the_odometrys_while_the_wheels_grip():
+    """The LQR driving a tilted start back on C MuJoCo: past the first step's slip (the start's big
+    torque), truth and encoders agree to 2 mm over 3 s. No leash, so neither error is clipped."""
+    env = gymnasium.make(
+        "TwoWheel-Balance-v0", push_interval_s=0.0, latency_substeps_max=0, reference_leash=[10.0, 3.2]
+    ).unwrapped
+    lqr = LQRPolicy.build(MODEL, env.cfg["ctrl_dt"])
+    obs, _ = env.reset(seed=3, options={"start": np.array([0.95, 0.9, 0.9, 0.3, 0.5, 0.5, 0.0])})
+    gaps, moved = [], 0.0
+    for _ in range(150):
+        obs, *_ = env.step(lqr.act(np, obs.astype(np.float64)))
+        odometry = task.read(np, env.task_spec, env.data.qpos, env.data.qvel, env.down).odometry
+        gaps.append(env.travel_error - (odometry - env.pos_ref))
+        moved = max(moved, abs(env.travel_error))
+    drift = np.abs(np.array(gaps) - gaps[0]).max()
+    assert moved > 0.2 and drift < 0.002, (moved, drift)

@@ -38,6 +38,8 @@ def _synced(clean_env, gym_env, obs_c):
         command=jnp.asarray(gym_env.command, jnp.float32),
         pos_ref=jnp.float32(gym_env.pos_ref),
         yaw_ref=jnp.float32(gym_env.yaw_ref),
+        axle_xy=jnp.asarray(gym_env.axle_xy, jnp.float32),
+        travel_error=jnp.float32(gym_env.travel_error),
         last_ctrl=jnp.asarray(gym_env.last_ctrl, jnp.float32),
         last_action=jnp.asarray(gym_env.last_action, jnp.float32),
     )
@@ -48,7 +50,8 @@ def _synced(clean_env, gym_env, obs_c):
 
 
 def test_mjx_agrees_with_c_mujoco_under_the_same_controller(clean_env, lqr):
-    """Same start, LQR closing the loop in each sim: 2 s of trajectory within 1 cm and 0.5 deg."""
+    """Same start, LQR closing the loop in each sim: 2 s of trajectory (and of the reward's true
+    travel error) within 1 cm and 0.5 deg."""
     _, _, step = clean_env
     gym_env = gymnasium.make("TwoWheel-Balance-v0", **CLEAN).unwrapped
     obs_c, _ = gym_env.reset(seed=1)
@@ -58,7 +61,8 @@ def test_mjx_agrees_with_c_mujoco_under_the_same_controller(clean_env, lqr):
         obs_c, *_ = gym_env.step(lqr.act(np, obs_c.astype(np.float64)))
         state = step(state, lqr.act(jnp, state.obs))
         q_c, q_j = gym_env.data.qpos, np.asarray(state.pipeline_state.qpos)
-        worst_pos = max(worst_pos, np.abs(q_c[:2] - q_j[:2]).max())
+        travel_gap = abs(gym_env.travel_error - float(state.info["travel_error"]))
+        worst_pos = max(worst_pos, np.abs(q_c[:2] - q_j[:2]).max(), travel_gap)
         worst_pitch = max(
             worst_pitch,
             abs(sensors.pitch_roll_yaw(np, q_c[3:7])[0] - sensors.pitch_roll_yaw(np, q_j[3:7])[0]),

@@ -10,12 +10,10 @@ from envs.tasks.common import base_config
 def default_config() -> dict:
     """Stand still at a random height per episode; the commands stay zero."""
     cfg = base_config()
-    # The position term reads the encoders' odometry, which a policy balancing on one wheel with the
-    # other lifted and spun backwards keeps at 0 while it rolls away (session 5's GPU policy: 40 m
-    # in the 30 s standing scenario). The speed term reads the axle's true speed: with it a CPU run
-    # drifted 1.7 m instead of 10-12 m (BENCHMARKS.md, balance_standing_true_drift_m).
-    # The speed kernel is flat a metre per second out: session 8's GPU runs found a fast one-wheel
-    # gait there (the other wheel spun backwards to keep the odometry still) and drifted 15-46 m in
-    # 30 s, with slip 0.1-0.3 alone. The squared error pays for every step back towards standing.
-    cfg["reward_scales"].update(speed=1.0, speed_error=0.5, slip=0.1)
+    # The speed term reads the axle's true speed (task.ground_speed), as the position term reads its
+    # true travel (task.travel_error): policies rewarded on the encoders rode one wheel and spun the
+    # other backwards, the odometry at 0 while they rolled away (sessions 5 and 8 on the GPU: 15-46 m
+    # in the 30 s standing scenario). Without a position term at all they drift 8-15 m (session 9,
+    # BENCHMARKS.md balance_standing_true_drift_m): it is what holds them in place.
+    cfg["reward_scales"].update(speed=1.0)
     return cfg

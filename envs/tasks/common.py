@@ -62,7 +62,6 @@ def base_config() -> dict:
         "reward_scales": {
             "alive": 1.0,
             "speed": 0.0,
-            "speed_error": 0.0,
             "yaw_rate": 0.0,
             "position": 1.0,
             "heading": 0.5,
