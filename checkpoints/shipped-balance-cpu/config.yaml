@@ -50,7 +50,7 @@ env:
     pitch: 1.0
     pitch_rate: 0.05
     roll: 5.0
-    slip: 0.0
+    slip: 0.3
     torque: 0.05
     action_rate: 0.1
     fall: 10.0

@@ -10,10 +10,13 @@ from envs.tasks.common import base_config
 def default_config() -> dict:
     """Stand still at a random height per episode; the commands stay zero."""
     cfg = base_config()
-    # The speed term reads the axle's true speed (task.ground_speed), as the position term reads its
-    # true travel (task.travel_error): policies rewarded on the encoders rode one wheel and spun the
-    # other backwards, the odometry at 0 while they rolled away (sessions 5 and 8 on the GPU: 15-46 m
-    # in the 30 s standing scenario). Without a position term at all they drift 8-15 m (session 9,
-    # BENCHMARKS.md balance_standing_true_drift_m): it is what holds them in place.
-    cfg["reward_scales"].update(speed=1.0)
+    # The speed and position terms read the axle's true speed and travel (task.ground_speed,
+    # task.travel_error): policies rewarded on the encoders rode one wheel and spun the other
+    # backwards, the odometry at 0 while they rolled away (sessions 5 and 8 on the GPU: 15-46 m in
+    # the 30 s standing scenario). Without a position term they drift 8-15 m: it is what holds them.
+    # The slip term stops the chatter that slips the wheels and walks the robot off (session 7): on
+    # the CPU (session 9, BENCHMARKS.md ppo_balance_cpu_true_travel*) true travel alone drifted 6.7 m,
+    # with slip 0.3 0.35 m, at the price of the 35-40 deg tilts (recoveries live at the traction
+    # limit; training starts within 15 deg).
+    cfg["reward_scales"].update(speed=1.0, slip=0.3)
     return cfg

@@ -69,7 +69,7 @@ def base_config() -> dict:
             "pitch": 1.0,
             "pitch_rate": 0.05,
             "roll": 5.0,
-            "slip": 0.0,  # drive's (envs/tasks/drive.py); balance recoveries need the traction limit
+            "slip": 0.0,  # drive 1.0, balance 0.3 (envs/tasks/): a big tilt is won at the traction limit
             "torque": 0.05,
             "action_rate": 0.1,
             "fall": 10.0,
