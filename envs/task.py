@@ -221,22 +221,30 @@ def ground_speed(xp, spec: TaskSpec, qpos: Array, qvel: Array) -> Array:
     world linear, body angular velocity); forward is along the heading over the floor (z = 0 plane).
     """
     lay = spec.layout
-    depth = spec.base_height0 + 0.5 * (qpos[..., lay.leg_qpos[0]] + qpos[..., lay.leg_qpos[1]])
+    depth = _axle_depth(spec, qpos)
     leg_rate = 0.5 * (qvel[..., lay.leg_qvel[0]] + qvel[..., lay.leg_qvel[1]])
     w = qvel[..., 3:6]
     rel = xp.stack([-depth * w[..., 1], depth * w[..., 0], -leg_rate], axis=-1)  # base frame
     r = sensors.rotation(xp, qpos[..., 3:7])
     v = qvel[..., 0:3] + (r @ rel[..., None])[..., 0]
-    yaw = sensors.heading(xp, r)
-    return v[..., 0] * xp.cos(yaw) + v[..., 1] * xp.sin(yaw)
+    return _along_heading(xp, v, sensors.heading(xp, r))
+
+
+def _axle_depth(spec: TaskSpec, qpos: Array) -> Array:
+    """How far the axle midpoint sits below the base origin, along the base's -z [m]."""
+    left, right = spec.layout.leg_qpos
+    return spec.base_height0 + 0.5 * (qpos[..., left] + qpos[..., right])
+
+
+def _along_heading(xp, vec: Array, yaw: Array) -> Array:
+    """The component of a world vector [..., >= 2] along the heading, over the floor."""
+    return vec[..., 0] * xp.cos(yaw) + vec[..., 1] * xp.sin(yaw)
 
 
 def axle_xy(xp, spec: TaskSpec, qpos: Array) -> Array:
     """[..., 2] world xy of the axle midpoint: `depth` below the base origin along the base's -z."""
-    left, right = spec.layout.leg_qpos
-    depth = spec.base_height0 + 0.5 * (qpos[..., left] + qpos[..., right])
     r = sensors.rotation(xp, qpos[..., 3:7])
-    return qpos[..., 0:2] - depth[..., None] * r[..., 0:2, 2]
+    return qpos[..., 0:2] - _axle_depth(spec, qpos)[..., None] * r[..., 0:2, 2]
 
 
 def travel_error(xp, spec: TaskSpec, s: sensors.Reading, qpos, axle_prev, error, command):
@@ -249,8 +257,7 @@ def travel_error(xp, spec: TaskSpec, s: sensors.Reading, qpos, axle_prev, error,
     (references: x - ref = clip(x_prev - ref_prev + dx - v dt, -leash, leash)).
     """
     axle = axle_xy(xp, spec, qpos)
-    step = axle - axle_prev
-    moved = step[..., 0] * xp.cos(s.yaw) + step[..., 1] * xp.sin(s.yaw)
+    moved = _along_heading(xp, axle - axle_prev, s.yaw)
     leash = spec.cfg["reference_leash"][0]
     return axle, xp.clip(error + moved - command[..., 0] * spec.cfg["ctrl_dt"], -leash, leash)
 
