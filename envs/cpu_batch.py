@@ -119,7 +119,7 @@ class CpuBatch:
         self.qpos[idx], self.qvel[idx], self.down[idx] = qpos, qvel, down
         self.command[idx] = task.first_command(np, spec, command, leg)
         self.pos_ref[idx], self.yaw_ref[idx] = 0.0, reading.yaw  # reset_state starts the odometry at 0
-        self.axle_xy[idx], self.travel_error[idx] = task.axle_xy(np, spec, qpos), 0.0
+        self.axle_xy[idx], self.travel_error[idx] = task.axle_xy(spec, reading, qpos), 0.0
         self.last_action[idx], self.last_ctrl[idx] = last_action, task.action_to_ctrl(np, spec, last_action)
         self.latency[idx] = latency
         self._warnings[idx] = 0  # mj_resetData clears them

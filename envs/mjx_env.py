@@ -77,7 +77,7 @@ class TwoWheelEnv(Env):
             "rng": rng,
             "command": command,
             "pos_ref": jnp.float32(0.0),  # reset_state starts the odometry at 0
-            "axle_xy": task.axle_xy(jnp, self.spec, qpos),
+            "axle_xy": task.axle_xy(self.spec, reading, qpos),
             "travel_error": jnp.float32(0.0),
             "yaw_ref": reading.yaw,
             "last_action": last_action,

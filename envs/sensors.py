@@ -20,6 +20,7 @@ Array = Any
 class Reading(NamedTuple):
     """One instant of the robot's sensors, computed once per step and shared by obs, reward, done."""
 
+    rotation: Array  # [..., 3, 3] base orientation, body to world (the IMU's attitude estimate)
     gravity: Array  # [..., 3] unit gravity direction in the base frame (accelerometer at rest)
     pitch: Array  # top forward > 0 [rad], against gravity
     roll: Array  # left side up > 0 [rad], against gravity
@@ -89,6 +90,7 @@ def read(xp, qpos: Array, qvel: Array, layout: Layout, wheel_radius: float, down
     g = _down_in_body(r, down)
     pitch, roll = _attitude(xp, g)
     return Reading(
+        rotation=r,
         gravity=g,
         pitch=pitch,
         roll=roll,

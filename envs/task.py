@@ -210,7 +210,7 @@ def read(xp, spec: TaskSpec, qpos: Array, qvel: Array, down: Array) -> sensors.R
     return sensors.read(xp, qpos, qvel, spec.layout, spec.wheel_radius, down)
 
 
-def ground_speed(xp, spec: TaskSpec, qpos: Array, qvel: Array) -> Array:
+def ground_speed(xp, spec: TaskSpec, s: sensors.Reading, qpos: Array, qvel: Array) -> Array:
     """True forward speed of the axle midpoint over the floor [m/s]: privileged, for reward and eval.
 
     Not a sensor: the encoder estimate (Reading.speed) counts a wheel spinning in the air as speed,
@@ -225,9 +225,8 @@ def ground_speed(xp, spec: TaskSpec, qpos: Array, qvel: Array) -> Array:
     leg_rate = 0.5 * (qvel[..., lay.leg_qvel[0]] + qvel[..., lay.leg_qvel[1]])
     w = qvel[..., 3:6]
     rel = xp.stack([-depth * w[..., 1], depth * w[..., 0], -leg_rate], axis=-1)  # base frame
-    r = sensors.rotation(xp, qpos[..., 3:7])
-    v = qvel[..., 0:3] + (r @ rel[..., None])[..., 0]
-    return _along_heading(xp, v, sensors.heading(xp, r))
+    v = qvel[..., 0:3] + (s.rotation @ rel[..., None])[..., 0]
+    return _along_heading(xp, v, s.yaw)
 
 
 def _axle_depth(spec: TaskSpec, qpos: Array) -> Array:
@@ -241,10 +240,9 @@ def _along_heading(xp, vec: Array, yaw: Array) -> Array:
     return vec[..., 0] * xp.cos(yaw) + vec[..., 1] * xp.sin(yaw)
 
 
-def axle_xy(xp, spec: TaskSpec, qpos: Array) -> Array:
+def axle_xy(spec: TaskSpec, s: sensors.Reading, qpos: Array) -> Array:
     """[..., 2] world xy of the axle midpoint: `depth` below the base origin along the base's -z."""
-    r = sensors.rotation(xp, qpos[..., 3:7])
-    return qpos[..., 0:2] - _axle_depth(spec, qpos)[..., None] * r[..., 0:2, 2]
+    return qpos[..., 0:2] - _axle_depth(spec, qpos)[..., None] * s.rotation[..., 0:2, 2]
 
 
 def travel_error(xp, spec: TaskSpec, s: sensors.Reading, qpos, axle_prev, error, command):
@@ -256,7 +254,7 @@ def travel_error(xp, spec: TaskSpec, s: sensors.Reading, qpos, axle_prev, error,
     floor along the heading, minus the command's, on the same leash as the commanded position
     (references: x - ref = clip(x_prev - ref_prev + dx - v dt, -leash, leash)).
     """
-    axle = axle_xy(xp, spec, qpos)
+    axle = axle_xy(spec, s, qpos)
     moved = _along_heading(xp, axle - axle_prev, s.yaw)
     leash = spec.cfg["reference_leash"][0]
     return axle, xp.clip(error + moved - command[..., 0] * spec.cfg["ctrl_dt"], -leash, leash)
@@ -313,7 +311,7 @@ def reward_terms(
     left, right = spec.layout.leg_qpos  # two reads: .mean() costs numpy more than the sum
     leg = 0.5 * (qpos[..., left] + qpos[..., right])
     speed_width, yaw_rate_width = spec.cfg["tracking_width"]
-    true_speed = ground_speed(xp, spec, qpos, qvel)
+    true_speed = ground_speed(xp, spec, s, qpos, qvel)
     return {
         "alive": xp.ones_like(pitch),
         "speed": xp.exp(-(((true_speed - command[..., 0]) / speed_width) ** 2)),

@@ -31,11 +31,13 @@ def test_ground_speed_is_mujocos_axle_velocity_along_the_heading(seed):
     data.qpos[SPEC.layout.leg_qpos] = rng.uniform(SPEC.leg_lo, SPEC.leg_hi, 2)
     data.qvel[:] = rng.normal(size=MODEL.nv)
     mujoco.mj_forward(MODEL, data)
-    yaw = task.read(np, SPEC, data.qpos, data.qvel, np.array([0.0, 0.0, -1.0])).yaw
-    want = _axle_velocity(data)[:2] @ [np.cos(yaw), np.sin(yaw)]
-    got = task.ground_speed(np, SPEC, data.qpos, data.qvel)
+    down = np.array([0.0, 0.0, -1.0])
+    reading = task.read(np, SPEC, data.qpos, data.qvel, down)
+    want = _axle_velocity(data)[:2] @ [np.cos(reading.yaw), np.sin(reading.yaw)]
+    got = task.ground_speed(np, SPEC, reading, data.qpos, data.qvel)
     assert got == pytest.approx(want, abs=1e-9)
-    batch = task.ground_speed(np, SPEC, np.stack([data.qpos] * 3), np.stack([data.qvel] * 3))
+    qpos, qvel = np.stack([data.qpos] * 3), np.stack([data.qvel] * 3)
+    batch = task.ground_speed(np, SPEC, task.read(np, SPEC, qpos, qvel, down), qpos, qvel)
     assert batch.shape == (3,) and np.allclose(batch, want)  # leading batch dims, as the envs use
 
 
@@ -47,7 +49,7 @@ def test_a_wheel_spinning_in_the_air_is_no_speed():
     down = np.array([0.0, 0.0, -1.0])
     reading = task.read(np, SPEC, qpos, qvel, down)
     assert reading.speed == pytest.approx(0.8)  # the estimate is fooled (r = 0.08 m, mean of two)
-    assert task.ground_speed(np, SPEC, qpos, qvel) == pytest.approx(0.0, abs=1e-12)
+    assert task.ground_speed(np, SPEC, reading, qpos, qvel) == pytest.approx(0.0, abs=1e-12)
     terms = task.reward_terms(
         np, SPEC, reading, qpos, qvel, np.array([0.8, 0.0, 0.08]), 0.0, 0.0, np.zeros(4), np.zeros(4), False
     )
@@ -77,7 +79,7 @@ def test_travel_is_the_axles_displacement_along_the_heading():
     qpos[SPEC.layout.leg_qpos] = [0.05, 0.09]
     down, cmd = np.array([0.0, 0.0, -1.0]), np.zeros(3)
     reading = task.read(np, SPEC, qpos, np.zeros(MODEL.nv), down)
-    axle0 = task.axle_xy(np, SPEC, qpos)
+    axle0 = task.axle_xy(SPEC, reading, qpos)
     spun = qpos.copy()
     spun[SPEC.layout.wheel_qpos] += rng.uniform(5, 10, 2)  # the odometry says ~0.6 m
     assert task.travel_error(np, SPEC, reading, spun, axle0, 0.0, cmd)[1] == pytest.approx(0.0, abs=1e-12)

@@ -16,7 +16,8 @@ def _spec(leash):
 
 def _reading(odometry, yaw):
     z = np.zeros_like(np.asarray(odometry, float))
-    return sensors.Reading(z, z, z, np.asarray(yaw, float), np.asarray(odometry, float), z)
+    yaw, odometry = np.asarray(yaw, float), np.asarray(odometry, float)
+    return sensors.Reading(rotation=z, gravity=z, pitch=z, roll=z, yaw=yaw, odometry=odometry, speed=z)
 
 
 def test_a_robot_on_its_reference_sees_the_command_integrated():

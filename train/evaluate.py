@@ -307,7 +307,7 @@ def run_suite(scenarios: list[Scenario], controller: Controller, sim: str, seed:
         reading = task.read(np, spec, qpos, qvel, down)  # one pass over the quaternions, as the envs
         trace["pitch"].append(np.where(fallen[t], np.nan, reading.pitch))
         trace["roll"].append(np.where(fallen[t], np.nan, reading.roll))
-        trace["speed"].append(task.ground_speed(np, spec, qpos, qvel))  # true speed: not the encoders
+        trace["speed"].append(task.ground_speed(np, spec, reading, qpos, qvel))  # the truth, not the encoders
         trace["yaw_rate"].append(qvel[:, 5])
         trace["xy"].append(qpos[:, :2])  # the base over the floor: drift is the truth, not the encoders
         trace["leg"].append(qpos[:, spec.layout.leg_qpos].mean(axis=1))
