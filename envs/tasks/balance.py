@@ -17,6 +17,9 @@ def default_config() -> dict:
     # The slip term stops the chatter that slips the wheels and walks the robot off (session 7): on
     # the CPU (session 9, BENCHMARKS.md ppo_balance_cpu_true_travel*) true travel alone drifted 6.7 m,
     # with slip 0.3 0.35 m, at the price of the 35-40 deg tilts (recoveries live at the traction
-    # limit; training starts within 15 deg).
+    # limit), which training started within 15 deg never met. Started within 40 deg, as the eval's
+    # tilt sweep (5-40 deg), two seeds recovered 100% / 94% of it, drifting 2.4 / 0.73 m
+    # (BENCHMARKS.md ppo_balance_cpu_true_travel_init_40*).
     cfg["reward_scales"].update(speed=1.0, slip=0.3)
+    cfg["init_pitch_deg"] = 40.0
     return cfg
