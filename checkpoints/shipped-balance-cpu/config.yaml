@@ -1,13 +1,13 @@
 # Fully resolved config written by `twowheel train`; `twowheel train <this file>` reruns it.
 task: balance
 algo: brax_ppo
-seed: 0
+seed: 1
 env:
   ctrl_dt: 0.02
   solver_iterations: 3
   solver_ls_iterations: 4
   episode_s: 10.0
-  init_pitch_deg: 15.0
+  init_pitch_deg: 40.0
   init_pitch_rate: 1.0
   init_speed: 0.3
   init_yaw_rate: 0.5
