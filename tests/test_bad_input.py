@@ -115,7 +115,8 @@ def test_eval_and_export_reject(name, tmp_path, capsys):
 def test_resume_with_another_config_is_refused(tmp_path, capsys):
     run = _run_copy(tmp_path, lambda ckpt: None)
     before = sorted(p.name for p in Path(run).rglob("*"))
-    assert cli.main(["train", QUICK, "train.learning_rate=0.1", "--run-dir", run, "--resume"]) == 2
+    own = str(Path(run) / "config.yaml")  # the run's config but for the learning rate
+    assert cli.main(["train", own, "train.learning_rate=0.1", "--run-dir", run, "--resume"]) == 2
     line = capsys.readouterr().err.strip()
     assert "--resume" in line and "learning_rate" in line and len(line.splitlines()) == 1
     assert sorted(p.name for p in Path(run).rglob("*")) == before
