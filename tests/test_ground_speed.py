@@ -98,7 +98,10 @@ def test_travel_error_is_the_odometrys_while_the_wheels_grip():
     """The LQR driving a tilted start back on C MuJoCo: past the first step's slip (the start's big
     torque), truth and encoders agree to 2 mm over 3 s. No leash, so neither error is clipped."""
     env = gymnasium.make(
-        "TwoWheel-Balance-v0", push_interval_s=0.0, latency_substeps_max=0, reference_leash=[10.0, 3.2],
+        "TwoWheel-Balance-v0",
+        push_interval_s=0.0,
+        latency_substeps_max=0,
+        reference_leash=[10.0, 3.2],
         init_pitch_deg=15.0,  # the start below: 13.5 deg
     ).unwrapped
     lqr = LQRPolicy.build(MODEL, env.cfg["ctrl_dt"])
