@@ -42,7 +42,11 @@ def policy_act(run: RunDir, ck) -> Callable[[np.ndarray], np.ndarray]:
 
 def score(task_name: str, scenarios, act, sim: str) -> tuple[float, float, list[tuple[float, float]]]:
     """(success rate, tracking error or nan, [(speed, yaw-rate RMSE)] per scenario) of one controller."""
-    traces = run_suite(scenarios, act, sim, seed=0)
+    return summarize(task_name, scenarios, run_suite(scenarios, act, sim, seed=0))
+
+
+def summarize(task_name: str, scenarios, traces: dict) -> tuple[float, float, list[tuple[float, float]]]:
+    """score's figures from run_suite's traces (which may hold more scenarios than these)."""
     rows = [metrics(sc, traces[sc.name]) for sc in scenarios]
     success = float(np.mean([r["success_rate"] for r in rows]))
     pairs = [(r.get("speed_rmse_m_s", np.nan), r.get("yaw_rate_rmse_rad_s", np.nan)) for r in rows]

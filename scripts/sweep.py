@@ -5,12 +5,12 @@
 For reward and hyperparameter experiments on the GPU, where one device call fits several short
 trainings: each variant trains into DIR/NAME (its overrides after the config's; `NAME=` alone is the
 config as it is), cut to what is left of the deadline, then meets the parity scenarios of
-scripts/bench_parity.py on MJX (balance runs also the 30 s standing scenario: the base's true drift,
-which the tilt sweep cannot see). Prints one table (and writes DIR/sweep.md) as variants finish, so
-a cut keeps the rows before it. A training past its share of the deadline is stopped as Ctrl-C
-stops it (it checkpoints first) and scored on what it has. With --parallel every variant trains at
-once on the one device (their compiles overlap; each gets a share of the GPU, so wall_s is not the
-time alone), and the scoring follows, one after another.
+scripts/bench_parity.py on MJX (balance runs also the 30 s standing scenario, in the same batch: the
+base's true drift, which the tilt sweep cannot see). Prints one table (and writes DIR/sweep.md) as
+variants finish, so a cut keeps the rows before it. A training past its share of the deadline is
+stopped as Ctrl-C stops it (it checkpoints first) and scored on what it has. With --parallel every
+variant trains at once on the one device (their compiles overlap; each gets a share of the GPU, so
+wall_s is not the time alone), and the scoring follows, one after another.
 
 Overrides are split on whitespace: write list values without spaces (`env.tracking_width=[0.5,0.25]`).
 An existing DIR/NAME is skipped, never scored as this sweep's. Every variant is scored in the eval
@@ -28,7 +28,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))  # bench_parity sits beside this script
 
-from bench_parity import parity_scenarios, policy_act, score  # noqa: E402
+from bench_parity import parity_scenarios, policy_act, summarize  # noqa: E402
 
 from train import controllers  # noqa: E402
 from train.evaluate import metrics, run_suite, suite  # noqa: E402
@@ -67,13 +67,18 @@ def wait_all(procs: list[subprocess.Popen], stop_at: float) -> list[tuple[int | 
     return [ended[i] for i in range(len(procs))]
 
 
-def standing_drift(task_name: str, act, episodes: int) -> str:
-    """Balance: mean true drift [m] of the base over the 30 s standing scenario on MJX; else blank."""
-    if task_name != "balance":
-        return ""
-    standing = [sc for sc in suite("balance", episodes) if sc.kind == "standing"]
-    row = metrics(standing[0], run_suite(standing, act, "mjx", seed=0)[standing[0].name])
-    return f"{row.get('drift_m', float('nan')):.2f}"  # nan: every episode fell
+def scored(task_name: str, act, episodes: int) -> tuple[float, float, list[tuple[float, float]], str]:
+    """bench_parity's score on MJX, and for balance the mean true drift [m] over the 30 s standing
+    scenario (else blank), from one batch of rollouts: one MJX compile instead of two."""
+    scenarios = parity_scenarios(task_name, episodes)
+    balance = task_name == "balance"
+    standing = [sc for sc in suite(task_name, episodes) if sc.kind == "standing"] if balance else []
+    traces = run_suite(scenarios + standing, act, "mjx", seed=0)
+    drift = ""
+    if standing:
+        row = metrics(standing[0], traces[standing[0].name])
+        drift = f"{row.get('drift_m', float('nan')):.2f}"  # nan: every episode fell
+    return (*summarize(task_name, scenarios, traces), drift)
 
 
 def variant_row(
@@ -87,9 +92,7 @@ def variant_row(
         return f"| {name} | `{overrides}` | failed ({status}), no checkpoint | | | | | |", None
     scenarios = parity_scenarios(run.config.task, episodes)
     ck = run.checkpoints()[-1]
-    act = policy_act(run, ck)
-    ok, err, per = score(run.config.task, scenarios, act, "mjx")
-    drift = standing_drift(run.config.task, act, episodes)
+    ok, err, per, drift = scored(run.config.task, policy_act(run, ck), episodes)
     cells = " ".join(f"{sc.name}: {v:.2f}/{w:.2f}" for sc, (v, w) in zip(scenarios, per))
     row = f"| {name} | `{overrides}` | {ck.step:,d} | {wall} | {ok:.3f} | {err:.3f} | {drift} | {cells} |"
     return row, run.config.task
@@ -128,8 +131,7 @@ def main() -> None:
         lines.append(row)
         if task_name and not lqr_shown:  # the LQR on the same scenarios, once, above the variants
             lqr = controllers.load("lqr").act
-            ok, err, _ = score(task_name, parity_scenarios(task_name, args.episodes), lqr, "mjx")
-            drift = standing_drift(task_name, lqr, args.episodes)
+            ok, err, _, drift = scored(task_name, lqr, args.episodes)
             lines.insert(2, f"| lqr | | | | {ok:.3f} | {err:.3f} | {drift} | |")
             lqr_shown = True
         table.write_text("\n".join(lines) + "\n")

@@ -5,6 +5,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -50,12 +51,12 @@ def test_wait_all_stops_what_outruns_the_deadline_and_times_each_run():
     assert slow.poll() is not None  # nothing is left running
 
 
-def test_standing_drift_is_the_lqr_holding_its_ground_and_blank_for_drive():
+def test_the_lqr_scores_every_tilt_and_holds_its_ground():
     sys.path.insert(0, str(ROOT / "scripts"))
-    from sweep import standing_drift
+    from sweep import scored
 
     from train import controllers
 
-    drift = standing_drift("balance", controllers.load("lqr").act, 1)
+    ok, err, per, drift = scored("balance", controllers.load("lqr").act, 1)
+    assert ok == 1.0 and np.isnan(err) and len(per) == 1  # one scenario: the tilt sweep, all recovered
     assert 0.0 <= float(drift) < 0.1  # the LQR drifts ~0.01 m in 30 s; a policy rolling away, metres
-    assert standing_drift("drive", None, 1) == ""
