@@ -68,11 +68,10 @@ def wait_all(procs: list[subprocess.Popen], stop_at: float) -> list[tuple[int | 
 
 
 def scored(task_name: str, act, episodes: int) -> tuple[float, float, list[tuple[float, float]], str]:
-    """bench_parity's score on MJX, and for balance the mean true drift [m] over the 30 s standing
-    scenario (else blank), from one batch of rollouts: one MJX compile instead of two."""
+    """bench_parity's score on MJX, and the mean true drift [m] over the suite's 30 s standing scenario
+    (balance's; blank for drive, which has none), from one batch of rollouts: one MJX compile, not two."""
     scenarios = parity_scenarios(task_name, episodes)
-    balance = task_name == "balance"
-    standing = [sc for sc in suite(task_name, episodes) if sc.kind == "standing"] if balance else []
+    standing = [sc for sc in suite(task_name, episodes) if sc.kind == "standing"]
     traces = run_suite(scenarios + standing, act, "mjx", seed=0)
     drift = ""
     if standing:

@@ -51,12 +51,15 @@ def test_wait_all_stops_what_outruns_the_deadline_and_times_each_run():
     assert slow.poll() is not None  # nothing is left running
 
 
-def test_the_lqr_scores_every_tilt_and_holds_its_ground():
+def test_the_lqr_scores_every_tilt_and_holds_its_ground_and_drive_has_no_drift():
     sys.path.insert(0, str(ROOT / "scripts"))
     from sweep import scored
 
     from train import controllers
 
-    ok, err, per, drift = scored("balance", controllers.load("lqr").act, 1)
+    lqr = controllers.load("lqr").act
+    ok, err, per, drift = scored("balance", lqr, 1)
     assert ok == 1.0 and np.isnan(err) and len(per) == 1  # one scenario: the tilt sweep, all recovered
     assert 0.0 <= float(drift) < 0.1  # the LQR drifts ~0.01 m in 30 s; a policy rolling away, metres
+    ok, err, per, drift = scored("drive", lqr, 1)
+    assert len(per) == 4 and np.isfinite(err) and drift == ""  # four tracking scenarios, no standing one
