@@ -6,7 +6,7 @@ For reward and hyperparameter experiments on the GPU, where one device call fits
 trainings: each variant trains into DIR/NAME (its overrides after the config's; `NAME=` alone is the
 config as it is), cut to what is left of the deadline, then meets the parity scenarios of
 scripts/bench_parity.py on MJX (balance runs also the 30 s standing scenario, in the same batch: the
-base's true drift, which the tilt sweep cannot see). Prints one table (and writes DIR/sweep.md) as
+base's true drift and sway, which the tilt sweep cannot see). Prints one table (and writes DIR/sweep.md) as
 variants finish, so a cut keeps the rows before it. A training past its share of the deadline is
 stopped as Ctrl-C stops it (it checkpoints first) and scored on what it has. With --parallel every
 variant trains at once on the one device (their compiles overlap; each gets a share of the GPU, so
@@ -68,15 +68,17 @@ def wait_all(procs: list[subprocess.Popen], stop_at: float) -> list[tuple[int | 
 
 
 def scored(task_name: str, act, episodes: int) -> tuple[float, float, list[tuple[float, float]], str]:
-    """bench_parity's score on MJX, and the mean true drift [m] over the suite's 30 s standing scenario
-    (balance's; blank for drive, which has none), from one batch of rollouts: one MJX compile, not two."""
+    """bench_parity's score on MJX, and "drift / sway" [m] over the suite's 30 s standing scenario (the
+    base's true drift, and its rms distance about its mean place, which tells a rocking from a creep;
+    balance's; blank for drive, which has none), from one batch of rollouts: one MJX compile, not two."""
     scenarios = parity_scenarios(task_name, episodes)
     standing = [sc for sc in suite(task_name, episodes) if sc.kind == "standing"]
     traces = run_suite(scenarios + standing, act, "mjx", seed=0)
     drift = ""
     if standing:
         row = metrics(standing[0], traces[standing[0].name])
-        drift = f"{row.get('drift_m', float('nan')):.2f}"  # nan: every episode fell
+        nan = float("nan")  # every episode fell
+        drift = f"{row.get('drift_m', nan):.2f} / {row.get('sway_m', nan):.2f}"
     return (*summarize(task_name, scenarios, traces), drift)
 
 
@@ -112,7 +114,7 @@ def main() -> None:
     table = args.out / "sweep.md"
     args.out.mkdir(parents=True, exist_ok=True)
     lines = [
-        "| variant | overrides | env steps | wall_s | success | tracking error | standing drift m "
+        "| variant | overrides | env steps | wall_s | success | tracking error | standing drift / sway m "
         "| per scenario (v, w) |"
     ]
     lines.append("| --- | --- | --- | --- | --- | --- | --- | --- |")

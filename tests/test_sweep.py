@@ -60,6 +60,7 @@ def test_the_lqr_scores_every_tilt_and_holds_its_ground_and_drive_has_no_drift()
     lqr = controllers.load("lqr").act
     ok, err, per, drift = scored("balance", lqr, 1)
     assert ok == 1.0 and np.isnan(err) and len(per) == 1  # one scenario: the tilt sweep, all recovered
-    assert 0.0 <= float(drift) < 0.1  # the LQR drifts ~0.01 m in 30 s; a policy rolling away, metres
+    drift_m, sway_m = (float(v) for v in drift.split(" / "))
+    assert 0.0 <= drift_m < 0.1 and 0.0 <= sway_m < 0.05  # the LQR: ~0.01 m each; a rocking policy ~0.3
     ok, err, per, drift = scored("drive", lqr, 1)
     assert len(per) == 4 and np.isfinite(err) and drift == ""  # four tracking scenarios, no standing one

@@ -354,7 +354,13 @@ def metrics(scenario: Scenario, tr: dict) -> dict:
         last = np.where(big.any(axis=0), big.shape[0] - np.argmax(big[::-1], axis=0), 0)
         out["settling_time_s"] = float(last.mean() * dt)
     if scenario.kind == "standing" and ok.any():
-        out["drift_m"] = float(np.linalg.norm(tr["xy"][-1, ok] - tr["xy"][0, ok], axis=-1).mean())
+        xy = tr["xy"][:, ok]  # [T, episodes, 2]
+        out["drift_m"] = float(np.linalg.norm(xy[-1] - xy[0], axis=-1).mean())
+        # Drift alone misreads a rocking robot (the CPU policies swing 0.1-0.3 m at ~0.3 Hz): where a
+        # swing ends after 30 s is chance. Sway is the rms distance from the episode's mean place.
+        away = np.linalg.norm(xy - xy.mean(axis=0), axis=-1)
+        out["sway_m"] = float(np.sqrt((away**2).mean(axis=0)).mean())
+        out["pitch_rms_deg"] = float(np.rad2deg(np.sqrt(np.mean(tr["pitch"][:, ok] ** 2))))
     if scenario.kind == "terrain" and ok.any():
         cmd = tr["commands"][:, ok]
         out["roll_rmse_deg"] = float(np.rad2deg(np.sqrt(np.mean(tr["roll"][:, ok] ** 2))))

@@ -14,6 +14,8 @@ ROWS = (
     ("max_recovered_push_m_s", "max recovered push [m/s kick]", "{:g}"),
     ("settling_time_s", "settling time [s]", "{:.2f}"),
     ("drift_m", "drift [m]", "{:.3f}"),
+    ("sway_m", "sway, rms about its mean place [m]", "{:.3f}"),
+    ("pitch_rms_deg", "pitch RMS [deg]", "{:.2f}"),
     ("speed_rmse_m_s", "speed RMSE [m/s]", "{:.3f}"),
     ("yaw_rate_rmse_rad_s", "yaw-rate RMSE [rad/s]", "{:.3f}"),
     ("height_rmse_m", "height RMSE [m]", "{:.4f}"),
