@@ -316,7 +316,7 @@ def reward_terms(
         "alive": xp.ones_like(pitch),
         "speed": xp.exp(-(((true_speed - command[..., 0]) / speed_width) ** 2)),
         "yaw_rate": xp.exp(-(((qvel[..., 5] - command[..., 1]) / yaw_rate_width) ** 2)),
-        "position": xp.exp(-((travel_err / 0.1) ** 2)),
+        "position": xp.exp(-((travel_err / spec.cfg["position_width"]) ** 2)),
         "heading": xp.exp(-((yaw_err / 0.2) ** 2)),
         "height": xp.exp(-(((leg - command[..., 2]) / 0.02) ** 2)),
         "pitch": -(pitch**2),

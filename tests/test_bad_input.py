@@ -61,6 +61,7 @@ TRAIN_CASES = {  # name: (config file maker, overrides, words the message must h
         ["env.motor_strength", "0 <"],
     ),
     "tracking width of zero": (None, ["env.tracking_width=[0.0,0.25]"], ["env.tracking_width", "> 0"]),
+    "position width of zero": (None, ["env.position_width=0"], ["env.position_width", "> 0"]),
     "missing file": (lambda t: str(t / "nope.yaml"), [], ["nope.yaml"]),
     "unreadable file": (lambda t: _file(t, "bin.yaml", b"\xff\xfe\x00task"), [], ["bin.yaml"]),
     "yaml not a mapping": (

@@ -35,6 +35,7 @@ def base_config() -> dict:
         "reference_leash": [0.25, math.pi],
         # Widths of the exp(-(error / width)^2) tracking rewards: speed [m/s], yaw rate [rad/s].
         "tracking_width": [0.25, 0.25],
+        "position_width": 0.1,  # of the position term exp(-(true travel error / width)^2) [m]
         # Robustness: pushes (velocity kicks to the base), latency, sensor noise, randomization.
         "push_interval_s": 3.0,  # mean time between pushes; 0 disables
         "push_speed": 0.4,  # largest kick [m/s] (impulse = body mass * kick)
@@ -88,7 +89,7 @@ def config_problem(cfg: dict, timestep: float, leg_limits: tuple[float, float]) 
         return "ctrl_dt", f"{dt} s is shorter than the physics step {timestep} s (MJCF timestep)"
     if abs(dt / timestep - round(dt / timestep)) > 1e-6:
         return "ctrl_dt", f"{dt} s is not a whole number of physics steps of {timestep} s"
-    positive = ("episode_s", "fall_deg", "solver_iterations", "solver_ls_iterations")
+    positive = ("episode_s", "fall_deg", "solver_iterations", "solver_ls_iterations", "position_width")
     nonneg = (
         "init_pitch_deg", "init_pitch_rate", "init_speed", "init_yaw_rate", "command_speed",
         "command_yaw_rate", "command_resample_s", "push_interval_s", "push_speed", "com_shift",
