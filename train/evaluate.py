@@ -329,6 +329,11 @@ def run_suite(scenarios: list[Scenario], controller: Controller, sim: str, seed:
     return out
 
 
+def _rms(x: np.ndarray, axis: int | None = None) -> np.ndarray:
+    """Root mean square over `axis` (all of x by default)."""
+    return np.sqrt(np.mean(np.square(x), axis=axis))
+
+
 def metrics(scenario: Scenario, tr: dict) -> dict:
     """Success rate, max recoverable tilt / push, settling, tracking, effort, saturation."""
     ok = ~tr["fallen"]
@@ -359,19 +364,19 @@ def metrics(scenario: Scenario, tr: dict) -> dict:
         # Drift alone misreads a rocking robot (the CPU policies swing 0.1-0.3 m at ~0.3 Hz): where a
         # swing ends after 30 s is chance. Sway is the rms distance from the episode's mean place.
         away = np.linalg.norm(xy - xy.mean(axis=0), axis=-1)
-        out["sway_m"] = float(np.sqrt((away**2).mean(axis=0)).mean())
-        out["pitch_rms_deg"] = float(np.rad2deg(np.sqrt(np.mean(tr["pitch"][:, ok] ** 2))))
+        out["sway_m"] = float(_rms(away, axis=0).mean())
+        out["pitch_rms_deg"] = float(np.rad2deg(_rms(tr["pitch"][:, ok])))
     if scenario.kind == "terrain" and ok.any():
         cmd = tr["commands"][:, ok]
-        out["roll_rmse_deg"] = float(np.rad2deg(np.sqrt(np.mean(tr["roll"][:, ok] ** 2))))
-        out["speed_rmse_m_s"] = float(np.sqrt(np.mean((tr["speed"][:, ok] - cmd[..., 0]) ** 2)))
+        out["roll_rmse_deg"] = float(np.rad2deg(_rms(tr["roll"][:, ok])))
+        out["speed_rmse_m_s"] = float(_rms(tr["speed"][:, ok] - cmd[..., 0]))
     if scenario.kind == "tracking" and ok.any():
         cmd = tr["commands"][:, ok]
         err_v = tr["speed"][:, ok] - cmd[..., 0]
         err_w = tr["yaw_rate"][:, ok] - cmd[..., 1]
-        out["speed_rmse_m_s"] = float(np.sqrt(np.mean(err_v**2)))
-        out["yaw_rate_rmse_rad_s"] = float(np.sqrt(np.mean(err_w**2)))
-        out["height_rmse_m"] = float(np.sqrt(np.mean((tr["leg"][:, ok] - cmd[..., 2]) ** 2)))
+        out["speed_rmse_m_s"] = float(_rms(err_v))
+        out["yaw_rate_rmse_rad_s"] = float(_rms(err_w))
+        out["height_rmse_m"] = float(_rms(tr["leg"][:, ok] - cmd[..., 2]))
         top = np.abs(cmd[..., 0]).max()
         out["speed_overshoot"] = float(max(0.0, (tr["speed"][:, ok].max() - top) / top)) if top > 0 else 0.0
     return out
