@@ -35,10 +35,7 @@ def base_config() -> dict:
         "reference_leash": [0.25, math.pi],
         # Widths of the exp(-(error / width)^2) tracking rewards: speed [m/s], yaw rate [rad/s].
         "tracking_width": [0.25, 0.25],
-        # Width [m] of the position term exp(-(true travel error / width)^2): the leash's 0.25 m, so the
-        # error keeps a gradient out to the leash. At 0.1 the term was flat past ~0.2 m and CPU balance
-        # policies drifted 0.7-2.4 m standing; at 0.25, 0.30 / 0.47 m (BENCHMARKS, seeds 0 / 1).
-        "position_width": 0.25,
+        "position_width": 0.1,  # of the position term exp(-(true travel error / width)^2) [m]
         # Robustness: pushes (velocity kicks to the base), latency, sensor noise, randomization.
         "push_interval_s": 3.0,  # mean time between pushes; 0 disables
         "push_speed": 0.4,  # largest kick [m/s] (impulse = body mass * kick)
