@@ -7,7 +7,7 @@ env:
   solver_iterations: 3
   solver_ls_iterations: 4
   episode_s: 10.0
-  init_pitch_deg: 15.0
+  init_pitch_deg: 40.0
   init_pitch_rate: 1.0
   init_speed: 0.3
   init_yaw_rate: 0.5
@@ -17,6 +17,9 @@ env:
   command_yaw_rate: 0.0
   command_still_prob: 1.0
   command_resample_s: 0.0
+  reference_leash: [0.25, 3.141592653589793]
+  tracking_width: [0.25, 0.25]
+  position_width: 0.1
   push_interval_s: 3.0
   push_speed: 0.4
   latency_substeps_max: 1
@@ -40,7 +43,7 @@ env:
   bump_spacing: 1.5
   reward_scales:
     alive: 1.0
-    speed: 0.0
+    speed: 1.0
     yaw_rate: 0.0
     position: 1.0
     heading: 0.5
@@ -48,6 +51,7 @@ env:
     pitch: 1.0
     pitch_rate: 0.05
     roll: 5.0
+    slip: 0.3
     torque: 0.05
     action_rate: 0.1
     fall: 10.0
@@ -73,7 +77,7 @@ train:
   episode_length: 500
   action_repeat: 1
 eval:
-  episodes: 16
+  episodes: 8
   suite: balance
 checkpoint_every: 5000000
 keep_checkpoints: 100
