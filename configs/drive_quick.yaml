@@ -1,5 +1,5 @@
-# Drive with Brax PPO on MJX, sized for a 2-core CPU (~13 minutes); the GPU config is drive.yaml.
-# (about a minute of compiling, then 4M env steps); lower train.num_timesteps if a machine is slower.
+# Drive with Brax PPO on MJX, sized for a 2-core CPU (~17 minutes); the GPU config is drive.yaml.
+# (about 40 s of compiling, then 8M env steps); lower train.num_timesteps if a machine is slower.
 #   twowheel train configs/drive_quick.yaml [KEY=VALUE ...]
 # Every key is checked before anything compiles; defaults live in train/config.py.
 task: drive
@@ -7,15 +7,20 @@ algo: brax_ppo
 seed: 0
 checkpoint_every: 600_000     # env steps between checkpoints (brax checkpoints at its evals)
 
-# Overrides of the task's default env config (envs/tasks/common.py); {} = the task's defaults.
-env: {}
+# Overrides of the task's default env config (envs/tasks/common.py, envs/tasks/drive.py).
+env:
+  reward_scales:
+    # 3x the task's 0.5: at 8M steps the drive reward's default left the policy standing 2.8 cm
+    # taller than commanded (BENCHMARKS ppo_drive_cpu_speed_rmse_8m_steps); the GPU's 100M steps
+    # learn the height at 0.5.
+    height: 1.5
 
 train:
-  num_timesteps: 4_000_000     # env steps in total
+  num_timesteps: 8_000_000     # env steps in total (4M fell on the speed ramp with this reward)
   num_envs: 256                # parallel MJX envs (what 2 CPU cores can step)
   batch_size: 256              # batch_size * num_minibatches must be a multiple of num_envs
   num_minibatches: 8
-  unroll_length: 20            # one update = 256 * 8 * 20 = 40_960 env steps, ~73 updates in all
+  unroll_length: 20            # one update = 256 * 8 * 20 = 40_960 env steps, ~195 updates in all
   num_updates_per_batch: 4
   learning_rate: 3.0e-4
   entropy_cost: 1.0e-3
@@ -27,7 +32,7 @@ train:
   max_grad_norm: 1.0
   policy_hidden: [64, 64, 64]
   value_hidden: [128, 128, 128]
-  num_evals: 5                 # progress points (metrics.jsonl lines, checkpoints)
+  num_evals: 10                # progress points (metrics.jsonl lines, checkpoints)
   run_evals: false             # progress from the training episodes: no evaluator to compile (~1/3 of the JIT)
   episode_length: 600          # env steps (12 s at 50 Hz)
   action_repeat: 1

@@ -17,6 +17,9 @@ env:
   command_yaw_rate: 1.5
   command_still_prob: 0.2
   command_resample_s: 4.0
+  reference_leash: [0.25, 3.141592653589793]
+  tracking_width: [0.25, 0.25]
+  position_width: 0.1
   push_interval_s: 3.0
   push_speed: 0.4
   latency_substeps_max: 1
@@ -42,17 +45,18 @@ env:
     alive: 1.0
     speed: 1.5
     yaw_rate: 0.75
-    position: 0.3
+    position: 0.0
     heading: 0.2
-    height: 0.5
+    height: 1.5
     pitch: 1.0
     pitch_rate: 0.05
     roll: 5.0
+    slip: 1.0
     torque: 0.05
     action_rate: 0.1
     fall: 10.0
 train:
-  num_timesteps: 4000000
+  num_timesteps: 8000000
   num_envs: 256
   batch_size: 256
   num_minibatches: 8
@@ -68,7 +72,8 @@ train:
   max_grad_norm: 1.0
   policy_hidden: [64, 64, 64]
   value_hidden: [128, 128, 128]
-  num_evals: 5
+  num_evals: 10
+  run_evals: false
   episode_length: 600
   action_repeat: 1
 eval:
