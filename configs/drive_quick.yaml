@@ -1,4 +1,4 @@
-# Drive with Brax PPO on MJX, sized for a 2-core CPU (~17 minutes); the GPU config is drive.yaml.
+# Drive with Brax PPO on MJX, sized for a 2-core CPU (~16 minutes); the GPU config is drive.yaml.
 # (about 40 s of compiling, then 8M env steps); lower train.num_timesteps if a machine is slower.
 #   twowheel train configs/drive_quick.yaml [KEY=VALUE ...]
 # Every key is checked before anything compiles; defaults live in train/config.py.
