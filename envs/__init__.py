@@ -14,7 +14,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering unless the user 
 
 import gymnasium  # noqa: E402
 
-from envs.tasks import balance, drive  # noqa: E402
+from twowheel.envs.tasks import balance, drive  # noqa: E402
 
 TASKS = {"balance": balance, "drive": drive}
 
@@ -28,8 +28,8 @@ def default_config(task: str) -> dict:
 
 def config_problem(cfg: dict) -> tuple[str, str] | None:
     """The first out-of-range or inconsistent value of a resolved env config: (key, message) or None."""
-    from envs import robot
-    from envs.tasks.common import config_problem as problem
+    from twowheel.envs import robot
+    from twowheel.envs.tasks.common import config_problem as problem
 
     model = robot.load_model()
     return problem(cfg, float(model.opt.timestep), robot.leg_range(model))
@@ -53,7 +53,7 @@ def resolve_config(task: str, overrides: dict) -> dict:
 
 def make(task: str, **overrides):
     """The MJX env of `task` (brax Env API), with env config `overrides`."""
-    from envs.mjx_env import TwoWheelEnv
+    from twowheel.envs.mjx_env import TwoWheelEnv
 
     return TwoWheelEnv(resolve_config(task, overrides))
 
@@ -61,7 +61,7 @@ def make(task: str, **overrides):
 for _task in TASKS:
     gymnasium.register(
         id=f"TwoWheel-{_task.capitalize()}-v0",
-        entry_point="envs.gym_env:TwoWheelGymEnv",
+        entry_point="twowheel.envs.gym_env:TwoWheelGymEnv",
         kwargs={"task_name": _task},
         max_episode_steps=round(
             TASKS[_task].default_config()["episode_s"] / TASKS[_task].default_config()["ctrl_dt"]

@@ -16,7 +16,7 @@ import gymnasium
 import mujoco
 import numpy as np
 
-from envs import randomize, task, terrain
+from twowheel.envs import randomize, task, terrain
 
 # C MuJoCo resets the data itself when it meets NaN/Inf (and warns): the step counts that as a blow-up.
 _W = mujoco.mjtWarning

@@ -40,7 +40,7 @@ import functools
 import numpy as np
 import sympy as sp
 
-from envs.robot import Params
+from twowheel.envs.robot import Params
 
 STATE = ("x", "pitch", "yaw", "v", "pitch_rate", "yaw_rate")
 INPUTS = ("tau_wheel_L", "tau_wheel_R")

@@ -6,8 +6,8 @@ import gymnasium
 import mujoco
 import numpy as np
 
-import envs
-from envs.cpu_batch import CpuBatch, spaces, split_info
+from twowheel import envs
+from twowheel.envs.cpu_batch import CpuBatch, spaces, split_info
 
 
 def _row(name: str, cast: type | None = None) -> property:

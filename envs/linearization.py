@@ -13,7 +13,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from envs.robot import Layout, params_at, upright_qpos
+from twowheel.envs.robot import Layout, params_at, upright_qpos
 
 
 def standing_state(model: mujoco.MjModel, leg: float, settle_s: float = 1.5) -> mujoco.MjData:

@@ -14,7 +14,7 @@ import numpy as np
 from brax.envs.base import Env, State
 from mujoco import mjx
 
-from envs import randomize, task, terrain
+from twowheel.envs import randomize, task, terrain
 
 
 class TwoWheelEnv(Env):

@@ -14,8 +14,8 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from envs import terrain
-from envs.robot import Layout
+from twowheel.envs import terrain
+from twowheel.envs.robot import Layout
 
 Array = Any
 ROBOT_FIELDS = (

@@ -16,9 +16,9 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from envs import sensors, terrain
-from envs.arrays import written
-from envs.robot import Layout, leg_range, params_at
+from twowheel.envs import sensors, terrain
+from twowheel.envs.arrays import written
+from twowheel.envs.robot import Layout, leg_range, params_at
 
 Array = Any
 

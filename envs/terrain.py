@@ -16,8 +16,8 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from envs.arrays import written
-from envs.robot import MJCF_PATH, WHEEL_JOINTS, load_model
+from twowheel.envs.arrays import written
+from twowheel.envs.robot import MJCF_PATH, WHEEL_JOINTS, load_model
 
 Array = Any
 UNIFORMS = 5  # slope angle, slope direction, bump heading, bump phase, bump height

@@ -22,10 +22,10 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from envs.robot import load_model  # noqa: E402
-from envs.task import ACTIONS, OBS_SIZE, TaskSpec  # noqa: E402
-from envs.tasks.common import base_config  # noqa: E402
-from train import export  # noqa: E402
+from twowheel.envs.robot import load_model  # noqa: E402
+from twowheel.envs.task import ACTIONS, OBS_SIZE, TaskSpec  # noqa: E402
+from twowheel.envs.tasks.common import base_config  # noqa: E402
+from twowheel.train import export  # noqa: E402
 
 
 def brax_description(hidden: tuple[int, ...], seed: int = 0) -> dict:
@@ -89,8 +89,8 @@ def main(argv: list[str] | None = None) -> None:
         import gymnasium
         from stable_baselines3 import PPO
 
-        import envs  # noqa: F401  (registers TwoWheel-*)
-        from train.lqr import LQRPolicy
+        from twowheel import envs  # noqa: F401  (registers TwoWheel-*)
+        from twowheel.train.lqr import LQRPolicy
 
         sb3 = PPO("MlpPolicy", gymnasium.make("TwoWheel-Balance-v0"), seed=0, device="cpu")
         paths["sb3"] = Path(tmp) / "sb3.pt"

@@ -20,12 +20,12 @@ import time
 import mujoco
 import numpy as np
 
-import envs
-from envs.cpu_batch import CpuBatch
-from envs.robot import CONTROL_DT, load_model
-from train.config import SB3PPO
-from train.lqr import LQRPolicy
-from train.vec_env import BatchVecEnv
+from twowheel import envs
+from twowheel.envs.cpu_batch import CpuBatch
+from twowheel.envs.robot import CONTROL_DT, load_model
+from twowheel.train.config import SB3PPO
+from twowheel.train.lqr import LQRPolicy
+from twowheel.train.vec_env import BatchVecEnv
 
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 

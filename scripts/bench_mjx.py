@@ -15,9 +15,9 @@ import jax.numpy as jnp
 import mujoco
 from mujoco import mjx
 
-import envs
-from envs import terrain
-from envs.mjx_env import TwoWheelEnv
+from twowheel import envs
+from twowheel.envs import terrain
+from twowheel.envs.mjx_env import TwoWheelEnv
 
 
 def timed(fn, state, reps: int) -> float:

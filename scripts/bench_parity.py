@@ -19,11 +19,11 @@ from collections.abc import Callable
 import jax.numpy as jnp
 import numpy as np
 
-from envs import task
-from train import brax_ppo, controllers
-from train.evaluate import metrics, run_suite, suite
-from train.launch import checkpoint_meta
-from train.runs import RunDir, read_metrics
+from twowheel.envs import task
+from twowheel.train import brax_ppo, controllers
+from twowheel.train.evaluate import metrics, run_suite, suite
+from twowheel.train.launch import checkpoint_meta
+from twowheel.train.runs import RunDir, read_metrics
 
 
 def parity_scenarios(task_name: str, episodes: int) -> list:

@@ -26,7 +26,7 @@ nvidia-smi --query-gpu=timestamp,memory.used --format=csv,noheader -lms 500 > "$
 sampler=$!
 for cfg in "$@"; do  # one log for all trainings, one for all parity tables: 8 files come back at most
   echo "=== $cfg" >> "$out/train.log"
-  /usr/bin/time -v timeout "$(left "${BUDGET_S:-400}")" python3 -m train train "configs/$cfg.yaml" \
+  /usr/bin/time -v timeout "$(left "${BUDGET_S:-400}")" python3 -m twowheel train "configs/$cfg.yaml" \
     keep_checkpoints=100 --run-dir "checkpoints/shipped-$cfg" >> "$out/train.log" 2>&1
   echo "=== $cfg exit $?" >> "$out/train.log"
   old=$(ls -d "checkpoints/shipped-$cfg"/ckpt/[0-9]* 2>/dev/null | sort | head -n -1)  # newest comes back
@@ -37,14 +37,14 @@ done
 kill "$sampler"
 for run in ${EVAL_RUNS:-}; do  # full reports of runs trained earlier, computed here on the GPU
   name=eval_$(basename "$run")  # tarred: the device returns only a few files
-  timeout "$(left 200)" python3 -m train eval "$run" lqr --episodes 16 --out "/tmp/$name" > "$out/$name.log" 2>&1
+  timeout "$(left 200)" python3 -m twowheel eval "$run" lqr --episodes 16 --out "/tmp/$name" > "$out/$name.log" 2>&1
   tar czf "$out/$name.tgz" -C /tmp "$name"
 done
 for n in ${MEM_ENVS:-}; do  # peak memory of PPO at n envs: one update, no evals, a 1-episode report
   echo "# MEM_ENVS=$n" >> "$out/gpu_mem.csv"  # its samples follow (the device returns only 8 files)
   nvidia-smi --query-gpu=timestamp,memory.used --format=csv,noheader -lms 200 >> "$out/gpu_mem.csv" 2>&1 &
   sampler=$!
-  timeout "$(left 150)" python3 -m train train configs/balance.yaml train.num_envs="$n" \
+  timeout "$(left 150)" python3 -m twowheel train configs/balance.yaml train.num_envs="$n" \
     train.batch_size=$((n / 16)) train.num_timesteps=$((n * 20)) train.num_evals=2 eval.episodes=1 \
     --run-dir "/tmp/mem_$n" >> "$out/mem.log" 2>&1
   echo "MEM_ENVS=$n exit $?" >> "$out/mem.log"

@@ -30,9 +30,9 @@ sys.path.insert(0, str(Path(__file__).parent))  # bench_parity sits beside this 
 
 from bench_parity import parity_scenarios, policy_act, summarize  # noqa: E402
 
-from train import controllers  # noqa: E402
-from train.evaluate import metrics, run_suite, suite  # noqa: E402
-from train.runs import RunDir, is_run_dir  # noqa: E402
+from twowheel.train import controllers  # noqa: E402
+from twowheel.train.evaluate import metrics, run_suite, suite  # noqa: E402
+from twowheel.train.runs import RunDir, is_run_dir  # noqa: E402
 
 SCORE_RESERVE_S = 90.0  # kept back from each training for its scoring (an MJX compile, rollouts)
 STOP_GRACE_S = 60.0  # after SIGTERM, the time train gets to checkpoint and leave
@@ -40,7 +40,7 @@ STOP_GRACE_S = 60.0  # after SIGTERM, the time train gets to checkpoint and leav
 
 def start(config: str, overrides: str, run_dir: Path) -> subprocess.Popen:
     """Launch one variant's training into `run_dir`, its output to DIR/NAME.log."""
-    cmd = [sys.executable, "-m", "train", "train", config, *overrides.split(), "--run-dir", str(run_dir)]
+    cmd = [sys.executable, "-m", "twowheel", "train", config, *overrides.split(), "--run-dir", str(run_dir)]
     with open(run_dir.with_suffix(".log"), "w") as out:
         return subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT)
 

@@ -5,7 +5,7 @@ import stat
 
 import pytest
 
-from train import atomic
+from twowheel.train import atomic
 
 
 def test_atomic_writes_keep_plain_permissions_and_leave_nothing_on_failure(tmp_path):

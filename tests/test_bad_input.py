@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from train import cli
+from twowheel.train import cli
 
 ROOT = Path(__file__).resolve().parents[1]
 QUICK = str(ROOT / "configs/balance_quick.yaml")

@@ -17,7 +17,7 @@ import pytest
 from brax.envs.base import Env, State
 from mujoco import mjx
 
-from train import brax_ppo
+from twowheel.train import brax_ppo
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -248,7 +248,7 @@ def test_device_put_replicated_shim_matches_jax() -> None:
         """
         import warnings
         import jax, jax.numpy as jnp
-        from train import jax_compat
+        from twowheel.train import jax_compat
         devs = jax.local_devices()
         tree = {"a": jnp.arange(6.0).reshape(2, 3), "b": jnp.int32(7), "c": 1.5}
         with warnings.catch_warnings():
@@ -292,7 +292,7 @@ def test_train_on_two_host_devices() -> None:
         """
         import jax
         from tests.test_brax_ppo import HP, EPISODE, Pendulum
-        from train import brax_ppo
+        from twowheel.train import brax_ppo
         import dataclasses
         assert jax.local_device_count() == 2
         hp = dataclasses.replace(HP, num_timesteps=64, num_evals=1)

@@ -8,7 +8,7 @@ import numpy as np
 
 
 def run(*args):
-    return subprocess.run([sys.executable, "-m", "train", "model", *args], capture_output=True, text=True)
+    return subprocess.run([sys.executable, "-m", "twowheel", "model", *args], capture_output=True, text=True)
 
 
 def test_json_has_the_interface_fields():

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 from tiny import BRAX
 
-from train.runs import read_metrics
+from twowheel.train.runs import read_metrics
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = {
@@ -29,7 +29,7 @@ CONFIG = {"brax_ppo": "configs/balance_quick.yaml", "sb3_ppo": "configs/balance_
 
 def twowheel(*args, timeout=900):
     return subprocess.run(
-        [sys.executable, "-m", "train", *args], capture_output=True, text=True, cwd=ROOT, timeout=timeout
+        [sys.executable, "-m", "twowheel", *args], capture_output=True, text=True, cwd=ROOT, timeout=timeout
     )
 
 

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from train import config as C
-from train.config import SB3PPO, BraxPPO, Config, ConfigError, load_config, save_config
+from twowheel.train import config as C
+from twowheel.train.config import SB3PPO, BraxPPO, Config, ConfigError, load_config, save_config
 
 REAL = {"_env_defaults": C._env_defaults, "_env_problem": C._env_problem}
 CONFIGS = sorted((Path(__file__).parent.parent / "configs").glob("*.yaml"))
@@ -258,10 +258,10 @@ def test_shipped_configs_with_real_env_defaults_and_no_jax():
     code = textwrap.dedent(f"""
         import sys
         try:
-            from envs import default_config  # noqa: F401
+            from twowheel.envs import default_config  # noqa: F401
         except ImportError:
             print("SKIP"); raise SystemExit
-        from train.config import load_config
+        from twowheel.train.config import load_config
         for path in {[str(p) for p in CONFIGS]!r}:
             load_config(path)
         heavy = sorted(m for m in ("jax", "brax", "mujoco.mjx", "torch") if m in sys.modules)

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-import envs
-from envs import randomize, task
-from envs.cpu_batch import CpuBatch
-from envs.gym_env import TwoWheelGymEnv
+from twowheel import envs
+from twowheel.envs import randomize, task
+from twowheel.envs.cpu_batch import CpuBatch
+from twowheel.envs.gym_env import TwoWheelGymEnv
 
 # Every per-env feature on and frequent: randomized models, latency, noise, pushes, command resamples.
 BUSY = {"push_interval_s": 0.3, "command_resample_s": 0.4}

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from envs import dynamics, robot
-from envs.linearization import fd_linearization
+from twowheel.envs import dynamics, robot
+from twowheel.envs.linearization import fd_linearization
 
 MODEL = robot.load_model()
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from train.evaluate import Scenario, metrics
+from twowheel.train.evaluate import Scenario, metrics
 
 
 def _standing_trace(x: np.ndarray, pitch: np.ndarray) -> dict:

@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 import torch
 
-from envs.robot import load_model
-from envs.task import ACTIONS, OBS_FIELDS, OBS_SIZE, TaskSpec, action_to_ctrl, obs_slices
-from envs.tasks.common import base_config
-from train import export
+from twowheel.envs.robot import load_model
+from twowheel.envs.task import ACTIONS, OBS_FIELDS, OBS_SIZE, TaskSpec, action_to_ctrl, obs_slices
+from twowheel.envs.tasks.common import base_config
+from twowheel.train import export
 
 N_OBS = 1000
 ATOL = 1e-5  # in action units ([-1, 1])
@@ -78,7 +78,7 @@ def realistic_obs(spec: TaskSpec, rng: np.random.Generator, n: int = N_OBS) -> n
 def brax_case(spec, tmp_path_factory):
     """A brax-initialised policy (random biases and normalizer too), exported, and brax's own act."""
     jax = pytest.importorskip("jax")
-    from train import brax_ppo
+    from twowheel.train import brax_ppo
 
     hp = brax_ppo.PPOConfig(policy_hidden=(32, 32, 32, 32), value_hidden=(16,))
     nets = brax_ppo._networks(OBS_SIZE, len(ACTIONS), hp)
@@ -112,7 +112,7 @@ def sb3_model():
     import gymnasium
     from stable_baselines3 import PPO
 
-    import envs  # noqa: F401  (registers TwoWheel-*)
+    from twowheel import envs  # noqa: F401  (registers TwoWheel-*)
 
     model = PPO("MlpPolicy", gymnasium.make("TwoWheel-Balance-v0"), seed=0, device="cpu")
     with torch.no_grad():  # an untrained action_net is ~0.01 x features: widen it so clipping happens
@@ -130,7 +130,7 @@ def sb3_case(spec, sb3_model, tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def lqr_case(spec, tmp_path_factory):
-    from train.lqr import LQRPolicy
+    from twowheel.train.lqr import LQRPolicy
 
     policy = LQRPolicy.build(load_model(), base_config()["ctrl_dt"])
     path = tmp_path_factory.mktemp("lqr") / "lqr.pt"
@@ -149,7 +149,7 @@ def test_brax_parity_with_make_inference_fn(spec, brax_case):
     ref = np.asarray(act(obs))
     assert np.mean(np.abs(ref) > 0.9) > 0.02 and np.mean(np.abs(ref) < 0.5) > 0.2  # tanh's both regimes
     check_parity(spec, module, obs, ref)
-    from train.brax_ppo import numpy_policy
+    from twowheel.train.brax_ppo import numpy_policy
 
     np.testing.assert_allclose(
         module.actions(torch.from_numpy(obs)).numpy(), numpy_policy(desc, obs), atol=ATOL
@@ -157,7 +157,7 @@ def test_brax_parity_with_make_inference_fn(spec, brax_case):
 
 
 def test_brax_export_from_description_and_hidden_check(spec, meta, brax_case, tmp_path):
-    from train import brax_ppo
+    from twowheel.train import brax_ppo
 
     _, params, act, desc = brax_case
     export.export_brax(desc, None, tmp_path / "d.pt", meta)  # a policy_to_numpy description needs no hp
@@ -182,7 +182,7 @@ def test_sb3_parity_with_predict(spec, sb3_case):
 def test_sb3_parity_behind_vec_normalize(spec, meta, sb3_model, tmp_path):
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    import envs  # noqa: F401
+    from twowheel import envs  # noqa: F401
 
     vec = VecNormalize(
         DummyVecEnv([lambda: __import__("gymnasium").make("TwoWheel-Balance-v0")]), clip_obs=3.0
@@ -255,7 +255,7 @@ def test_exported_lqr_runs_the_gym_env_as_lqr_policy_does(lqr_case):
     """Closing the loop through commands_to_actions: the same episode as with LQRPolicy.act itself."""
     import gymnasium
 
-    import envs  # noqa: F401
+    from twowheel import envs  # noqa: F401
 
     module, meta = export.load_exported(lqr_case[0])
     policy = lqr_case[1]

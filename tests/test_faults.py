@@ -13,11 +13,11 @@ import numpy as np
 import torch
 from tiny import BRAX, SB3_STEPPING
 
-import envs
-from envs.gym_env import TwoWheelGymEnv
-from envs.wrappers import wrap_for_training
-from train import brax_ppo, cli, sb3_ppo
-from train.runs import RunDir, read_metrics
+from twowheel import envs
+from twowheel.envs.gym_env import TwoWheelGymEnv
+from twowheel.envs.wrappers import wrap_for_training
+from twowheel.train import brax_ppo, cli, sb3_ppo
+from twowheel.train.runs import RunDir, read_metrics
 
 ROOT = Path(__file__).resolve().parents[1]
 SB3 = ["configs/balance_sb3.yaml", *SB3_STEPPING, "checkpoint_every=128"]
@@ -88,7 +88,7 @@ def test_nan_parameters_stop_a_brax_run_too(tmp_path, monkeypatch, capsys):
 def test_kill9_at_any_moment_then_resume_continues(tmp_path):
     """SIGKILL lands at a random moment after the first checkpoint (mid-write included)."""
     run = tmp_path / "run"
-    cmd = [sys.executable, "-m", "train", "train", *SB3, "--run-dir", str(run)]
+    cmd = [sys.executable, "-m", "twowheel", "train", *SB3, "--run-dir", str(run)]
     proc = subprocess.Popen([*cmd, "train.total_timesteps=1000000"], cwd=ROOT, stdout=subprocess.DEVNULL)
     deadline = time.time() + 300
     while not ((run / "config.yaml").exists() and RunDir.open(run).checkpoints()):

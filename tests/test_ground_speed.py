@@ -5,10 +5,10 @@ import mujoco
 import numpy as np
 import pytest
 
-import envs
-from envs import task
-from envs.robot import load_model
-from train.lqr import LQRPolicy
+from twowheel import envs
+from twowheel.envs import task
+from twowheel.envs.robot import load_model
+from twowheel.train.lqr import LQRPolicy
 
 MODEL = load_model()
 SPEC = task.TaskSpec.build(envs.default_config("drive"), MODEL)

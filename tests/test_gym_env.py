@@ -6,7 +6,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-import envs  # noqa: F401  (registers the envs)
+from twowheel import envs  # noqa: F401  (registers the envs)
 
 IDS = ["TwoWheel-Balance-v0", "TwoWheel-Drive-v0"]
 

@@ -14,7 +14,7 @@ SB3 = ["configs/balance_sb3.yaml", *SB3_STEPPING, "checkpoint_every=100000"]
 
 def test_sigterm_checkpoints_and_resume_continues(tmp_path):
     run = tmp_path / "run"
-    cmd = [sys.executable, "-m", "train", "train", *SB3, "--run-dir", str(run)]
+    cmd = [sys.executable, "-m", "twowheel", "train", *SB3, "--run-dir", str(run)]
     proc = subprocess.Popen(
         [*cmd, "train.total_timesteps=1000000"],
         cwd=ROOT,

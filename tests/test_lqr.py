@@ -4,9 +4,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from envs import robot, sensors
-from envs.linearization import standing_state
-from train.lqr import GainSchedule, closed_loop_poles, lqr_gain
+from twowheel.envs import robot, sensors
+from twowheel.envs.linearization import standing_state
+from twowheel.train.lqr import GainSchedule, closed_loop_poles, lqr_gain
 
 MODEL = robot.load_model()
 LAYOUT = robot.Layout.of(MODEL)
@@ -71,7 +71,7 @@ def test_tracks_half_a_metre_per_second():
 
 @pytest.mark.parametrize("leg", [0.0, 0.075, 0.15])
 def test_every_scheduled_gain_is_stabilizing(leg):
-    from envs import dynamics
+    from twowheel.envs import dynamics
 
     a, b = dynamics.linearize(robot.params_at(MODEL, leg))
     assert np.abs(closed_loop_poles(a, b, SCHEDULE.gain(leg), robot.CONTROL_DT)).max() < 1

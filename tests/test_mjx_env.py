@@ -6,9 +6,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-import envs
-from envs import sensors, sim_parity, task
-from train.lqr import LQRPolicy
+from twowheel import envs
+from twowheel.envs import sensors, sim_parity, task
+from twowheel.train.lqr import LQRPolicy
 
 CLEAN = {  # no randomization, pushes, latency or noise: the two sims must then agree
     "randomize": False,

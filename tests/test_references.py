@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-import envs
-from envs import sensors, task
-from envs.robot import load_model
+from twowheel import envs
+from twowheel.envs import sensors, task
+from twowheel.envs.robot import load_model
 
 MODEL = load_model()
 

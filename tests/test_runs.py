@@ -6,9 +6,9 @@ from datetime import datetime
 
 import pytest
 
-from train import config as C
-from train.config import load_config
-from train.runs import (
+from twowheel.train import config as C
+from twowheel.train.config import load_config
+from twowheel.train.runs import (
     RunDir,
     RunDirError,
     default_run_dir,

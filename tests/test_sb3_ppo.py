@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import torch
 
-from train import sb3_ppo
-from train.config import SB3PPO
+from twowheel.train import sb3_ppo
+from twowheel.train.config import SB3PPO
 
 TINY = SB3PPO(
     total_timesteps=1024,

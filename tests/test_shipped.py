@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import torch
 
-import envs  # noqa: F401  (registers the envs)
-from train.export import commands_to_actions
+from twowheel import envs  # noqa: F401  (registers the envs)
+from twowheel.train.export import commands_to_actions
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "checkpoints" / "shipped-balance-cpu"
@@ -21,7 +21,7 @@ SHIPPED = ROOT / "checkpoints" / "shipped-balance-cpu"
 def exported(tmp_path_factory):
     out = tmp_path_factory.mktemp("export") / "policy.pt"
     res = subprocess.run(
-        [sys.executable, "-m", "train", "export", str(SHIPPED), "--out", str(out)],
+        [sys.executable, "-m", "twowheel", "export", str(SHIPPED), "--out", str(out)],
         capture_output=True,
         text=True,
         cwd=ROOT,

@@ -55,7 +55,7 @@ def test_the_lqr_scores_every_tilt_and_holds_its_ground_and_drive_has_no_drift()
     sys.path.insert(0, str(ROOT / "scripts"))
     from sweep import scored
 
-    from train import controllers
+    from twowheel.train import controllers
 
     lqr = controllers.load("lqr").act
     ok, err, per, drift = scored("balance", lqr, 1)

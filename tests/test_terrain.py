@@ -7,11 +7,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-import envs
-from envs import randomize, task
-from envs.gym_env import TwoWheelGymEnv
-from envs.robot import CONTROL_DT, load_model
-from train.lqr import LQRPolicy
+from twowheel import envs
+from twowheel.envs import randomize, task
+from twowheel.envs.gym_env import TwoWheelGymEnv
+from twowheel.envs.robot import CONTROL_DT, load_model
+from twowheel.train.lqr import LQRPolicy
 
 CLEAN = {
     "randomize": False,

@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-import envs
-from envs import task
-from envs.gym_env import TwoWheelGymEnv
-from train.vec_env import BatchVecEnv
+from twowheel import envs
+from twowheel.envs import task
+from twowheel.envs.gym_env import TwoWheelGymEnv
+from twowheel.train.vec_env import BatchVecEnv
 
 N = 3
 SHORT = {"episode_s": 0.4, "push_interval_s": 0.2}  # 20-step episodes, pushes within them

@@ -4,8 +4,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-import envs
-from envs.wrappers import wrap_for_training
+from twowheel import envs
+from twowheel.envs.wrappers import wrap_for_training
 
 
 def test_finished_episode_sums_survive_the_redraw_for_one_step():

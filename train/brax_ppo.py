@@ -28,7 +28,7 @@ from brax.training.acme import running_statistics
 from brax.training.agents.ppo import networks as ppo_networks
 from brax.training.agents.ppo import train as ppo
 
-from train import jax_compat
+from twowheel.train import jax_compat
 
 Params = dict[str, Any]  # numpy pytree: {'normalizer': {...}, 'policy': {...}, 'value': {...}}
 ProgressCb = Callable[[dict[str, Any]], None]

@@ -15,8 +15,8 @@ class UsageError(Exception):
 
 
 def _model(args: argparse.Namespace) -> None:
-    from envs import dynamics, robot
-    from train import lqr
+    from twowheel.envs import dynamics, robot
+    from twowheel.train import lqr
 
     model = robot.load_model()
     lo, hi = robot.leg_range(model)
@@ -55,8 +55,8 @@ def _model(args: argparse.Namespace) -> None:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from train.config import ConfigError, load_config
-    from train.runs import RunDir, RunDirError, default_run_dir, latest_run_dir
+    from twowheel.train.config import ConfigError, load_config
+    from twowheel.train.runs import RunDir, RunDirError, default_run_dir, latest_run_dir
 
     try:
         cfg = load_config(args.config, args.overrides)  # validated before anything compiles
@@ -72,13 +72,13 @@ def _train(args: argparse.Namespace) -> int:
         )
     except (ConfigError, RunDirError) as e:
         raise UsageError(str(e)) from None
-    from train import launch
+    from twowheel.train import launch
 
     return launch.train(cfg, run)
 
 
 def _controllers(args_list: list[str]) -> list:
-    from train.controllers import ControllerError, load
+    from twowheel.train.controllers import ControllerError, load
 
     try:
         ctrls = [load(a) for a in args_list]
@@ -106,13 +106,13 @@ def _eval(args: argparse.Namespace) -> None:
     out = Path(args.out or f"reports/eval-{time.strftime('%Y%m%d-%H%M%S')}")
     _fresh_dir(out, "--out")
     ctrls = _controllers(args.controllers)
-    from train.evaluate import evaluate
+    from twowheel.train.evaluate import evaluate
 
     evaluate(ctrls, args.suite, args.sim, args.episodes, out, video=args.video)
 
 
 def _export(args: argparse.Namespace) -> None:
-    from train.controllers import ControllerError, export
+    from twowheel.train.controllers import ControllerError, export
 
     (ctrl,) = _controllers([args.run_dir])
     if ctrl.kind == "exported":

@@ -27,7 +27,7 @@ from typing import Any, NoReturn
 
 import yaml
 
-from train import atomic
+from twowheel.train import atomic
 
 TASKS = ("balance", "drive")
 ALGOS = ("brax_ppo", "sb3_ppo")
@@ -162,14 +162,14 @@ def save_config(cfg: Config, path: str | Path) -> None:
 
 def _env_defaults(task: str) -> dict:
     """The task's default env config (imported lazily: `envs` must not pull in jax for this)."""
-    import envs
+    from twowheel import envs
 
     return envs.default_config(task)
 
 
 def _env_problem(env: dict) -> tuple[str, str] | None:
     """The env's own range and consistency check of a resolved env config (envs.config_problem)."""
-    import envs
+    from twowheel import envs
 
     return envs.config_problem(env)
 

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from envs import robot, task
+from twowheel.envs import robot, task
 
 
 class ControllerError(Exception):
@@ -32,7 +32,7 @@ class Controller:
 def load(arg: str) -> Controller:
     """Load `arg`: the word lqr, a run directory, or an exported .pt file."""
     if arg == "lqr":
-        from train.lqr import LQRPolicy
+        from twowheel.train.lqr import LQRPolicy
 
         pol = LQRPolicy.build(robot.load_model(), robot.CONTROL_DT)
         return Controller("lqr", "lqr", lambda obs: pol.act(np, np.asarray(obs, np.float64)), pol)
@@ -45,8 +45,8 @@ def load(arg: str) -> Controller:
 
 
 def _load_run(path: Path) -> Controller:
-    from train.launch import checkpoint_meta
-    from train.runs import RunDir, RunDirError
+    from twowheel.train.launch import checkpoint_meta
+    from twowheel.train.runs import RunDir, RunDirError
 
     try:
         run = RunDir.open(path)
@@ -59,14 +59,14 @@ def _load_run(path: Path) -> Controller:
     if cfg.algo == "brax_ppo":
         import jax.numpy as jnp
 
-        from train import brax_ppo
+        from twowheel.train import brax_ppo
 
         params = pickle.loads(payload)
         fn = brax_ppo.make_inference_fn(task.OBS_SIZE, len(task.ACTIONS), cfg.train, params)
         return Controller(
             path.name, "brax_ppo", lambda obs: np.asarray(fn(jnp.asarray(obs, jnp.float32))), params, run
         )
-    from train import sb3_ppo
+    from twowheel.train import sb3_ppo
 
     model = sb3_ppo.load_policy(payload)
     return Controller(path.name, "sb3_ppo", lambda obs: sb3_ppo.deterministic_action(model, obs), model, run)
@@ -75,7 +75,7 @@ def _load_run(path: Path) -> Controller:
 def _load_exported(path: Path) -> Controller:
     import torch
 
-    from train.export import ExportError, commands_to_actions, load_exported
+    from twowheel.train.export import ExportError, commands_to_actions, load_exported
 
     try:
         module, meta = load_exported(path)
@@ -94,7 +94,7 @@ def _load_exported(path: Path) -> Controller:
 
 def export(ctrl: Controller, out: Path) -> dict:
     """Write `ctrl` as a torch-only policy file at `out`; returns its metadata."""
-    from train.export import export_controller
+    from twowheel.train.export import export_controller
 
     if ctrl.kind == "exported":
         raise ControllerError(f"{ctrl.name}: already an exported policy")
@@ -105,7 +105,7 @@ def export(ctrl: Controller, out: Path) -> dict:
         return export_controller(
             ctrl.kind, ctrl.source, out, ctrl_dt=cfg.env["ctrl_dt"], spec=spec, hp=cfg.train
         )
-    import envs
+    from twowheel import envs
 
     spec = task.TaskSpec.build(envs.default_config("balance"), model)
     return export_controller("lqr", ctrl.source, out, ctrl_dt=robot.CONTROL_DT, spec=spec)

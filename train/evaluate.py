@@ -17,8 +17,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-import envs
-from envs import randomize, task
+from twowheel import envs
+from twowheel.envs import randomize, task
 
 Controller = Callable[[np.ndarray], np.ndarray]  # obs [B, OBS_SIZE] -> action [B, 4]
 
@@ -254,7 +254,7 @@ class MujocoSim:
     """The same batch on C MuJoCo: one envs.cpu_batch.CpuBatch, episode i seeded with seed + i."""
 
     def __init__(self, env_cfg: dict, episodes: list[Episode], seed: int):
-        from envs.cpu_batch import CpuBatch
+        from twowheel.envs.cpu_batch import CpuBatch
 
         self.batch = CpuBatch(env_cfg, len(episodes))
         self.batch.rngs = [np.random.default_rng(seed + i) for i in range(len(episodes))]
@@ -402,7 +402,7 @@ def evaluate(
     import time
     from pathlib import Path
 
-    from train import report
+    from twowheel.train import report
 
     out = Path(out)
     scenarios = suite(suite_name, episodes, seed)

@@ -30,7 +30,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from train import atomic
+from twowheel.train import atomic
 
 FORMAT = "twowheel-policy"
 FORMAT_VERSION = 1
@@ -53,7 +53,7 @@ class ExportError(ValueError):
 
 def make_meta(spec: Any, *, ctrl_dt: float, kind: str | None = None, **extra: Any) -> dict[str, Any]:
     """The metadata of a policy on `spec` (an envs.task.TaskSpec): obs layout, scaling, rate."""
-    from envs.task import ACTIONS, OBS_FIELDS
+    from twowheel.envs.task import ACTIONS, OBS_FIELDS
 
     if not (isinstance(ctrl_dt, int | float) and np.isfinite(ctrl_dt) and ctrl_dt > 0):
         raise ExportError(f"ctrl_dt must be a positive number of seconds, got {ctrl_dt!r}")
@@ -396,7 +396,7 @@ def export_brax(params_numpy: Any, hp: Any, path: str | os.PathLike, meta: dict[
     if isinstance(params_numpy, dict) and "layers" in params_numpy:
         desc = params_numpy
     else:
-        from train.brax_ppo import policy_to_numpy
+        from twowheel.train.brax_ppo import policy_to_numpy
 
         desc = policy_to_numpy(params_numpy, normalize=bool(getattr(hp, "normalize_observations", True)))
     act = getattr(desc.get("activation"), "lower", lambda: None)()
@@ -564,7 +564,7 @@ def load_exported(path: str | os.PathLike, *, check_task: bool = True) -> tuple[
         raise ExportError(f"{p}: damaged metadata {META_FILE} ({e})") from None
     _check_meta(meta, str(p))
     if check_task:
-        from envs.task import OBS_FIELDS, OBS_SIZE
+        from twowheel.envs.task import OBS_FIELDS, OBS_SIZE
 
         fields = [[name, n] for name, n in OBS_FIELDS]
         if meta["obs_size"] != OBS_SIZE or meta["obs_fields"] != fields:

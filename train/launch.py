@@ -12,11 +12,11 @@ import hashlib
 import pickle
 import time
 
-from envs import task
-from envs.robot import MJCF_PATH
-from train import stop
-from train.config import Config
-from train.runs import RunDir, plot_curves
+from twowheel.envs import task
+from twowheel.envs.robot import MJCF_PATH
+from twowheel.train import stop
+from twowheel.train.config import Config
+from twowheel.train.runs import RunDir, plot_curves
 
 
 def checkpoint_meta(cfg: Config) -> dict:
@@ -133,9 +133,9 @@ def train(cfg: Config, run: RunDir) -> int:
 def _train_brax(cfg, run, meta, restore, progress):
     import jax
 
-    import envs
-    from envs.wrappers import wrap_for_training
-    from train import brax_ppo
+    from twowheel import envs
+    from twowheel.envs.wrappers import wrap_for_training
+    from twowheel.train import brax_ppo
 
     env = envs.make(cfg.task, **cfg.env)
 
@@ -161,7 +161,7 @@ def _train_brax(cfg, run, meta, restore, progress):
 
 
 def _train_sb3(cfg, run, meta, restore, progress):
-    from train import sb3_ppo
+    from twowheel.train import sb3_ppo
 
     def save(step: int, payload: bytes) -> None:
         run.save_checkpoint(step, payload, meta)
@@ -181,8 +181,8 @@ def _train_sb3(cfg, run, meta, restore, progress):
 
 def finish(run: RunDir) -> None:
     """The end of a run: policy.pt (torch only) and the eval report against the LQR."""
-    from train import controllers
-    from train.evaluate import evaluate
+    from twowheel.train import controllers
+    from twowheel.train.evaluate import evaluate
 
     policy = controllers.load(str(run.path))
     controllers.export(policy, run.policy_path)

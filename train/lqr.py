@@ -28,8 +28,8 @@ import mujoco
 import numpy as np
 import scipy.linalg
 
-from envs import dynamics
-from envs.robot import leg_range, params_at
+from twowheel.envs import dynamics
+from twowheel.envs.robot import leg_range, params_at
 
 MAX_DEVIATION = {"x": 0.30, "pitch": 0.05, "yaw": 0.10, "v": 1.0, "pitch_rate": 0.5, "yaw_rate": 0.5}
 MAX_TORQUE = 1.5  # N m, Bryson scale of each wheel torque
@@ -136,8 +136,8 @@ class LQRPolicy:
         assumes rolling, then loses the robot. Capping at the traction of a cautious mu keeps it
         rolling on the floors the envs randomize over (tests/test_mjx_env.py).
         """
-        from envs.task import TaskSpec
-        from envs.tasks.common import base_config
+        from twowheel.envs.task import TaskSpec
+        from twowheel.envs.tasks.common import base_config
 
         spec = TaskSpec.build(base_config(), model)
         sched = GainSchedule.design(model, ctrl_dt)
@@ -156,7 +156,7 @@ class LQRPolicy:
         )
 
     def act(self, xp, obs):
-        from envs.task import obs_slices
+        from twowheel.envs.task import obs_slices
 
         s = obs_slices()
         raw = obs / xp.asarray(self.obs_scale, dtype=obs.dtype)

@@ -136,8 +136,8 @@ def video(path: Path, controller, episode, seconds: float = 5.0) -> None:
     """An MP4 of one episode in C MuJoCo, rendered headless (MUJOCO_GL=egl by default)."""
     import imageio
 
-    from envs.gym_env import TwoWheelGymEnv
-    from train.evaluate import SUITE_ENV
+    from twowheel.envs.gym_env import TwoWheelGymEnv
+    from twowheel.train.evaluate import SUITE_ENV
 
     env = TwoWheelGymEnv("balance", render_mode="rgb_array", **SUITE_ENV)
     obs, _ = env.reset(

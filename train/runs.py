@@ -36,8 +36,8 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-from train import atomic
-from train.config import LENGTH_KEYS, Config, ConfigError, load_config, save_config
+from twowheel.train import atomic
+from twowheel.train.config import LENGTH_KEYS, Config, ConfigError, load_config, save_config
 
 CONFIG = "config.yaml"
 CKPT = "ckpt"

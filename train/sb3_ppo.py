@@ -47,8 +47,8 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.common.vec_env import VecMonitor
 
-from train import stop
-from train.vec_env import BatchVecEnv
+from twowheel.train import stop
+from twowheel.train.vec_env import BatchVecEnv
 
 ProgressCb = Callable[[dict[str, Any]], None]
 CheckpointCb = Callable[[int, bytes], None]

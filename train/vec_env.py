@@ -14,8 +14,8 @@ import gymnasium
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
-import envs
-from envs.cpu_batch import PER_ENV, CpuBatch, spaces, split_info
+from twowheel import envs
+from twowheel.envs.cpu_batch import PER_ENV, CpuBatch, spaces, split_info
 
 
 class BatchVecEnv(VecEnv):

@@ -4,7 +4,7 @@
 further drags its post along, so it comes back at most that far instead of driving metres back.
 """
 
-from envs.tasks.common import base_config
+from twowheel.envs.tasks.common import base_config
 
 
 def default_config() -> dict:

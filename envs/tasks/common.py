@@ -2,7 +2,7 @@
 
 import math
 
-from envs.robot import CONTROL_DT
+from twowheel.envs.robot import CONTROL_DT
 
 
 def base_config() -> dict:

@@ -1,6 +1,6 @@
 """Drive: track commanded forward speed, yaw rate and body height, resampled during an episode."""
 
-from envs.tasks.common import base_config
+from twowheel.envs.tasks.common import base_config
 
 
 def default_config() -> dict:
