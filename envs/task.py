@@ -249,8 +249,8 @@ def travel_error(xp, spec: TaskSpec, s: sensors.Reading, qpos, axle_prev, error,
     """(axle xy [..., 2], travel error [...] [m]): the position error the odometry would show without slip.
 
     Privileged, for the reward: the odometry counts a wheel slipping or spun in the air as travel,
-    and balance policies rewarded on it rode one wheel and spun the other backwards, odometry at 0
-    while they rolled 15-46 m (sessions 5 and 8 on the GPU). This is the axle's displacement over the
+    and a policy rewarded on it can ride one wheel and spin the other backwards, odometry at 0
+    while it rolls away (docs/experiments.md, "odometry reward"). This is the axle's displacement over the
     floor along the heading, minus the command's, on the same leash as the commanded position
     (references: x - ref = clip(x_prev - ref_prev + dx - v dt, -leash, leash)).
     """

@@ -1,4 +1,4 @@
-"""Shared fixtures: compiled MJX functions are built once per session (compiles cost 10-60 s)."""
+"""Shared fixtures: compiled MJX functions are built once per test run (compiles cost 10-60 s)."""
 
 import os
 

@@ -292,8 +292,7 @@ BLOCKED = (
     "gymnasium",
     "scipy",
     "numpy",  # torch runs without it: the file must too
-    "envs",
-    "train",
+    "twowheel",
 )
 
 TORCH_ONLY = textwrap.dedent(

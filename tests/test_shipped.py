@@ -59,7 +59,7 @@ def test_eval_shipped_against_lqr(tmp_path):
         [
             sys.executable,
             "-m",
-            "train",
+            "twowheel",
             "eval",
             str(SHIPPED),
             "lqr",

@@ -17,7 +17,7 @@ gives the same rollouts up to float rounding (Dummy and Batch runs of one seed b
 rewards). Measured on this project's 2-core CPU box (Python 3.11, mujoco 3.17, SB3 2.9.2, torch 1
 thread, balance task, SB3PPO defaults, rollouts of 4096 steps), env steps/s over whole PPO training
 (rollouts + updates), 16384 steps a run (episodes of ~16 steps, so a reset every ~16 env steps),
-three rounds in each of two sessions (the second after a few more numpy calls were cut), load
+three rounds in each of two sittings (the second after a few more numpy calls were cut), load
 average 0.3-1.3; DummyVecEnv over the TwoWheelGymEnv of before (commit 031952e):
 
     n_envs=4, n_steps=1024  DummyVecEnv  2518 / 2598 / 2336, 1900 / 1951 / 2151

@@ -10,16 +10,14 @@ from twowheel.envs.tasks.common import base_config
 def default_config() -> dict:
     """Stand still at a random height per episode; the commands stay zero."""
     cfg = base_config()
-    # The speed and position terms read the axle's true speed and travel (task.ground_speed,
-    # task.travel_error): policies rewarded on the encoders rode one wheel and spun the other
-    # backwards, the odometry at 0 while they rolled away (sessions 5 and 8 on the GPU: 15-46 m in
-    # the 30 s standing scenario). Without a position term they drift 8-15 m: it is what holds them.
-    # The slip term stops the chatter that slips the wheels and walks the robot off (session 7): on
-    # the CPU (session 9, BENCHMARKS.md ppo_balance_cpu_true_travel*) true travel alone drifted 6.7 m,
-    # with slip 0.3 0.35 m, at the price of the 35-40 deg tilts (recoveries live at the traction
-    # limit), which training started within 15 deg never met. Started within 40 deg, as the eval's
-    # tilt sweep (5-40 deg), two seeds recovered 100% / 94% of it, drifting 2.4 / 0.73 m
-    # (BENCHMARKS.md ppo_balance_cpu_true_travel_init_40*).
+    # Speed and position read the axle's true motion (task.ground_speed, task.travel_error):
+    # encoder odometry pays for wheel spin, and a policy rewarded on it rides one wheel and spins
+    # the other backwards while it rolls away. The position term is what holds the robot in place;
+    # the slip term stops the torque chatter that slips the wheels and walks the robot off, at 0.3
+    # rather than drive's 1.0 because recovering a big tilt means driving the wheels at their
+    # traction limit. Episodes start tilted up to 40 deg, the whole of the eval's tilt sweep, so
+    # training meets the starts it is judged on. The runs behind each choice are in
+    # docs/experiments.md (odometry reward, slip, initial tilt).
     cfg["reward_scales"].update(speed=1.0, slip=0.3)
     cfg["init_pitch_deg"] = 40.0
     return cfg

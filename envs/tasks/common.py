@@ -29,9 +29,9 @@ def base_config() -> dict:
         "command_still_prob": 1.0,
         "command_resample_s": 0.0,  # 0: one command per episode
         # Anti-windup: the commanded position [m] and heading [rad] stay this close to the robot's
-        # (task.references). Without it a drive policy lagging a speed step stored the lag and paid it
-        # back by overshooting (session 5: 0.5 m stored, 191% overshoot). A heading leash of pi or
-        # more leaves the heading unleashed; [inf, pi] is the behaviour before the leash.
+        # (task.references). Without it a drive policy lagging a speed step stores the lag and pays it
+        # back by overshooting (docs/experiments.md, "reference leash"). A heading leash of pi or
+        # more leaves the heading unleashed; [inf, pi] turns the leash off.
         "reference_leash": [0.25, math.pi],
         # Widths of the exp(-(error / width)^2) tracking rewards: speed [m/s], yaw rate [rad/s].
         "tracking_width": [0.25, 0.25],

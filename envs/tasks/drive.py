@@ -14,11 +14,9 @@ def default_config() -> dict:
         command_resample_s=4.0,
         episode_s=12.0,
     )
-    # No position term: on the encoders' odometry (what it read until session 9; now the true travel,
-    # not yet tried in drive) a policy was paid for spinning its wheels in place (H200, 50M steps,
-    # reference leash 0.25 m: tracking error 1.13 with the term, 0.34 without; with the slip penalty
-    # as well, 0.168 against the LQR's 0.165 at 50M steps on an H100, and 0.141 for the shipped
-    # 105.8M-step run). The slip penalty takes away what spinning buys; balance takes less of it
-    # (0.3), since recovering a big tilt or kick means driving the wheels at their traction limit.
+    # No position term: tracking the speed command is what drive asks, and a position term on top
+    # paid the policy for spinning its wheels in place (docs/experiments.md, "drive position
+    # term"). The slip penalty takes away what spinning buys; balance takes less of it (0.3),
+    # since recovering a big tilt or kick means driving the wheels at their traction limit.
     cfg["reward_scales"].update(speed=1.5, yaw_rate=0.75, position=0.0, heading=0.2, slip=1.0)
     return cfg
