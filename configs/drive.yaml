@@ -18,7 +18,7 @@ train:
   num_updates_per_batch: 4
   learning_rate: 3.0e-4
   entropy_cost: 1.0e-3
-  discounting: 0.97            # 0.99 tracked worse on CPU and GPU (BENCHMARKS.md)
+  discounting: 0.97            # 0.99 tracks worse on CPU and GPU (docs/experiments.md E11, E12)
   gae_lambda: 0.95
   clipping_epsilon: 0.2
   reward_scaling: 1.0

@@ -10,13 +10,12 @@ checkpoint_every: 600_000     # env steps between checkpoints (brax checkpoints 
 # Overrides of the task's default env config (envs/tasks/common.py, envs/tasks/drive.py).
 env:
   reward_scales:
-    # 3x the task's 0.5: at 8M steps the drive reward's default left the policy standing 2.8 cm
-    # taller than commanded (BENCHMARKS ppo_drive_cpu_speed_rmse_8m_steps); the GPU's 100M steps
-    # learn the height at 0.5.
+    # 3x the task's 0.5: at 8M steps the default leaves the policy standing 2.4-2.9 cm taller
+    # than commanded (docs/experiments.md E25); the GPU's 100M steps learn the height at 0.5.
     height: 1.5
 
 train:
-  num_timesteps: 8_000_000     # env steps in total (4M fell on the speed ramp with this reward)
+  num_timesteps: 8_000_000     # env steps in total (4M fall on the ramp: docs/experiments.md E23)
   num_envs: 256                # parallel MJX envs (what 2 CPU cores can step)
   batch_size: 256              # batch_size * num_minibatches must be a multiple of num_envs
   num_minibatches: 8

@@ -1,13 +1,13 @@
 #!/usr/bin/env bash
-# The GPU machine's session (see BENCHMARKS.md): trains each config given into
+# One call on a GPU machine (see BENCHMARKS.md): trains each config given into
 # checkpoints/shipped-<config>/ (every eval's checkpoint kept) and runs its time-to-LQR-parity
 # benchmark, then the throughput benchmarks; logs, GPU memory samples and a tarball of each run
 # land in $OUT, and $OUT/BENCHMARKS.md is the repo's with the throughput rows recorded
 # (scripts/bench_record.py). Every stage is cut to what is left of DEADLINE_S (one call: 600 s).
 #   bash scripts/gpu_train.sh balance drive
 # It installs the carried wheels (.whl/, see ../shared/device/fetch-wheels.sh) into /tmp/site first.
-# Write nothing else to $OUT: the device returns 8 files, and a 9th (session 5: an install log) cost
-# the train.log.
+# Write nothing else to $OUT: the device returns at most 8 files, and a 9th would push out one of
+# these.
 # Env: DEADLINE_S, BUDGET_S (per training), EVAL_RUNS (run dirs to report on), BENCH_BATCHES,
 # MEM_ENVS (batch sizes for one balance training update each, to measure peak GPU memory).
 set -uo pipefail
