@@ -144,3 +144,23 @@ def params_at(model: mujoco.MjModel, leg: float) -> Params:
         torque_limit=float(model.actuator_ctrlrange[act, 1] * model.actuator_gear[act, 0]),
         base_height=float(data.xpos[layout.base_body, 2] - axle[2]),
     )
+
+
+def physics_sha256(path: str | Path = MJCF_PATH) -> str:
+    """sha256 of the MJCF's physics: the XML without comments, `<visual>` and class="visual" geoms.
+
+    Checkpoints record it and refuse a robot that differs, so a change of looks (a visual geom, a
+    colour of one, the render buffer) keeps every trained policy valid while any change of mass,
+    geometry that collides, joint, actuator or option does not.
+    """
+    import hashlib
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(path).getroot()
+    for parent in root.iter():
+        for child in list(parent):
+            if child.tag == "visual" or (child.tag == "geom" and child.get("class") == "visual"):
+                parent.remove(child)
+    for el in root.iter():
+        el.text = el.tail = None  # whitespace only (comments are dropped by the parser)
+    return hashlib.sha256(ET.tostring(root)).hexdigest()

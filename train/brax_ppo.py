@@ -148,23 +148,37 @@ class _RecentEpisodes:
     and calls progress_fn itself every training step; this keeps a window of `size` episodes (one
     per env) for our progress reports. A window, not "since the last report": envs start together,
     so time-outs come in bursts, and a report between bursts would see only the episodes that fell.
+    The same callback counts env steps and calls `heartbeat(steps)` every `beat_s` seconds, so a
+    person sees progress between reports (a CPU epoch can take minutes).
     """
 
-    def __init__(self, size: int) -> None:
+    def __init__(self, size: int, heartbeat: Callable[[int], None] | None = None, beat_s: float = 20.0):
         self._lock = threading.Lock()
         self._size = size
         self._window: dict[str, np.ndarray] = {}
         self._new = 0
+        self._steps = 0
+        self._heartbeat, self._beat_s, self._last_beat = heartbeat, beat_s, time.time()
 
     def update_episode_metrics(self, episode_metrics: dict, dones: Any, train_metrics: dict) -> None:
         done = np.asarray(dones) > 0
         n = int(done.sum())
-        if n:
-            with self._lock:
+        with self._lock:
+            self._steps += done.size  # one done flag per env step
+            if n:
                 self._new += n
                 for k, v in episode_metrics.items():
                     old = self._window.get(k, np.zeros(0))
                     self._window[k] = np.concatenate([old, np.asarray(v, np.float64)[done]])[-self._size :]
+        if self._heartbeat is not None and time.time() - self._last_beat >= self._beat_s:
+            self._last_beat = time.time()
+            self._heartbeat(self._steps)
+
+    def mean_reward(self) -> float | None:
+        """Mean return over the window (None before any episode finished)."""
+        with self._lock:
+            sums = self._window.get("sum_reward")
+        return None if sums is None or not len(sums) else float(sums.mean())
 
     def take(self) -> dict[str, float]:
         """Means over the window under the evaluator's keys (`eval/episode_reward`, ...); {} before any."""
@@ -272,10 +286,10 @@ def train(
     step0 = int(restore["step"]) if restore else 0
     total = int(hp.num_timesteps)
     num_timesteps, num_evals = total, int(hp.num_evals)
+    per_step = hp.batch_size * hp.unroll_length * hp.num_minibatches * hp.action_repeat
     if restore:
         # Keep the original run's epoch length (same compiled scan, so the persistent compile
         # cache hits) and run only the epochs still missing.
-        per_step = hp.batch_size * hp.unroll_length * hp.num_minibatches * hp.action_repeat
         per_epoch = math.ceil(total / (max(num_evals - 1, 1) * per_step)) * per_step
         epochs = math.ceil(max(total - step0, 0) / per_epoch)
         num_timesteps, num_evals = epochs * per_epoch, epochs + 1
@@ -285,7 +299,27 @@ def train(
     clock: dict[str, Any] = {"epoch_end": t0, "walltime": 0.0, "train_s": 0.0, "train_jit_s": 0.0, "last": {}}
     box: dict[str, Any] = {"step": step0}
     run_evals = bool(getattr(hp, "run_evals", True))
-    episodes = None if run_evals else _RecentEpisodes(int(hp.num_envs))
+    # brax rounds the budget up to whole epochs: the progress shows the steps it will really run
+    epochs_left = max(num_evals - 1, 1)
+    planned = step0 + epochs_left * math.ceil(num_timesteps / (epochs_left * per_step)) * per_step
+
+    def heartbeat(steps: int) -> None:
+        now = time.time()
+        train_s = max(now - t0 - _CompileClock.seconds(t0, now), 1e-9)
+        if progress_cb is not None:
+            progress_cb(
+                {
+                    "heartbeat": True,
+                    "step": step0 + steps,
+                    "total_steps": planned,
+                    "steps_per_s": steps / train_s,
+                    "eta_s": max(planned - step0 - steps, 0) * train_s / steps,
+                    "compile_s": _CompileClock.seconds(t0, now),
+                    "eval/episode_reward": episodes.mean_reward() if episodes else None,
+                }
+            )
+
+    episodes = None if run_evals else _RecentEpisodes(int(hp.num_envs), heartbeat)
 
     def report(step: int, metrics: dict[str, Any]) -> None:
         now = time.time()
@@ -301,9 +335,10 @@ def train(
             clock["train_s"] += max(dt - jit, 0.0)
             clock["train_jit_s"] += jit
         train_s, compile_s = clock["train_s"], _CompileClock.seconds(t0, now)
-        left = max(total - step0 - step, 0)
+        left = max(planned - step0 - step, 0)
         out = {
             "step": step0 + step,
+            "total_steps": planned,
             "wall_s": now - t0,
             "compile_s": compile_s,
             "train_jit_s": clock["train_jit_s"],

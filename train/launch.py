@@ -8,12 +8,10 @@
 
 from __future__ import annotations
 
-import hashlib
 import pickle
 import time
 
-from twowheel.envs import task
-from twowheel.envs.robot import MJCF_PATH
+from twowheel.envs import robot, task
 from twowheel.train import stop
 from twowheel.train.config import Config
 from twowheel.train.runs import RunDir, plot_curves
@@ -28,7 +26,7 @@ def checkpoint_meta(cfg: Config) -> dict:
         "obs_size": task.OBS_SIZE,
         "action_size": len(task.ACTIONS),
         "ctrl_dt": cfg.env["ctrl_dt"],
-        "model_sha256": hashlib.sha256(MJCF_PATH.read_bytes()).hexdigest(),
+        "model_sha256": robot.physics_sha256(),
     }
 
 
@@ -51,6 +49,9 @@ class Progress:
 
     def __call__(self, p: dict) -> None:
         reward = p.get("eval/episode_reward")
+        if p.get("heartbeat"):  # between reports: a line for the person watching, no metrics row
+            self._print(p, reward)
+            return
         row = {
             "env_steps": p["step"],
             "wall_s": round(time.time() - self.t0, 2),
@@ -69,10 +70,13 @@ class Progress:
         for key, value in row.items():
             self.tensorboard.add_scalar(key, value, p["step"])
         self.tensorboard.flush()
-        pct = 100 * p["step"] / self.total
+        self._print(p, reward)
+
+    def _print(self, p: dict, reward: float | None) -> None:
+        total = p.get("total_steps") or self.total  # brax runs whole epochs: its real total
         shown = float("nan") if reward is None else reward
         print(
-            f"[train] {p['step']:>11,d}/{self.total:,d} ({pct:3.0f}%) | "
+            f"[train] {p['step']:>11,d}/{total:,d} ({100 * p['step'] / total:3.0f}%) | "
             f"{(p.get('steps_per_s') or 0):>9,.0f} steps/s | reward {shown:8.2f} | "
             f"ETA {_format_s(p.get('eta_s'))} | compile {p.get('compile_s', 0):.0f}s",
             flush=True,

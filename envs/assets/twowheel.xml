@@ -13,6 +13,10 @@
   Contact: the wheels collide as spheres of the wheel radius (MJX supports sphere against plane,
   height field and box; cylinders do not collide with boxes or height fields, see shared/NOTES.md);
   a flat cylinder is drawn for looks. Only the pairs that matter collide (explicit <pair>s).
+  Looks: geoms of class "visual" (hip brackets, the legs' outer sleeves, wheel hubs) join body,
+  legs and wheels in pictures. They have no mass (every body states its <inertial>) and collide
+  with nothing, so they leave the physics as it is; the checkpoints' model check hashes the file
+  without them (envs/robot.py, physics_sha256).
 -->
 <mujoco model="twowheel">
   <compiler angle="radian" autolimits="true"/>
@@ -48,27 +52,33 @@
       <site name="imu" pos="0 0 0"/>
       <camera name="track" pos="0 -1.6 0.2" xyaxes="1 0 0 0 0.2 1" mode="trackcom"/>
 
+      <geom class="visual" type="box" pos="0 0.155 -0.03" size="0.03 0.035 0.02"/>
+      <geom class="visual" type="cylinder" fromto="0 0.18 -0.01 0 0.18 -0.165" size="0.028" rgba="0.3 0.3 0.35 1"/>
       <body name="leg_L" pos="0 0.18 -0.05">
         <joint name="leg_L" type="slide" axis="0 0 -1" range="0 0.15" damping="1"/>
         <inertial pos="0 0 -0.10" mass="0.8" diaginertia="0.00267 0.00267 0.00016"/>
-        <geom class="visual" type="capsule" fromto="0 0 0 0 0 -0.20" size="0.02"/>
+        <geom class="visual" type="capsule" fromto="0 0 0.08 0 0 -0.20" size="0.02"/>
         <body name="wheel_L" pos="0 0 -0.20">
           <joint name="wheel_L" type="hinge" axis="0 1 0" damping="0.01"/>
           <inertial pos="0 0 0" mass="0.5" diaginertia="0.000838 0.0016 0.000838"/>
           <geom name="wheel_L" type="sphere" size="0.08" rgba="0 0 0 0"/>
           <geom class="visual" type="cylinder" size="0.08 0.015" zaxis="0 1 0" rgba="0.1 0.1 0.1 1"/>
+          <geom class="visual" type="cylinder" size="0.03 0.025" zaxis="0 1 0"/>
         </body>
       </body>
 
+      <geom class="visual" type="box" pos="0 -0.155 -0.03" size="0.03 0.035 0.02"/>
+      <geom class="visual" type="cylinder" fromto="0 -0.18 -0.01 0 -0.18 -0.165" size="0.028" rgba="0.3 0.3 0.35 1"/>
       <body name="leg_R" pos="0 -0.18 -0.05">
         <joint name="leg_R" type="slide" axis="0 0 -1" range="0 0.15" damping="1"/>
         <inertial pos="0 0 -0.10" mass="0.8" diaginertia="0.00267 0.00267 0.00016"/>
-        <geom class="visual" type="capsule" fromto="0 0 0 0 0 -0.20" size="0.02"/>
+        <geom class="visual" type="capsule" fromto="0 0 0.08 0 0 -0.20" size="0.02"/>
         <body name="wheel_R" pos="0 0 -0.20">
           <joint name="wheel_R" type="hinge" axis="0 1 0" damping="0.01"/>
           <inertial pos="0 0 0" mass="0.5" diaginertia="0.000838 0.0016 0.000838"/>
           <geom name="wheel_R" type="sphere" size="0.08" rgba="0 0 0 0"/>
           <geom class="visual" type="cylinder" size="0.08 0.015" zaxis="0 1 0" rgba="0.1 0.1 0.1 1"/>
+          <geom class="visual" type="cylinder" size="0.03 0.025" zaxis="0 1 0"/>
         </body>
       </body>
     </body>
