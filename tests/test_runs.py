@@ -8,6 +8,7 @@ import pytest
 
 from twowheel.train import config as C
 from twowheel.train.config import load_config
+from twowheel.train.metrics import MetricsLog, plot_curves, read_metrics
 from twowheel.train.runs import (
     RunDir,
     RunDirError,
@@ -15,8 +16,6 @@ from twowheel.train.runs import (
     is_run_dir,
     latest_run_dir,
     load_checkpoint,
-    plot_curves,
-    read_metrics,
 )
 
 META = {"obs_size": 4, "obs_layout": [["gravity", 3], ["gyro", 1]], "action_size": 2, "model_sha256": "abc"}
@@ -188,6 +187,7 @@ def test_resume_config_must_match_except_length(run, cfg):
     assert "seed" in one_line(e)
     assert load_config(run.config_path) == cfg  # nothing rewritten
 
+    run.save_checkpoint(100, b"a", META)
     longer = dataclasses.replace(cfg, train=dataclasses.replace(cfg.train, num_timesteps=2 * cfg.timesteps))
     resumed = RunDir.create(run.path, longer, resume=True)
     assert resumed.resumed and resumed.config == longer
@@ -222,12 +222,56 @@ def test_metrics_lines_and_resume_truncation(run, cfg):
     assert records[-1]["wall_time"] >= records[1]["wall_time"]  # the clock goes on across a resume
 
 
-def test_metrics_resume_without_checkpoint_starts_over(run, cfg):
+def test_resume_without_a_usable_checkpoint_is_refused_and_changes_nothing(run, cfg):
     with run.metrics() as log:
         log.log(100, reward=1.0)
-    resumed = RunDir.create(run.path, cfg, resume=True)
-    resumed.metrics().close()
-    assert read_metrics(run.path) == []
+    with pytest.raises(RunDirError) as e:
+        RunDir.create(run.path, cfg, resume=True)
+    assert "no usable checkpoint" in one_line(e) and "none was written" in str(e.value)
+    ckpt = run.save_checkpoint(100, b"x" * 10, META)
+    (ckpt.path / "payload.bin").write_bytes(b"y" * 10)  # same size, other bytes
+    before = run.metrics_path.read_bytes()
+    with pytest.raises(RunDirError) as e:
+        RunDir.create(run.path, cfg, resume=True)
+    assert "every checkpoint is damaged" in one_line(e) and "sha256" in str(e.value)
+    assert run.metrics_path.read_bytes() == before
+
+
+def test_scan_says_why_each_step_dir_was_skipped(run):
+    run.save_checkpoint(100, b"a" * 10, META)
+    flipped = run.save_checkpoint(200, b"b" * 10, META)
+    cut = run.save_checkpoint(300, b"c" * 10, META)
+    (flipped.path / "payload.bin").write_bytes(b"b" * 9 + b"c")
+    (cut.path / "payload.bin").write_bytes(b"c" * 5)
+    (run.ckpt_dir / "000000000400").mkdir()  # no meta.json
+    complete, skipped = run.scan()
+    assert [c.step for c in complete] == [100]
+    assert [(s.step, s.why) for s in skipped] == [
+        (200, "payload.bin does not match the sha256 in meta.json"),
+        (300, "payload.bin is truncated"),
+        (400, "meta.json is missing or unreadable"),
+    ]
+
+
+def test_metrics_resume_cuts_in_place_and_keeps_the_covered_bytes(run):
+    with run.metrics() as log:
+        for step in (100, 200, 300):
+            log.log(step, reward=1.0)
+    covered = run.metrics_path.read_bytes()[: run.metrics_path.read_bytes().index(b'{"step": 300')]
+    with open(run.metrics_path, "ab") as f:
+        f.write(b'{"step": 400, "rew\xff\xfe')  # a torn, undecodable tail
+    inode, size = run.metrics_path.stat().st_ino, run.metrics_path.stat().st_size
+    log = MetricsLog(run.metrics_path, resume_step=200)
+    log.log(300, reward=2.0)
+    log.close()
+    cut = size - len(covered)
+    assert log.dropped == (
+        f"dropped 1 line past step 200 and 1 unreadable line (torn or not UTF-8 JSON): {cut} bytes at the end"
+    )
+    data = run.metrics_path.read_bytes()
+    assert data.startswith(covered) and run.metrics_path.stat().st_ino == inode  # not rewritten
+    assert [r["step"] for r in read_metrics(run.path)] == [100, 200, 300]
+    assert read_metrics(run.path)[-1]["reward"] == 2.0
 
 
 def test_metrics_accept_numpy_scalars(run):

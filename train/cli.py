@@ -3,11 +3,17 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import os
 import sys
+import tempfile
+import traceback
 from pathlib import Path
 
 import numpy as np
+
+DEBUG_ENV = "TWOWHEEL_DEBUG"
 
 
 class UsageError(Exception):
@@ -56,25 +62,28 @@ def _model(args: argparse.Namespace) -> None:
 
 def _train(args: argparse.Namespace) -> int:
     from twowheel.train.config import ConfigError, load_config
+    from twowheel.train.lock import LockError, owning
     from twowheel.train.runs import RunDir, RunDirError, default_run_dir, latest_run_dir
 
-    try:
-        cfg = load_config(args.config, args.overrides)  # validated before anything compiles
-        path = args.run_dir
-        if path is None and args.resume:
-            path = latest_run_dir(args.config)
-            if path is None:
-                raise UsageError(
-                    f"--resume: no earlier run of {args.config} under checkpoints/; pass --run-dir"
-                )
-        run = RunDir.create(
-            path or default_run_dir(args.config), cfg, resume=args.resume, keep=cfg.keep_checkpoints
-        )
-    except (ConfigError, RunDirError) as e:
-        raise UsageError(str(e)) from None
-    from twowheel.train import launch
+    with contextlib.ExitStack() as held:
+        try:
+            cfg = load_config(args.config, args.overrides)  # validated before anything compiles
+            path = args.run_dir
+            if path is None and args.resume:
+                path = latest_run_dir(args.config)
+                if path is None:
+                    raise UsageError(
+                        f"--resume: no earlier run of {args.config} under checkpoints/; pass --run-dir"
+                    )
+            path = Path(path or default_run_dir(args.config))
+            held.enter_context(owning(path))  # one process per run directory, until it returns
+            run = RunDir.create(path, cfg, resume=args.resume, keep=cfg.keep_checkpoints)
+            from twowheel.train import launch
 
-    return launch.train(cfg, run)
+            restore = launch.restore_point(cfg, run)
+        except (ConfigError, LockError, RunDirError) as e:
+            raise UsageError(str(e)) from None
+        return launch.train(cfg, run, restore)
 
 
 def _controllers(args_list: list[str]) -> list:
@@ -92,10 +101,40 @@ def _controllers(args_list: list[str]) -> list:
     return ctrls
 
 
-def _fresh_dir(path: Path, flag: str) -> None:
-    """Refuse to write into a directory that already holds files (nothing is overwritten)."""
-    if path.exists() and (not path.is_dir() or any(path.iterdir())):
-        raise UsageError(f"{flag} {path}: already exists and is not empty; choose a new directory")
+def _unwritable(path: Path) -> str | None:
+    """Why `path` (a directory, made with its missing parents if need be) can't be written, or None."""
+    base = path
+    while not base.exists() and base != base.parent:
+        base = base.parent
+    if not base.is_dir():
+        return f"{base} is a file, not a directory"
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".twowheel-probe-", dir=base))  # what root can't write either
+    except OSError as e:
+        return f"{base} is not writable ({e.strerror or e})"
+    return None
+
+
+def _fresh_dir(path: Path, flag: str, force: bool) -> None:
+    """Refuse an output directory that holds files (unless `force`) or that can't be written."""
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"{flag} {path}: is a file; choose a directory")
+    if not force and path.exists() and any(path.iterdir()):
+        raise UsageError(
+            f"{flag} {path}: already exists and is not empty; choose a new directory or pass --force"
+        )
+    if (why := _unwritable(path)) is not None:
+        raise UsageError(f"{flag} {path}: cannot write there: {why}")
+
+
+def _fresh_file(path: Path, flag: str, force: bool) -> None:
+    """Refuse an output file that exists (unless `force`) or whose directory can't be written."""
+    if path.is_dir():
+        raise UsageError(f"{flag} {path}: is a directory; name a file")
+    if not force and path.exists():
+        raise UsageError(f"{flag} {path}: already exists; choose another path or pass --force to replace it")
+    if (why := _unwritable(path.parent)) is not None:
+        raise UsageError(f"{flag} {path}: cannot write there: {why}")
 
 
 def _eval(args: argparse.Namespace) -> None:
@@ -104,7 +143,7 @@ def _eval(args: argparse.Namespace) -> None:
     if args.episodes < 1:
         raise UsageError(f"--episodes {args.episodes}: must be at least 1")
     out = Path(args.out or f"reports/eval-{time.strftime('%Y%m%d-%H%M%S')}")
-    _fresh_dir(out, "--out")
+    _fresh_dir(out, "--out", args.force)
     ctrls = _controllers(args.controllers)
     from twowheel.train.evaluate import evaluate
 
@@ -114,10 +153,12 @@ def _eval(args: argparse.Namespace) -> None:
 def _export(args: argparse.Namespace) -> None:
     from twowheel.train.controllers import ControllerError, export
 
+    run_dir = Path(args.run_dir)
+    out = Path(args.out) if args.out else (run_dir / "policy.pt" if run_dir.is_dir() else Path("lqr.pt"))
+    _fresh_file(out, "--out", args.force)
     (ctrl,) = _controllers([args.run_dir])
     if ctrl.kind == "exported":
         raise UsageError(f"{args.run_dir}: already an exported policy")
-    out = Path(args.out) if args.out else (Path(args.run_dir) / "policy.pt" if ctrl.run else Path("lqr.pt"))
     try:
         meta = export(ctrl, out)
     except ControllerError as e:
@@ -125,33 +166,50 @@ def _export(args: argparse.Namespace) -> None:
     print(f"[export] {ctrl.name} ({meta['kind']}) -> {out} (+ {out}.json)")
 
 
+def _command(sub, common: argparse.ArgumentParser, name: str, **kwargs) -> argparse.ArgumentParser:
+    """A subcommand's parser, with the options every command takes (--debug)."""
+    return sub.add_parser(name, parents=[common], **kwargs)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="twowheel", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("model", help="analytic Lagrange model, linearization and LQR at a leg extension")
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument(
+        "--debug",
+        action="store_true",
+        help=f"print the traceback of an unexpected error (or set {DEBUG_ENV}=1)",
+    )
+    p = _command(
+        sub, common, "model", help="analytic Lagrange model, linearization and LQR at a leg extension"
+    )
     p.add_argument("--leg", type=float, help="leg slide-joint position [m] (default: mid-range)")
     p.add_argument("--json", action="store_true", help="print one JSON object to stdout")
     p.set_defaults(func=_model)
 
-    p = sub.add_parser("train", help="train from a YAML config; writes a run directory")
+    p = _command(sub, common, "train", help="train from a YAML config; writes a run directory")
     p.add_argument("config", help="YAML config, e.g. configs/balance.yaml")
     p.add_argument("overrides", nargs="*", metavar="KEY=VALUE", help="override any config field")
     p.add_argument("--run-dir", help="run directory (default: checkpoints/<config>-<time>)")
     p.add_argument("--resume", action="store_true", help="continue the run in --run-dir (or the latest)")
     p.set_defaults(func=_train)
 
-    p = sub.add_parser("eval", help="run controllers on the same scenarios; writes a side-by-side report")
+    p = _command(
+        sub, common, "eval", help="run controllers on the same scenarios; writes a side-by-side report"
+    )
     p.add_argument("controllers", nargs="+", metavar="CONTROLLER", help="run directory, policy.pt, or lqr")
     p.add_argument("--suite", choices=("balance", "drive", "terrain", "all"), default="balance")
     p.add_argument("--sim", choices=("mjx", "mujoco"), default="mjx")
     p.add_argument("--episodes", type=int, default=8, help="episodes per swept value (default 8)")
     p.add_argument("--out", help="report directory (default: reports/eval-<time>)")
     p.add_argument("--video", action="store_true", help="also render MP4s (headless)")
+    p.add_argument("--force", action="store_true", help="write into an --out directory that holds files")
     p.set_defaults(func=_eval)
 
-    p = sub.add_parser("export", help="write a torch policy that needs nothing but torch")
+    p = _command(sub, common, "export", help="write a torch policy that needs nothing but torch")
     p.add_argument("run_dir", metavar="RUN_DIR", help="run directory (or lqr)")
     p.add_argument("--out", help="output path (default: RUN_DIR/policy.pt)")
+    p.add_argument("--force", action="store_true", help="replace an existing --out file")
     p.set_defaults(func=_export)
     return parser
 
@@ -172,6 +230,19 @@ def main(argv: list[str] | None = None) -> int:
     except UsageError as e:
         print(f"twowheel {args.command}: {e}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"twowheel {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as e:  # a bug or a failing system, not bad input: one line, traceback on request
+        debug = args.debug or os.environ.get(DEBUG_ENV, "") not in ("", "0")
+        if debug:
+            traceback.print_exc()
+        first = (str(e).strip().splitlines() or [""])[0]
+        hint = "" if debug else f" (rerun with --debug or {DEBUG_ENV}=1 for the traceback)"
+        print(
+            f"twowheel {args.command}: unexpected error: {type(e).__name__}: {first}{hint}", file=sys.stderr
+        )
+        return 1
 
 
 if __name__ == "__main__":

@@ -15,28 +15,32 @@ from __future__ import annotations
 import copy
 import dataclasses
 import difflib
-import functools
-import json
 import math
 import re
-import typing
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
 
 import yaml
 
-from twowheel.train import atomic
+from twowheel.train import atomic, yaml_io
+from twowheel.train.validate import (
+    ConfigError,
+    Context,
+    check_field,
+    dotted,
+    is_int,
+    is_number,
+    nonfinite,
+    plain,
+    show,
+)
 
 TASKS = ("balance", "drive")
 ALGOS = ("brax_ppo", "sb3_ppo")
 SUITES = ("balance", "drive", "terrain", "all")
 LENGTH_KEYS = ("train.num_timesteps", "train.total_timesteps")  # the keys --resume may change
-
-
-class ConfigError(Exception):
-    """A bad config file or override; the message is one line naming the file/override and key."""
 
 
 # Field constraints live next to the fields: positive(4096) is "a default of 4096, must be > 0".
@@ -138,12 +142,12 @@ class Config:
 
     def to_dict(self) -> dict:
         """Plain YAML-able dict (tuples as lists), keys in schema order."""
-        return _plain(dataclasses.asdict(self))
+        return plain(dataclasses.asdict(self))
 
 
 def load_config(path: str | Path, overrides: Sequence[str] = ()) -> Config:
     """Read, override and validate a YAML config; raise ConfigError (one line) on any problem."""
-    ctx = _Context(str(path))
+    ctx = Context(str(path))
     raw = _read(Path(path), ctx)
     for text in overrides:
         _apply_override(raw, text, ctx)
@@ -155,7 +159,7 @@ def save_config(cfg: Config, path: str | Path) -> None:
     path = Path(path)
     text = (
         "# Fully resolved config written by `twowheel train`; `twowheel train <this file>` reruns it.\n"
-        + yaml.dump(cfg.to_dict(), Dumper=_Dumper, sort_keys=False, width=100)
+        + yaml.dump(cfg.to_dict(), Dumper=yaml_io.Dumper, sort_keys=False, width=100)
     )
     atomic.write(path, text)
 
@@ -177,72 +181,22 @@ def _env_problem(env: dict) -> tuple[str, str] | None:
 # --- reading -------------------------------------------------------------------------------------
 
 
-class _Loader(yaml.SafeLoader):
-    """SafeLoader that reads 1e-3 as a float (YAML 1.2, not 1.1) and refuses duplicate keys."""
-
-    def construct_mapping(self, node, deep=False):
-        seen = set()
-        for key_node, _ in node.value:
-            key = self.construct_object(key_node, deep=True)
-            try:
-                duplicate = key in seen
-            except TypeError:  # unhashable: SafeLoader reports it
-                break
-            if duplicate:
-                raise yaml.constructor.ConstructorError(
-                    None, None, f"duplicate key {_show(key)}", key_node.start_mark
-                )
-            seen.add(key)
-        return super().construct_mapping(node, deep=deep)
-
-
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
-    list("-+0123456789"),
-)
-
-
-class _Dumper(yaml.SafeDumper):
-    """Block-style mappings, lists of scalars on one line ([128, 128]): readable and diff-friendly."""
-
-    def represent_list(self, data):
-        flow = all(not isinstance(v, dict | list) for v in data)
-        return self.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=flow)
-
-
-_Dumper.add_representer(list, _Dumper.represent_list)
-
-
-def _show(value: Any) -> str:
-    """A value as the user wrote it in YAML (true, null, 'text', [1, 2])."""
-    try:
-        text = json.dumps(value)
-    except (TypeError, ValueError):
-        text = repr(value)
-    return text if len(text) <= 80 else text[:77] + "..."
-
-
-def _yaml_problem(e: yaml.YAMLError) -> str:
-    mark = getattr(e, "problem_mark", None)
-    problem = getattr(e, "problem", None) or str(e)
-    where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
-    return " ".join(f"{where}{problem}".split())
-
-
-def _read(path: Path, ctx: _Context) -> dict:
+def _read(path: Path, ctx: Context) -> dict:
     if not path.exists():
         near = difflib.get_close_matches(path.name, [p.name for p in path.parent.glob("*.yaml")], n=1)
         hint = f" (did you mean {path.parent / near[0]}?)" if near else ""
         ctx.fail((), f"no such config file{hint}")
     try:
-        text = path.read_text()
+        size = path.stat().st_size
+        if size > yaml_io.MAX_BYTES:  # refused unread: a config is a few KB
+            ctx.fail((), f"{size:,d} bytes; a config is at most {yaml_io.MAX_BYTES:,d}")
+        text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as e:
         ctx.fail((), f"cannot read: {getattr(e, 'strerror', None) or e}")
     try:
-        raw = yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
+        raw = yaml_io.parse(text)
     except yaml.YAMLError as e:
-        ctx.fail((), f"YAML syntax error at {_yaml_problem(e)}")
+        ctx.fail((), f"YAML syntax error at {yaml_io.problem(e)}")
     if not isinstance(raw, dict):
         got = "an empty file" if raw is None else f"a {type(raw).__name__}"
         ctx.fail((), f"the top level must be a mapping (task: ..., algo: ...), got {got}")
@@ -252,15 +206,15 @@ def _read(path: Path, ctx: _Context) -> dict:
 _KEY = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*$")
 
 
-def _apply_override(raw: dict, text: str, ctx: _Context) -> None:
+def _apply_override(raw: dict, text: str, ctx: Context) -> None:
     key, eq, value = text.partition("=")
     key = key.strip()
     if not eq or not _KEY.match(key):
         raise ConfigError(f"override {text!r}: expected KEY=VALUE with a dotted key, e.g. train.num_envs=256")
     try:
-        parsed = yaml.load(value, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
+        parsed = yaml_io.parse(value)
     except yaml.YAMLError as e:
-        raise ConfigError(f"override {text}: VALUE is not valid YAML ({_yaml_problem(e)})") from None
+        raise ConfigError(f"override {text}: VALUE is not valid YAML ({yaml_io.problem(e)})") from None
     path = tuple(key.split("."))
     node = raw
     for i, part in enumerate(path[:-1]):
@@ -269,47 +223,23 @@ def _apply_override(raw: dict, text: str, ctx: _Context) -> None:
             child = node[part] = {}
             ctx.overrides.append((path[: i + 1], path, text))
         elif not isinstance(child, dict):
-            ctx.fail(path[: i + 1], f"must be a mapping to set {key}, got {_show(child)}")
+            ctx.fail(path[: i + 1], f"must be a mapping to set {key}, got {show(child)}")
         node = child
     node[path[-1]] = parsed
     ctx.overrides.append((path, path, text))
 
 
-class _Context:
-    """Where each value came from, so an error names the file or the override that set it."""
-
-    def __init__(self, source: str):
-        self.source = source
-        self.overrides: list[tuple[tuple[str, ...], tuple[str, ...], str]] = []  # (set path, key, text)
-
-    def where(self, path: tuple[str, ...]) -> str:
-        for opath, key, text in reversed(self.overrides):  # the last override of a key wins
-            if path == opath or (opath == key and path[: len(key)] == key):
-                return f"override {text}" + (f": {_dotted(path)}" if path != key else "")
-        return self.source + (f": {_dotted(path)}" if path else "")
-
-    def from_override(self, path: tuple[str, ...]) -> bool:
-        return self.where(path).startswith("override ")
-
-    def fail(self, path: tuple[str, ...], message: str) -> NoReturn:
-        raise ConfigError(f"{self.where(path)}: {message}")
-
-
-def _dotted(path: Sequence[str]) -> str:
-    return ".".join(path).replace(".[", "[")
-
-
 # --- validation ----------------------------------------------------------------------------------
 
 
-def _build_config(raw: dict, ctx: _Context) -> Config:
+def _build_config(raw: dict, ctx: Context) -> Config:
     top = {f.name: f for f in dataclasses.fields(Config)}
     _refuse_unknown(raw, top, (), ctx)
     for key in ("task", "algo"):
         if key not in raw:
             ctx.fail((key,), f"missing; one of {', '.join(top[key].metadata['choices'])}")
     scalars = ("task", "algo", "seed", "checkpoint_every", "keep_checkpoints")
-    values = {k: _check(Config, top[k], raw[k], (k,), ctx) for k in scalars if k in raw}
+    values = {k: check_field(Config, top[k], raw[k], (k,), ctx) for k in scalars if k in raw}
     train = _section(TRAIN[values["algo"]], raw.get("train"), ("train",), ctx)
     _check_batches(train, ctx)
     evaluation = _section(Eval, raw.get("eval"), ("eval",), ctx)
@@ -317,16 +247,16 @@ def _build_config(raw: dict, ctx: _Context) -> Config:
     return Config(**values, env=env, train=train, eval=evaluation)
 
 
-def _refuse_unknown(raw: dict, known: dict, path: tuple[str, ...], ctx: _Context, note: str = "") -> None:
+def _refuse_unknown(raw: dict, known: dict, path: tuple[str, ...], ctx: Context, note: str = "") -> None:
     for key in raw:
         if not isinstance(key, str):
-            ctx.fail(path, f"keys must be strings, got {_show(key)}")
+            ctx.fail(path, f"keys must be strings, got {show(key)}")
         if key not in known:
             near = difflib.get_close_matches(key, list(known), n=1)
             if not near and not path:  # a section's key at the top level: suggest the section
-                near = [_dotted(p) for p in _schema_paths() if p[-1] == key][:1]
+                near = [dotted(p) for p in _schema_paths() if p[-1] == key][:1]
             elif near:
-                near = [_dotted((*path, near[0]))]
+                near = [dotted((*path, near[0]))]
             hint = f" (did you mean {near[0]}?)" if near else ""
             ctx.fail((*path, key), f"unknown key{note}{hint}")
 
@@ -338,67 +268,18 @@ def _schema_paths() -> list[tuple[str, ...]]:
     return paths
 
 
-def _section(cls, raw: Any, path: tuple[str, ...], ctx: _Context):
+def _section(cls, raw: Any, path: tuple[str, ...], ctx: Context):
     if raw is None:
         raw = {}
     if not isinstance(raw, dict):
-        ctx.fail(path, f"must be a mapping, got {_show(raw)}")
+        ctx.fail(path, f"must be a mapping, got {show(raw)}")
     known = {f.name: f for f in dataclasses.fields(cls)}
     algo = {c: name for name, c in TRAIN.items()}.get(cls)
     _refuse_unknown(raw, known, path, ctx, f" for algo {algo}" if algo else "")
-    return cls(**{k: _check(cls, known[k], v, (*path, k), ctx) for k, v in raw.items()})
+    return cls(**{k: check_field(cls, known[k], v, (*path, k), ctx) for k, v in raw.items()})
 
 
-def _check(cls, f: dataclasses.Field, value: Any, path: tuple[str, ...], ctx: _Context) -> Any:
-    """Type- and range-check one schema field; return the value in its canonical type."""
-    kind = _hints(cls)[f.name]
-    check, choices = f.metadata.get("check"), f.metadata.get("choices")
-    adjective = {"positive": "positive ", "nonneg": "non-negative "}.get(check, "")
-    if kind is bool:
-        if not isinstance(value, bool):
-            ctx.fail(path, f"must be true or false, got {_show(value)}")
-        return value
-    if kind is str:
-        if not isinstance(value, str) or (choices and value not in choices):
-            ctx.fail(path, f"must be one of {', '.join(choices)}, got {_show(value)}")
-        return value
-    if kind is int:
-        if not _is_int(value) or not _in_range(value, check):
-            integral = isinstance(value, float) and value.is_integer() and _in_range(value, check)
-            hint = f" (write {int(value):_})" if integral else ""
-            ctx.fail(path, f"must be a {adjective}int, got {_show(value)}{hint}")
-        return value
-    if kind is float:
-        ok = _is_number(value) and math.isfinite(value) and _in_range(value, check)
-        if not ok:
-            what = "a float in (0, 1]" if check == "unit" else f"a {adjective}float"
-            ctx.fail(path, f"must be {what}, got {_show(value)}")
-        return float(value)
-    if kind == tuple[int, ...]:
-        if not isinstance(value, list | tuple) or not value or not all(_is_int(v) and v > 0 for v in value):
-            ctx.fail(path, f"must be a non-empty list of positive ints (layer sizes), got {_show(value)}")
-        return tuple(value)
-    raise TypeError(f"no check for {cls.__name__}.{f.name}: {kind}")  # a schema bug, not user input
-
-
-@functools.cache
-def _hints(cls) -> dict[str, Any]:
-    return typing.get_type_hints(cls)
-
-
-def _is_int(v: Any) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool)
-
-
-def _is_number(v: Any) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool)
-
-
-def _in_range(v: float, check: str | None) -> bool:
-    return {"positive": v > 0, "nonneg": v >= 0, "unit": 0 < v <= 1}.get(check, True)
-
-
-def _check_batches(train: BraxPPO | SB3PPO, ctx: _Context) -> None:
+def _check_batches(train: BraxPPO | SB3PPO, ctx: Context) -> None:
     """The batch arithmetic each trainer asserts, checked here so it fails in a second, not a compile."""
     if isinstance(train, SB3PPO) and train.batch_size < 2:  # SB3 normalizes advantages per minibatch
         ctx.fail(("train", "batch_size"), f"must be at least 2 (SB3 asserts it), got {train.batch_size}")
@@ -418,8 +299,8 @@ def _check_batches(train: BraxPPO | SB3PPO, ctx: _Context) -> None:
         ctx.fail(path, msg)
 
 
-def _resolve_env(task: str, raw: Any, ctx: _Context) -> dict:
-    defaults = _plain(_env_defaults(task))
+def _resolve_env(task: str, raw: Any, ctx: Context) -> dict:
+    defaults = plain(_env_defaults(task))
     if not isinstance(defaults, dict):
         raise TypeError(f"envs.default_config({task!r}) returned {type(defaults).__name__}, not a dict")
     env = _merge_like(defaults, {} if raw is None else raw, ("env",), ctx)
@@ -429,10 +310,10 @@ def _resolve_env(task: str, raw: Any, ctx: _Context) -> dict:
     return env
 
 
-def _merge_like(defaults: dict, raw: Any, path: tuple[str, ...], ctx: _Context) -> dict:
+def _merge_like(defaults: dict, raw: Any, path: tuple[str, ...], ctx: Context) -> dict:
     """Defaults with `raw` merged in; every key of `raw` must exist in defaults with a matching type."""
     if not isinstance(raw, dict):
-        ctx.fail(path, f"must be a mapping, got {_show(raw)}")
+        ctx.fail(path, f"must be a mapping, got {show(raw)}")
     _refuse_unknown(raw, defaults, path, ctx)
     out = copy.deepcopy(defaults)
     for key, value in raw.items():
@@ -440,40 +321,37 @@ def _merge_like(defaults: dict, raw: Any, path: tuple[str, ...], ctx: _Context) 
     return out
 
 
-def _like(default: Any, value: Any, path: tuple[str, ...], ctx: _Context) -> Any:
+def _like(default: Any, value: Any, path: tuple[str, ...], ctx: Context) -> Any:
     """`value` checked against the type of the env default it replaces (an int is a fine float)."""
+    if default is None or (isinstance(default, list) and isinstance(value, list)):
+        found = nonfinite(value, path)  # lists of any length or type: finite all the same
+        if found is not None:
+            ctx.fail(found[0], f"must be a finite number, got {show(found[1])}")
     if default is None:  # no type to go by
-        return _plain(value)
+        return plain(value)
     if isinstance(default, dict):
         return _merge_like(default, value, path, ctx)
     if isinstance(default, list):
         if not isinstance(value, list):
-            ctx.fail(path, f"must be a list like the default {_show(default)}, got {_show(value)}")
+            ctx.fail(path, f"must be a list like the default {show(default)}, got {show(value)}")
         if len(default) == len(value):
             return [_like(d, v, (*path, f"[{i}]"), ctx) for i, (d, v) in enumerate(zip(default, value))]
         if default and all(type(d) is type(default[0]) for d in default) and not isinstance(default[0], dict):
             return [_like(default[0], v, (*path, f"[{i}]"), ctx) for i, v in enumerate(value)]
-        return _plain(value)
+        return plain(value)
     if isinstance(default, bool):
         ok, name = isinstance(value, bool), "true or false"
     elif isinstance(default, int):
-        ok, name = _is_int(value), "an int"
+        ok, name = is_int(value), "an int"
     elif isinstance(default, float):
-        ok, name = _is_number(value), "a number"
+        ok, name = is_number(value), "a number"
+        if ok and not math.isfinite(value):
+            ctx.fail(path, f"must be a finite number, got {show(value)}")
         value = float(value) if ok else value
     elif isinstance(default, str):
         ok, name = isinstance(value, str), "a string"
     else:
         ok, name = isinstance(value, type(default)), f"a {type(default).__name__}"
     if not ok:
-        ctx.fail(path, f"must be {name} like the default {_show(default)}, got {_show(value)}")
-    return value
-
-
-def _plain(value: Any) -> Any:
-    """Deep copy with tuples as lists, so a config survives a YAML round trip unchanged."""
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_plain(v) for v in value]
+        ctx.fail(path, f"must be {name} like the default {show(default)}, got {show(value)}")
     return value

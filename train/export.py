@@ -509,18 +509,28 @@ def export_lqr(policy: Any, path: str | os.PathLike, meta: dict[str, Any]) -> di
 
 
 def export_controller(
-    kind: str, obj: Any, path: str | os.PathLike, *, ctrl_dt: float, spec: Any, hp: Any = None, **kwargs: Any
+    kind: str,
+    obj: Any,
+    path: str | os.PathLike,
+    *,
+    ctrl_dt: float,
+    spec: Any,
+    hp: Any = None,
+    checkpoint_step: int | None = None,
+    **kwargs: Any,
 ) -> dict[str, Any]:
     """Export `obj` of controller `kind` ('brax_ppo'/'brax', 'sb3_ppo'/'sb3', 'lqr') for `spec`.
 
     brax: obj = numpy params (train.brax_ppo) or a policy_to_numpy description, with `hp`;
     sb3: obj = the SB3 model (kwargs: vec_normalize); lqr: obj = train.lqr.LQRPolicy.
+    `checkpoint_step`: the env step of the run's checkpoint it comes from, kept in the metadata.
     Writes `path` and `<path>.json` (only once everything checked out); returns the metadata.
     """
     name = _ALIASES.get(str(kind).lower())
     if name is None:
         raise ExportError(f"unknown controller kind {kind!r} (known: {', '.join(KINDS)})")
-    meta = make_meta(spec, ctrl_dt=ctrl_dt, kind=name)
+    source = {} if checkpoint_step is None else {"checkpoint_step": int(checkpoint_step)}
+    meta = make_meta(spec, ctrl_dt=ctrl_dt, kind=name, **source)
     if name == "brax_ppo":
         return export_brax(obj, hp, path, meta)
     if name == "sb3_ppo":
@@ -532,8 +542,10 @@ def export_controller(
 
 
 def _first_line(e: BaseException) -> str:
+    """The first sentence of an exception's message, whole words up to about 160 characters."""
     lines = str(e).strip().splitlines()
-    return lines[0][:160] if lines else type(e).__name__
+    sentence = lines[0].split(". ")[0].rstrip(".") if lines else type(e).__name__
+    return sentence if len(sentence) <= 160 else sentence[:157].rsplit(" ", 1)[0] + " ..."
 
 
 def load_exported(path: str | os.PathLike, *, check_task: bool = True) -> tuple[torch.jit.ScriptModule, dict]:

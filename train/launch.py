@@ -9,12 +9,14 @@
 from __future__ import annotations
 
 import pickle
+import sys
 import time
 
 from twowheel.envs import robot, task
 from twowheel.train import stop
 from twowheel.train.config import Config
-from twowheel.train.runs import RunDir, plot_curves
+from twowheel.train.metrics import plot_curves
+from twowheel.train.runs import RunDir, describe_skipped
 
 
 def checkpoint_meta(cfg: Config) -> dict:
@@ -83,21 +85,34 @@ class Progress:
         )
 
 
-def train(cfg: Config, run: RunDir) -> int:
-    """Train `cfg` into `run` (resuming from its newest complete checkpoint); exit status 0 or 1.
+def restore_point(cfg: Config, run: RunDir) -> dict | None:
+    """{step, payload} of the checkpoint a resumed run continues from (None: a new run).
+
+    RunDirError (one line) if it was trained on another robot model or observation layout."""
+    if run.resume_from is None:
+        return None
+    ck_meta, payload = run.load_checkpoint(run.resume_from, expected=checkpoint_meta(cfg))
+    return {"step": ck_meta["step"], "payload": payload}
+
+
+def train(cfg: Config, run: RunDir, restore: dict | None = None) -> int:
+    """Train `cfg` into `run`, continuing from `restore` (see restore_point); exit status 0 or 1.
 
     1 = the parameters diverged (NaN/Inf): the bad ones are not saved, the last good checkpoint stays.
     """
     t0 = time.time()
     meta = checkpoint_meta(cfg)
-    restore = None
-    if run.resume_from is not None:
-        ck_meta, payload = run.load_checkpoint(run.resume_from, expected=meta)
-        restore = {"step": ck_meta["step"], "payload": payload}
-        print(f"[train] resuming {run.path} from step {ck_meta['step']:,d}", flush=True)
+    if run.skipped:
+        print(
+            f"[train] warning: skipped damaged checkpoints: {describe_skipped(run.skipped)}", file=sys.stderr
+        )
+    if restore is not None:
+        print(f"[train] resuming {run.path} from step {restore['step']:,d}", flush=True)
     from tensorboardX import SummaryWriter
 
     metrics = run.metrics()
+    if metrics.dropped:
+        print(f"[train] warning: {run.metrics_path}: {metrics.dropped}", file=sys.stderr)
     tensorboard = SummaryWriter(str(run.path / "tensorboard"))
     progress = Progress(cfg.timesteps, metrics, tensorboard, t0)
     try:
@@ -118,10 +133,13 @@ def train(cfg: Config, run: RunDir) -> int:
         tensorboard.close()
         plot_curves(run.path)
     if result is None or stop.requested():
-        step = run.latest_checkpoint().step if run.latest_checkpoint() else 0
+        last = run.latest_checkpoint()
+        if last is None:
+            print("[train] stopped before the first checkpoint: nothing to resume", flush=True)
+            return 0
         print(
-            f"[train] stopped at step {step:,d}; continue with: twowheel train {run.config_path} --run-dir "
-            f"{run.path} --resume",
+            f"[train] stopped at step {last.step:,d}; continue with: twowheel train {run.config_path} "
+            f"--run-dir {run.path} --resume",
             flush=True,
         )
         return 0

@@ -1,11 +1,11 @@
 """The run directory (`checkpoints/<run>/`): resolved config, atomic checkpoints, metrics, curve.
 
     run = RunDir.create(path, cfg, resume=args.resume)     # RunDirError: refuses to clobber a run
-    ckpt = run.latest_checkpoint()                          # resume from here (None: from scratch)
-    metrics = run.metrics()                                 # on resume, drops lines past ckpt.step
+    ckpt = run.resume_from                                  # resume from here (None: a new run)
+    metrics = run.metrics()                                 # on resume, cut after ckpt.step
     run.save_checkpoint(step, payload_bytes, {"obs_layout": ..., "action_size": 2, "model_sha256": ...})
     metrics.log(step, {"reward": r, "reward/alive": a})
-    plot_curves(run.path)
+    plot_curves(run.path)                                   # train/metrics.py
 
     meta, payload = RunDir.open(path).load_checkpoint(expected={"obs_layout": ..., "model_sha256": ...})
 
@@ -15,16 +15,18 @@ Layout:
     metrics.jsonl          one JSON object per log step: step (env steps), wall_time, reward, ...
     training_curve.png     reward and each reward/<term> against env steps
     policy.pt, eval/       the exported policy and the eval report, written at the end
+    .lock                  while a process trains the run (train/lock.py)
 
 A checkpoint is written to `ckpt/.tmp-XXXX/`, fsynced, then renamed into place, so a crash leaves
-either a complete checkpoint or a temp dir that is ignored. Nothing here imports torch or jax.
+either a complete checkpoint or a temp dir that is ignored. Complete means its payload matches the
+sha256 in its meta.json; any other step dir is skipped, and `scan()` says why. Nothing here imports
+torch or jax.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import math
 import os
 import re
 import shutil
@@ -36,15 +38,14 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-from twowheel.train import atomic
 from twowheel.train.config import LENGTH_KEYS, Config, ConfigError, load_config, save_config
+from twowheel.train.lock import LOCK
+from twowheel.train.metrics import CURVE, METRICS, MetricsLog, jsonable
 
 CONFIG = "config.yaml"
 CKPT = "ckpt"
 META = "meta.json"
 PAYLOAD = "payload.bin"
-METRICS = "metrics.jsonl"
-CURVE = "training_curve.png"
 _RESERVED = ("step", "saved_at", "payload_size", "payload_sha256")
 
 
@@ -59,6 +60,15 @@ class Checkpoint:
     path: Path
     step: int
     meta: dict
+
+
+@dataclass(frozen=True)
+class Skipped:
+    """A step dir under ckpt/ that is not a complete checkpoint, and why."""
+
+    path: Path
+    step: int
+    why: str
 
 
 def is_run_dir(path: str | Path) -> bool:
@@ -100,6 +110,7 @@ class RunDir:
         self.keep = keep  # complete checkpoints kept, newest first
         self.resumed = False  # set by create(resume=True)
         self.resume_from: Checkpoint | None = None  # the checkpoint a resumed run continues from
+        self.skipped: list[Skipped] = []  # damaged checkpoints newer than resume_from
         self.config_path = self.path / CONFIG
         self.ckpt_dir = self.path / CKPT
         self.metrics_path = self.path / METRICS
@@ -119,7 +130,7 @@ class RunDir:
                     f"{path} already holds a run; "
                     "pass --resume to continue it or --run-dir to start a new one"
                 )
-            if path.exists() and any(path.iterdir()):
+            if path.exists() and any(p.name != LOCK for p in path.iterdir()):
                 raise RunDirError(
                     f"{path} is not empty and holds no run ({CONFIG}); refusing to write into it"
                 )
@@ -136,12 +147,21 @@ class RunDir:
                 f"{path}: --resume needs the run's own config, but {key} is {was} in {path / CONFIG} "
                 f"and {now} now (only the training length may change)"
             )
+        run = cls(path, cfg, keep)
+        complete, skipped = run.scan()
+        if not complete:  # refused before anything is written: the run's history stays as it is
+            found = (
+                f"every checkpoint is damaged: {describe_skipped(skipped)}" if skipped else "none was written"
+            )
+            raise RunDirError(
+                f"{path}: no usable checkpoint to resume from ({found}); nothing was changed; "
+                "to train again from step 0, use a new --run-dir"
+            )
         if old.timesteps != cfg.timesteps:
             save_config(cfg, path / CONFIG)
-        (path / CKPT).mkdir(exist_ok=True)
-        run = cls(path, cfg, keep)
         run._remove_temps()
-        run.resumed, run.resume_from = True, run.latest_checkpoint()
+        run.resumed, run.resume_from = True, complete[-1]
+        run.skipped = [s for s in skipped if s.step > complete[-1].step]
         return run
 
     @classmethod
@@ -173,7 +193,7 @@ class RunDir:
         tmp = Path(tempfile.mkdtemp(prefix=".tmp-", dir=self.ckpt_dir))
         try:
             _write_synced(tmp / PAYLOAD, payload)  # payload first: meta.json marks it complete
-            _write_synced(tmp / META, json.dumps(meta, indent=1, default=_jsonable).encode())
+            _write_synced(tmp / META, json.dumps(meta, indent=1, default=jsonable).encode())
             _fsync_dir(tmp)
             final = self.ckpt_dir / f"{int(step):012d}"
             if final.exists():  # the same step again (e.g. after a resume): swap, then drop the old one
@@ -190,12 +210,19 @@ class RunDir:
         self._prune()
         return Checkpoint(final, int(step), meta)
 
+    def scan(self) -> tuple[list[Checkpoint], list[Skipped]]:
+        """(complete checkpoints, the step dirs skipped and why), each oldest first."""
+        complete, skipped = [], []
+        dirs = sorted(self.ckpt_dir.iterdir()) if self.ckpt_dir.is_dir() else []
+        for d in dirs:
+            if d.is_dir() and d.name.isdigit():
+                found = _complete(d)
+                (complete if isinstance(found, Checkpoint) else skipped).append(found)
+        return sorted(complete, key=lambda c: c.step), skipped
+
     def checkpoints(self) -> list[Checkpoint]:
-        """Complete checkpoints, oldest first (partial and truncated ones are skipped)."""
-        if not self.ckpt_dir.is_dir():
-            return []
-        found = (_complete(d) for d in self.ckpt_dir.iterdir() if d.is_dir() and d.name.isdigit())
-        return sorted((c for c in found if c is not None), key=lambda c: c.step)
+        """Complete checkpoints, oldest first (partial, truncated and damaged ones are skipped)."""
+        return self.scan()[0]
 
     def latest_checkpoint(self) -> Checkpoint | None:
         """The newest complete checkpoint, or None."""
@@ -229,11 +256,9 @@ class RunDir:
 
     # --- metrics ---
 
-    def metrics(self, resume_step: int | None = None) -> MetricsLog:
-        """The metrics log; a resumed run drops lines past the checkpoint it continues from."""
-        if resume_step is None and self.resumed:
-            resume_step = self.resume_from.step if self.resume_from else 0
-        return MetricsLog(self.metrics_path, resume_step)
+    def metrics(self) -> MetricsLog:
+        """The metrics log; a resumed run cuts the lines past the checkpoint it continues from."""
+        return MetricsLog(self.metrics_path, self.resume_from.step if self.resume_from else None)
 
 
 def load_checkpoint(
@@ -266,17 +291,25 @@ def load_checkpoint(
     return meta, payload
 
 
-def _complete(d: Path) -> Checkpoint | None:
-    """The checkpoint in `d` if its meta.json parses and the payload has the size meta says."""
+def _complete(d: Path) -> Checkpoint | Skipped:
+    """The checkpoint in `d` if its meta.json parses and the payload matches its size and sha256."""
     meta = _read_meta(d)
     if meta is None or not isinstance(meta.get("step"), int):
-        return None
+        return Skipped(d, int(d.name), f"{META} is missing or unreadable")
     try:
-        if (d / PAYLOAD).stat().st_size != meta.get("payload_size"):
-            return None
+        payload = (d / PAYLOAD).read_bytes()
     except OSError:
-        return None
+        return Skipped(d, int(d.name), f"{PAYLOAD} is missing or unreadable")
+    if len(payload) != meta.get("payload_size"):
+        return Skipped(d, meta["step"], f"{PAYLOAD} is truncated")
+    if hashlib.sha256(payload).hexdigest() != meta.get("payload_sha256"):
+        return Skipped(d, meta["step"], f"{PAYLOAD} does not match the sha256 in {META}")
     return Checkpoint(d, meta["step"], meta)
+
+
+def describe_skipped(skipped: list[Skipped]) -> str:
+    """The skipped step dirs in one line: `000000000512 (payload.bin is truncated), ...`."""
+    return ", ".join(f"{s.path.name} ({s.why})" for s in skipped)
 
 
 def _read_meta(d: Path) -> dict | None:
@@ -338,109 +371,10 @@ def _get(d: dict, dotted: str) -> Any:
 
 
 def _show(value: Any) -> str:
-    text = json.dumps(value, default=_jsonable)
+    text = json.dumps(value, default=jsonable)
     return text if len(text) <= 80 else text[:77] + "..."
 
 
 def _normal(value: Any) -> Any:
     """JSON's view of a value (tuples as lists), so a dict from meta.json compares with a live one."""
-    return json.loads(json.dumps(value, default=_jsonable))
-
-
-def _jsonable(value: Any) -> Any:
-    """numpy / jax scalars and arrays as plain Python numbers and lists."""
-    if hasattr(value, "tolist"):
-        return value.tolist()
-    if hasattr(value, "item"):
-        return value.item()
-    raise TypeError(f"{type(value).__name__} is not JSON serializable")
-
-
-# --- metrics -------------------------------------------------------------------------------------
-
-
-def read_metrics(path: str | Path) -> list[dict]:
-    """The records of a metrics.jsonl (a run dir or the file); unparseable lines are skipped."""
-    path = Path(path)
-    if path.is_dir():
-        path = path / METRICS
-    if not path.exists():
-        return []
-    records = []
-    for line in path.read_text().splitlines():
-        try:
-            rec = json.loads(line)
-        except ValueError:
-            continue
-        if isinstance(rec, dict) and isinstance(rec.get("step"), int | float):
-            records.append(rec)
-    return records
-
-
-class MetricsLog:
-    """Appends one JSON object per line to metrics.jsonl, flushed and fsynced line by line."""
-
-    def __init__(self, path: str | Path, resume_step: int | None = None):
-        """Open for appending; with `resume_step`, first drop lines past it (and any torn last line)."""
-        self.path = Path(path)
-        kept = read_metrics(self.path)
-        if resume_step is not None:
-            kept = [r for r in kept if r["step"] <= resume_step]
-        if self.path.exists() and (resume_step is not None or not self.path.read_bytes().endswith(b"\n")):
-            atomic.write(self.path, "".join(json.dumps(r) + "\n" for r in kept))
-        last_wall = kept[-1].get("wall_time") if kept else None
-        self._wall_offset = float(last_wall) if isinstance(last_wall, int | float) else 0.0
-        self._t0 = time.monotonic()
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = open(self.path, "a")  # noqa: SIM115 - closed by close()
-
-    def log(self, step: int, values: Mapping[str, Any] = (), **more: Any) -> dict:
-        """Append {step, wall_time, **values}; wall_time continues across resumes. Returns the record."""
-        record = {"step": int(step), "wall_time": round(self._wall_offset + time.monotonic() - self._t0, 3)}
-        for key, value in {**dict(values), **more}.items():
-            record[key] = _jsonable(value) if hasattr(value, "item") or hasattr(value, "tolist") else value
-        self._file.write(json.dumps(record) + "\n")
-        self._file.flush()
-        os.fsync(self._file.fileno())
-        return record
-
-    def close(self) -> None:
-        self._file.close()
-
-    def __enter__(self) -> MetricsLog:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-
-def plot_curves(run_dir: str | Path) -> Path | None:
-    """Write training_curve.png: reward and each reward/<term> against env steps, in a grid.
-
-    Returns the PNG's path, or None when metrics.jsonl has no reward yet."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    run_dir = Path(run_dir)
-    records = read_metrics(run_dir)
-    seen = {k for r in records for k in r}
-    keys = [k for k in ["reward", *sorted(k for k in seen if k.startswith("reward/"))] if k in seen]
-    if not keys:
-        return None
-    cols = math.ceil(math.sqrt(len(keys)))
-    rows = math.ceil(len(keys) / cols)
-    fig = Figure(figsize=(4.0 * cols, 2.8 * rows), layout="constrained")
-    FigureCanvasAgg(fig)
-    for i, key in enumerate(keys):
-        ax = fig.add_subplot(rows, cols, i + 1)
-        points = [(r["step"], r[key]) for r in records if isinstance(r.get(key), int | float)]
-        if points:
-            ax.plot(*zip(*points), lw=1.5 if key == "reward" else 1.0)
-        ax.set_title(key, fontsize=10)
-        ax.set_xlabel("env steps", fontsize=8)
-        ax.tick_params(labelsize=7)
-        ax.grid(alpha=0.3)
-    out = run_dir / CURVE
-    with atomic.replacing(out) as tmp:
-        fig.savefig(tmp, dpi=100, format="png")
-    return out
+    return json.loads(json.dumps(value, default=jsonable))

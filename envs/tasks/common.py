@@ -31,7 +31,7 @@ def base_config() -> dict:
         # Anti-windup: the commanded position [m] and heading [rad] stay this close to the robot's
         # (task.references). Without it a drive policy lagging a speed step stores the lag and pays it
         # back by overshooting (docs/experiments.md, "reference leash"). A heading leash of pi or
-        # more leaves the heading unleashed; [inf, pi] turns the leash off.
+        # more leaves the heading unleashed; [1e9, pi] turns the leash off (config values are finite).
         "reference_leash": [0.25, math.pi],
         # Widths of the exp(-(error / width)^2) tracking rewards: speed [m/s], yaw rate [rad/s].
         "tracking_width": [0.25, 0.25],
@@ -78,6 +78,11 @@ def base_config() -> dict:
     }
 
 
+MAX_CTRL_DT = 0.1  # s: the longest control period of a config
+MAX_EPISODE_S = 3600.0  # s
+MAX_PUSH_SPEED = 5.0  # m/s, the largest push kick
+
+
 def config_problem(cfg: dict, timestep: float, leg_limits: tuple[float, float]) -> tuple[str, str] | None:
     """The first value of an env config the envs cannot run, as (dotted key, what is wrong), or None.
 
@@ -85,8 +90,10 @@ def config_problem(cfg: dict, timestep: float, leg_limits: tuple[float, float]) 
     physics step and leg joint limits as the robot's own bounds.
     """
     dt = cfg["ctrl_dt"]
-    if dt < timestep - 1e-12:
+    if not dt >= timestep - 1e-12:
         return "ctrl_dt", f"{dt} s is shorter than the physics step {timestep} s (MJCF timestep)"
+    if not dt <= MAX_CTRL_DT:
+        return "ctrl_dt", f"{dt} s is longer than {MAX_CTRL_DT} s (balancing needs 10 Hz control or faster)"
     if abs(dt / timestep - round(dt / timestep)) > 1e-6:
         return "ctrl_dt", f"{dt} s is not a whole number of physics steps of {timestep} s"
     positive = ("episode_s", "fall_deg", "solver_iterations", "solver_ls_iterations", "position_width")
@@ -101,6 +108,10 @@ def config_problem(cfg: dict, timestep: float, leg_limits: tuple[float, float]) 
     for key in nonneg:
         if not cfg[key] >= 0:
             return key, f"must be >= 0, got {cfg[key]}"
+    if not cfg["episode_s"] <= MAX_EPISODE_S:
+        return "episode_s", f"must be at most {MAX_EPISODE_S:g} s (an hour), got {cfg['episode_s']}"
+    if not cfg["push_speed"] <= MAX_PUSH_SPEED:
+        return "push_speed", f"must be at most {MAX_PUSH_SPEED:g} m/s, got {cfg['push_speed']}"
     if len(cfg["reference_leash"]) != 2 or not min(cfg["reference_leash"]) > 0:
         return "reference_leash", f"must be [position m, heading rad], both > 0, got {cfg['reference_leash']}"
     if not min(cfg["tracking_width"]) > 0:
