@@ -7,7 +7,9 @@ envs take, so eval and export have no special cases.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import pickle
+import sys
 from collections.abc import Callable
 from pathlib import Path
 
@@ -27,6 +29,7 @@ class Controller:
     act: Callable[[np.ndarray], np.ndarray]
     source: object  # what export needs: LQRPolicy, numpy params, SB3 model, or None
     run: object = None  # the RunDir, for run directories
+    step: int | None = None  # the env step of the checkpoint a run's policy was loaded from
 
 
 def load(arg: str) -> Controller:
@@ -46,14 +49,23 @@ def load(arg: str) -> Controller:
 
 def _load_run(path: Path) -> Controller:
     from twowheel.train.launch import checkpoint_meta
-    from twowheel.train.runs import RunDir, RunDirError
+    from twowheel.train.runs import RunDir, RunDirError, describe_skipped
 
     try:
         run = RunDir.open(path)
         cfg = run.config
-        if run.latest_checkpoint() is None:
-            raise ControllerError(f"{path}: run directory holds no complete checkpoint yet")
-        _, payload = run.load_checkpoint(expected=checkpoint_meta(cfg))
+        complete, skipped = run.scan()
+        if not complete:
+            why = f" (skipped {describe_skipped(skipped)})" if skipped else " yet"
+            raise ControllerError(f"{path}: run directory holds no complete checkpoint{why}")
+        ckpt = complete[-1]
+        if newer := [s for s in skipped if s.step > ckpt.step]:
+            print(
+                f"warning: {path}: skipped damaged checkpoints {describe_skipped(newer)}; "
+                f"using the one at step {ckpt.step:,d}",
+                file=sys.stderr,
+            )
+        _, payload = run.load_checkpoint(ckpt, expected=checkpoint_meta(cfg))
     except RunDirError as e:
         raise ControllerError(str(e)) from None
     if cfg.algo == "brax_ppo":
@@ -64,12 +76,18 @@ def _load_run(path: Path) -> Controller:
         params = pickle.loads(payload)
         fn = brax_ppo.make_inference_fn(task.OBS_SIZE, len(task.ACTIONS), cfg.train, params)
         return Controller(
-            path.name, "brax_ppo", lambda obs: np.asarray(fn(jnp.asarray(obs, jnp.float32))), params, run
+            path.name,
+            "brax_ppo",
+            lambda obs: np.asarray(fn(jnp.asarray(obs, jnp.float32))),
+            params,
+            run,
+            step=ckpt.step,
         )
     from twowheel.train import sb3_ppo
 
     model = sb3_ppo.load_policy(payload)
-    return Controller(path.name, "sb3_ppo", lambda obs: sb3_ppo.deterministic_action(model, obs), model, run)
+    act = functools.partial(sb3_ppo.deterministic_action, model)
+    return Controller(path.name, "sb3_ppo", act, model, run, step=ckpt.step)
 
 
 def _load_exported(path: Path) -> Controller:
@@ -79,8 +97,8 @@ def _load_exported(path: Path) -> Controller:
 
     try:
         module, meta = load_exported(path)
-    except ExportError as e:
-        raise ControllerError(f"{path}: {e}") from None
+    except ExportError as e:  # its message names the file already
+        raise ControllerError(str(e)) from None
 
     def act(obs: np.ndarray) -> np.ndarray:
         with torch.no_grad():
@@ -103,7 +121,13 @@ def export(ctrl: Controller, out: Path) -> dict:
         cfg = ctrl.run.config
         spec = task.TaskSpec.build(cfg.env, model)
         return export_controller(
-            ctrl.kind, ctrl.source, out, ctrl_dt=cfg.env["ctrl_dt"], spec=spec, hp=cfg.train
+            ctrl.kind,
+            ctrl.source,
+            out,
+            ctrl_dt=cfg.env["ctrl_dt"],
+            spec=spec,
+            hp=cfg.train,
+            checkpoint_step=ctrl.step,
         )
     from twowheel import envs
 
