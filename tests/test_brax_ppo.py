@@ -17,7 +17,7 @@ import pytest
 from brax.envs.base import Env, State
 from mujoco import mjx
 
-from twowheel.train import brax_ppo
+from twowheel.train import brax_hooks, brax_ppo
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -168,7 +168,7 @@ def test_progress_from_training_rollouts_without_evals() -> None:
 
 def test_recent_episodes_window_spans_reports():
     """A report between time-out bursts still sees the burst, not only the episodes that fell."""
-    window = brax_ppo._RecentEpisodes(size=4)
+    window = brax_hooks.RecentEpisodes(size=4)
     assert window.take() == {}
     sums = {"sum_reward": np.array([[10.0, 10.0, 10.0, 10.0]]), "length": np.full((1, 4), 500.0)}
     window.update_episode_metrics(sums, np.ones((1, 4)), {})  # all four envs time out together
@@ -176,6 +176,19 @@ def test_recent_episodes_window_spans_reports():
     fell = {"sum_reward": np.array([[2.0, 0.0, 0.0, 0.0]]), "length": np.array([[100.0, 0, 0, 0]])}
     window.update_episode_metrics(fell, np.array([[1.0, 0.0, 0.0, 0.0]]), {})  # one falls
     assert window.take() == {"eval/episodes": 1.0, "eval/episode_reward": 8.0, "eval/episode_length": 400.0}
+
+
+def test_recent_episodes_heartbeat_counts_env_steps():
+    """Between reports the window calls its heartbeat with the env steps counted (one per done flag)."""
+    beats: list[int] = []
+    window = brax_hooks.RecentEpisodes(size=4, heartbeat=beats.append, beat_s=0.0)
+    none_done = {"sum_reward": np.zeros((5, 4)), "length": np.zeros((5, 4))}
+    window.update_episode_metrics(none_done, np.zeros((5, 4)), {})
+    window.update_episode_metrics(none_done, np.zeros((5, 4)), {})
+    assert beats == [20, 40] and window.mean_reward() is None
+    slow = brax_hooks.RecentEpisodes(size=4, heartbeat=beats.append, beat_s=3600.0)
+    slow.update_episode_metrics(none_done, np.zeros((5, 4)), {})
+    assert beats == [20, 40]  # not due yet
 
 
 @pytest.mark.slow
@@ -263,16 +276,20 @@ def test_device_put_replicated_shim_matches_jax() -> None:
             return orig(name)
         jax.__getattr__ = removed  # delattr won't do: jax 0.9 serves these from __getattr__
         assert not hasattr(jax, "device_put_replicated")
-        assert jax_compat.install() == ["device_put_replicated", "device_put_sharded"]
-        assert jax_compat.install() == []
-        got = jax.device_put_replicated(tree, devs)
+        with jax_compat.patched() as names:
+            assert names == ["device_put_replicated", "device_put_sharded"]
+            with jax_compat.patched() as again:
+                assert again == []  # present now: nothing to set
+            got = jax.device_put_replicated(tree, devs)
+            sh = jax.device_put_sharded([tree] * len(devs), devs)
+        assert not hasattr(jax, "device_put_replicated")  # put back as it was: absent
+        assert not hasattr(jax, "device_put_sharded")
         for k in tree:
             g, w, p = got[k], want[k], pmapped[k]
             assert g.shape == w.shape == (len(devs),) + jnp.shape(tree[k]), k
             assert g.dtype == w.dtype and not g.weak_type, k
             assert (g == w).all(), k
             assert g.sharding == p.sharding, (g.sharding, p.sharding)  # laid out as pmap returns
-        sh = jax.device_put_sharded([tree] * len(devs), devs)
         assert sh["a"].sharding == pmapped["a"].sharding and (sh["a"] == want["a"]).all()
         print("ok", len(devs), bool(native))
     """,
@@ -292,7 +309,7 @@ def test_train_on_two_host_devices() -> None:
         """
         import jax
         from tests.test_brax_ppo import HP, EPISODE, Pendulum
-        from twowheel.train import brax_ppo
+        from twowheel.train import brax_hooks, brax_ppo
         import dataclasses
         assert jax.local_device_count() == 2
         hp = dataclasses.replace(HP, num_timesteps=64, num_evals=1)

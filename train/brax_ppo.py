@@ -13,7 +13,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import threading
 import time
 from collections.abc import Callable
 from typing import Any
@@ -21,14 +20,12 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 import numpy as np
-from brax.training import acting
-from brax.training import logger as brax_logger
 from brax.training import types as brax_types
 from brax.training.acme import running_statistics
 from brax.training.agents.ppo import networks as ppo_networks
 from brax.training.agents.ppo import train as ppo
 
-from twowheel.train import jax_compat
+from twowheel.train.brax_hooks import CompileClock, RecentEpisodes, brax_hooks
 
 Params = dict[str, Any]  # numpy pytree: {'normalizer': {...}, 'policy': {...}, 'value': {...}}
 ProgressCb = Callable[[dict[str, Any]], None]
@@ -74,122 +71,6 @@ class TrainResult:
     train_s: float  # seconds inside training epochs, compiles excluded
     wall_s: float
     make_policy: Callable[..., Any]  # brax's own make_policy(brax_params, deterministic=...)
-
-
-class _CompileClock:
-    """Seconds JAX spent tracing, lowering and compiling, from jax.monitoring durations."""
-
-    _EVENTS = ("jaxpr_trace_duration", "jaxpr_to_mlir_module_duration", "backend_compile_duration")
-    _spans: list[tuple[float, float]] = []
-    _active = 0
-    _lock = threading.Lock()
-    _registered = False
-
-    @classmethod
-    def _listen(cls, event: str, duration: float, **_: Any) -> None:
-        # jax reports a duration as its span ends, so the span is (now - duration, now)
-        if cls._active and event.rsplit("/", 1)[-1] in cls._EVENTS:
-            end = time.time()
-            with cls._lock:
-                cls._spans.append((end - duration, end))
-
-    @classmethod
-    def start(cls) -> None:
-        """Begin collecting spans (listeners cannot be removed cheaply, so register once)."""
-        if not cls._registered:
-            jax.monitoring.register_event_duration_secs_listener(cls._listen)
-            cls._registered = True
-        with cls._lock:
-            if not cls._active:
-                cls._spans = []
-            cls._active += 1
-
-    @classmethod
-    def stop(cls) -> None:
-        """Stop collecting."""
-        with cls._lock:
-            cls._active = max(cls._active - 1, 0)
-
-    @classmethod
-    def seconds(cls, t0: float, t1: float) -> float:
-        """Length of the union of spans inside [t0, t1]: nested traces (jit in jit) count once."""
-        with cls._lock:
-            spans = sorted((max(a, t0), min(b, t1)) for a, b in cls._spans if b > t0 and a < t1)
-        total, end = 0.0, -math.inf
-        for a, b in spans:
-            if b > end:
-                total += b - max(a, end)
-                end = b
-        return total
-
-
-class _Evaluator(acting.Evaluator):
-    """brax's Evaluator with its first eval state committed to a device, as all later ones are."""
-
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)
-        # The first state comes uncommitted out of jit(reset); later ones come committed (they
-        # follow the committed params) and jit compiles once per commitment: this saves a compile.
-        self._eval_state_to_donate = jax.device_put(self._eval_state_to_donate, jax.local_devices()[0])
-
-
-class _NoEvaluator:
-    """Stands in for brax's Evaluator when evals are off: its constructor compiles a batched reset."""
-
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
-        pass
-
-
-class _RecentEpisodes:
-    """The training rollouts' last finished episodes, in place of brax's EpisodeMetricsLogger.
-
-    With evals off brax hands every training step's episode sums and done flags ([T, B] arrays)
-    to `update_episode_metrics` from a host callback. brax's own logger keeps a 100-episode window
-    and calls progress_fn itself every training step; this keeps a window of `size` episodes (one
-    per env) for our progress reports. A window, not "since the last report": envs start together,
-    so time-outs come in bursts, and a report between bursts would see only the episodes that fell.
-    The same callback counts env steps and calls `heartbeat(steps)` every `beat_s` seconds, so a
-    person sees progress between reports (a CPU epoch can take minutes).
-    """
-
-    def __init__(self, size: int, heartbeat: Callable[[int], None] | None = None, beat_s: float = 20.0):
-        self._lock = threading.Lock()
-        self._size = size
-        self._window: dict[str, np.ndarray] = {}
-        self._new = 0
-        self._steps = 0
-        self._heartbeat, self._beat_s, self._last_beat = heartbeat, beat_s, time.time()
-
-    def update_episode_metrics(self, episode_metrics: dict, dones: Any, train_metrics: dict) -> None:
-        done = np.asarray(dones) > 0
-        n = int(done.sum())
-        with self._lock:
-            self._steps += done.size  # one done flag per env step
-            if n:
-                self._new += n
-                for k, v in episode_metrics.items():
-                    old = self._window.get(k, np.zeros(0))
-                    self._window[k] = np.concatenate([old, np.asarray(v, np.float64)[done]])[-self._size :]
-        if self._heartbeat is not None and time.time() - self._last_beat >= self._beat_s:
-            self._last_beat = time.time()
-            self._heartbeat(self._steps)
-
-    def mean_reward(self) -> float | None:
-        """Mean return over the window (None before any episode finished)."""
-        with self._lock:
-            sums = self._window.get("sum_reward")
-        return None if sums is None or not len(sums) else float(sums.mean())
-
-    def take(self) -> dict[str, float]:
-        """Means over the window under the evaluator's keys (`eval/episode_reward`, ...); {} before any."""
-        with self._lock:
-            window, new, self._new = dict(self._window), self._new, 0
-        if not window:
-            return {}
-        out = {"eval/episodes": float(new)}  # finished since the last report
-        for k, v in window.items():
-            out["eval/episode_reward" if k == "sum_reward" else f"eval/episode_{k}"] = float(v.mean())
-        return out
 
 
 def _check(hp: Any, devices: int) -> None:
@@ -278,9 +159,6 @@ def train(
     training rollouts finished (stochastic policy, as SB3 reports), with no report at step 0.
     `restore={'step': int, 'params': params}` resumes: see the module docstring for what carries.
     """
-    # force: jax 0.9's own device_put_replicated lays arrays out on a mesh axis pmap doesn't use,
-    # so brax's training epoch compiled twice (measured); the shim places them as pmap does.
-    jax_compat.install(force=True)
     devices = jax.local_device_count() * jax.process_count()
     _check(hp, devices)
     step0 = int(restore["step"]) if restore else 0
@@ -305,7 +183,7 @@ def train(
 
     def heartbeat(steps: int) -> None:
         now = time.time()
-        train_s = max(now - t0 - _CompileClock.seconds(t0, now), 1e-9)
+        train_s = max(now - t0 - CompileClock.seconds(t0, now), 1e-9)
         if progress_cb is not None:
             progress_cb(
                 {
@@ -314,12 +192,12 @@ def train(
                     "total_steps": planned,
                     "steps_per_s": steps / train_s,
                     "eta_s": max(planned - step0 - steps, 0) * train_s / steps,
-                    "compile_s": _CompileClock.seconds(t0, now),
+                    "compile_s": CompileClock.seconds(t0, now),
                     "eval/episode_reward": episodes.mean_reward() if episodes else None,
                 }
             )
 
-    episodes = None if run_evals else _RecentEpisodes(int(hp.num_envs), heartbeat)
+    episodes = None if run_evals else RecentEpisodes(int(hp.num_envs), heartbeat)
 
     def report(step: int, metrics: dict[str, Any]) -> None:
         now = time.time()
@@ -331,10 +209,10 @@ def train(
             dt = m["training/walltime"] - clock["walltime"]
             clock["walltime"] = m["training/walltime"]
             end = clock["epoch_end"]
-            jit = _CompileClock.seconds(end - dt, end)
+            jit = CompileClock.seconds(end - dt, end)
             clock["train_s"] += max(dt - jit, 0.0)
             clock["train_jit_s"] += jit
-        train_s, compile_s = clock["train_s"], _CompileClock.seconds(t0, now)
+        train_s, compile_s = clock["train_s"], CompileClock.seconds(t0, now)
         left = max(planned - step0 - step, 0)
         out = {
             "step": step0 + step,
@@ -357,53 +235,49 @@ def train(
         if step > 0 and checkpoint_cb is not None:  # step 0: the initial (or restored) params
             checkpoint_cb(step0 + step, params_to_numpy(params))
 
-    _CompileClock.start()
-    # ppo.train reads both from their modules at call time; put back in `finally`
-    brax_evaluator, acting.Evaluator = acting.Evaluator, _Evaluator if run_evals else _NoEvaluator
-    brax_episode_logger = brax_logger.EpisodeMetricsLogger
-    if episodes is not None:
-        brax_logger.EpisodeMetricsLogger = lambda **_: episodes
+    CompileClock.start()
     try:
         if num_timesteps == 0:
             params = params_to_brax(restore["params"])  # nothing left to train
         else:
-            box["make_policy"], params, _ = ppo.train(
-                environment=env,
-                num_timesteps=num_timesteps,
-                num_evals=num_evals,
-                episode_length=episode_length,
-                action_repeat=hp.action_repeat,
-                num_envs=hp.num_envs,
-                batch_size=hp.batch_size,
-                num_minibatches=hp.num_minibatches,
-                unroll_length=hp.unroll_length,
-                num_updates_per_batch=hp.num_updates_per_batch,
-                learning_rate=hp.learning_rate,
-                entropy_cost=hp.entropy_cost,
-                discounting=hp.discounting,
-                gae_lambda=hp.gae_lambda,
-                clipping_epsilon=hp.clipping_epsilon,
-                reward_scaling=hp.reward_scaling,
-                normalize_observations=hp.normalize_observations,
-                max_grad_norm=hp.max_grad_norm,
-                network_factory=_network_factory(hp),
-                num_eval_envs=getattr(hp, "num_eval_envs", 128),
-                deterministic_eval=getattr(hp, "deterministic_eval", True),
-                run_evals=run_evals,
-                log_training_metrics=not run_evals,
-                seed=seed,
-                progress_fn=report,
-                policy_params_fn=on_params,
-                restore_params=params_to_brax(restore["params"]) if restore else None,
-                wrap_env_fn=wrap_env_fn,
-            )
+            with brax_hooks(run_evals, episodes):
+                box["make_policy"], params, _ = ppo.train(
+                    environment=env,
+                    num_timesteps=num_timesteps,
+                    num_evals=num_evals,
+                    episode_length=episode_length,
+                    action_repeat=hp.action_repeat,
+                    num_envs=hp.num_envs,
+                    batch_size=hp.batch_size,
+                    num_minibatches=hp.num_minibatches,
+                    unroll_length=hp.unroll_length,
+                    num_updates_per_batch=hp.num_updates_per_batch,
+                    learning_rate=hp.learning_rate,
+                    entropy_cost=hp.entropy_cost,
+                    discounting=hp.discounting,
+                    gae_lambda=hp.gae_lambda,
+                    clipping_epsilon=hp.clipping_epsilon,
+                    reward_scaling=hp.reward_scaling,
+                    normalize_observations=hp.normalize_observations,
+                    max_grad_norm=hp.max_grad_norm,
+                    network_factory=_network_factory(hp),
+                    num_eval_envs=getattr(hp, "num_eval_envs", 128),
+                    deterministic_eval=getattr(hp, "deterministic_eval", True),
+                    run_evals=run_evals,
+                    log_training_metrics=not run_evals,
+                    seed=seed,
+                    progress_fn=report,
+                    policy_params_fn=on_params,
+                    restore_params=params_to_brax(restore["params"]) if restore else None,
+                    wrap_env_fn=wrap_env_fn,
+                )
         wall = time.time() - t0
         last = clock["last"]
         return TrainResult(
             params=params_to_numpy(params),
             step=box["step"],
             metrics=last,
-            compile_s=_CompileClock.seconds(t0, time.time()),
+            compile_s=CompileClock.seconds(t0, time.time()),
             train_jit_s=clock["train_jit_s"],
             train_s=last.get("train_s", 0.0),
             wall_s=wall,
@@ -411,9 +285,7 @@ def train(
             or ppo_networks.make_inference_fn(_networks(env.observation_size, env.action_size, hp)),
         )
     finally:
-        acting.Evaluator = brax_evaluator
-        brax_logger.EpisodeMetricsLogger = brax_episode_logger
-        _CompileClock.stop()
+        CompileClock.stop()
 
 
 def make_inference_fn(

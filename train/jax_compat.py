@@ -3,12 +3,15 @@
 brax 0.14.2 calls `jax.device_put_replicated` (ppo/sac/apg train, training/pmap.py); jax 0.10
 removed it and `jax.device_put_sharded`. Nothing else that brax's PPO, acting or evaluator code
 calls is gone in jax 0.11 (it uses `jax.tree.map`/`jax.tree_util`, `jax.pmap`, `addressable_shards`).
+`patched()` puts them on the `jax` module only for the duration of a call into brax and restores
+what was there before, so the rest of the process sees jax as released.
 """
 
 from __future__ import annotations
 
+import contextlib
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 import jax
@@ -62,11 +65,25 @@ def _has(name: str) -> bool:
         return hasattr(jax, name)
 
 
-def install(force: bool = False) -> list[str]:
-    """Install each shim whose jax API is missing (or all with `force`); return the names set."""
-    done = []
+@contextlib.contextmanager
+def patched(force: bool = False) -> Iterator[list[str]]:
+    """Within the block, each shim whose jax API is missing (or all, with `force`) is set on `jax`.
+
+    Yields the names set; on exit each is put back as it was (removed where jax had none).
+    """
+    saved: dict[str, Any] = {}
     for name, fn in zip(_NAMES, (device_put_replicated, device_put_sharded)):
         if force or not _has(name):
+            saved[name] = jax.__dict__.get(name, _ABSENT)
             setattr(jax, name, fn)
-            done.append(name)
-    return done
+    try:
+        yield list(saved)
+    finally:
+        for name, old in saved.items():
+            if old is _ABSENT:
+                delattr(jax, name)
+            else:
+                setattr(jax, name, old)
+
+
+_ABSENT = object()
