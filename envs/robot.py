@@ -146,6 +146,17 @@ def params_at(model: mujoco.MjModel, leg: float) -> Params:
     )
 
 
+def leg_sag(model: mujoco.MjModel) -> float:
+    """How far each leg servo sits short of its target standing still [m]: its static load over kp.
+
+    The legs are position servos (force = kp (target - q) - kv q'); each carries half the weight of
+    the base above it, so at rest q = target - (m_base g / 2) / kp.
+    """
+    act = model.actuator(LEG_ACTUATORS[0]).id
+    load = model.body_mass[model.body("base").id] * -model.opt.gravity[2] / 2
+    return float(load / model.actuator_gainprm[act, 0])
+
+
 def physics_sha256(path: str | Path = MJCF_PATH) -> str:
     """sha256 of the MJCF's physics: the XML without comments, `<visual>` and class="visual" geoms.
 

@@ -1,7 +1,8 @@
-"""A CONTROLLER on the command line (run directory, exported policy.pt, or `lqr`) -> one act function.
+"""A CONTROLLER on the command line (run directory, exported policy.pt, `lqr`, `lqr-raw`) -> act, reset.
 
 Every controller becomes `act(obs [B, OBS_SIZE]) -> action [B, 4]` in [-1, 1], the interface the
-envs take, so eval and export have no special cases.
+envs take, so eval and export have no special cases, and `reset(B)`, which the rollouts call at
+each episode start: the full LQR's estimator keeps its state in the controller; the others ignore it.
 """
 
 from __future__ import annotations
@@ -22,29 +23,42 @@ class ControllerError(Exception):
     """A controller argument that names nothing loadable (one line)."""
 
 
+def _stateless(batch_size: int) -> None:
+    """The reset of a controller without memory between steps."""
+
+
 @dataclasses.dataclass
 class Controller:
     name: str
     kind: str  # lqr | brax_ppo | sb3_ppo | exported
     act: Callable[[np.ndarray], np.ndarray]
-    source: object  # what export needs: LQRPolicy, numpy params, SB3 model, or None
+    source: object  # what export needs: FilteredLQR or LQRPolicy, numpy params, SB3 model, or None
     run: object = None  # the RunDir, for run directories
     step: int | None = None  # the env step of the checkpoint a run's policy was loaded from
+    reset: Callable[[int], None] = _stateless  # called with the batch size at each episode start
+
+
+CLASSICAL = ("lqr", "lqr-raw")  # estimator + LQR + held legs; the same LQR on the raw measurements
 
 
 def load(arg: str) -> Controller:
-    """Load `arg`: the word lqr, a run directory, or an exported .pt file."""
+    """Load `arg`: a classical controller's word (CLASSICAL), a run directory, or an exported .pt file."""
     if arg == "lqr":
+        from twowheel.train.estimator import FilteredLQR, StatefulController
+
+        full = StatefulController(FilteredLQR.build(robot.load_model(), robot.CONTROL_DT))
+        return Controller("lqr", "lqr", full.act, full.policy, reset=full.reset)
+    if arg == "lqr-raw":
         from twowheel.train.lqr import LQRPolicy
 
         pol = LQRPolicy.build(robot.load_model(), robot.CONTROL_DT)
-        return Controller("lqr", "lqr", lambda obs: pol.act(np, np.asarray(obs, np.float64)), pol)
+        return Controller("lqr-raw", "lqr", lambda obs: pol.act(np, np.asarray(obs, np.float64)), pol)
     path = Path(arg)
     if path.is_dir():
         return _load_run(path)
     if path.is_file():
         return _load_exported(path)
-    raise ControllerError(f"{arg}: not 'lqr', a run directory or an exported policy file")
+    raise ControllerError(f"{arg}: not 'lqr', 'lqr-raw', a run directory or an exported policy file")
 
 
 def _load_run(path: Path) -> Controller:
@@ -106,7 +120,11 @@ def _load_exported(path: Path) -> Controller:
         return commands_to_actions(meta, commands)
 
     return Controller(
-        path.stem if path.stem != "policy" else path.parent.name + "/policy.pt", "exported", act, None
+        path.stem if path.stem != "policy" else path.parent.name + "/policy.pt",
+        "exported",
+        act,
+        None,
+        reset=(lambda batch_size: module.reset()) if hasattr(module, "reset") else _stateless,
     )
 
 

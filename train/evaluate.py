@@ -21,6 +21,7 @@ from twowheel import envs
 from twowheel.envs import randomize, task
 
 Controller = Callable[[np.ndarray], np.ndarray]  # obs [B, OBS_SIZE] -> action [B, 4]
+Reset = Callable[[int], None]  # batch size -> None: a controller's episodes start
 
 # One env config for the whole suite, so it compiles once: default sensor noise; no random pushes
 # (scenarios push on purpose); randomization ranges wide enough for every robustness variant, each
@@ -282,13 +283,18 @@ class MujocoSim:
         return *(x.copy() for x in self._frozen), self._done.astype(np.float32)
 
 
-def run_suite(scenarios: list[Scenario], controller: Controller, sim: str, seed: int) -> dict[str, dict]:
+def run_suite(
+    scenarios: list[Scenario], controller: Controller, sim: str, seed: int, reset: Reset | None = None
+) -> dict[str, dict]:
     """Roll every episode of every scenario as ONE batch (one compile); traces [T, B] per scenario.
 
+    `reset(B)` starts the controller's episodes (a controller with state: the LQR's estimator).
     Shorter episodes hold their last command until the longest ends; their traces are cut back.
     """
     env_cfg = envs.resolve_config("balance", SUITE_ENV)
     eps = [e for sc in scenarios for e in sc.episodes]
+    if reset is not None:
+        reset(len(eps))
     batch = (MJXSim if sim == "mjx" else MujocoSim)(env_cfg, eps, seed)
     spec = task.TaskSpec.build(env_cfg, envs.robot.load_model())
     steps = max(len(e.commands) for e in eps)
@@ -409,7 +415,7 @@ def evaluate(
     results, traces, seconds = {}, {}, {}
     for ctrl in controllers:
         t0 = time.time()
-        traces[ctrl.name] = run_suite(scenarios, ctrl.act, sim, seed)
+        traces[ctrl.name] = run_suite(scenarios, ctrl.act, sim, seed, ctrl.reset)
         results[ctrl.name] = {sc.name: metrics(sc, traces[ctrl.name][sc.name]) for sc in scenarios}
         seconds[ctrl.name] = round(time.time() - t0, 1)
         print(
@@ -434,6 +440,7 @@ def evaluate(
         tilt = next((s for s in scenarios if s.kind == "tilt"), scenarios[0])
         hardest = max(tilt.episodes, key=lambda e: e.label * (e.label <= 20))
         for ctrl in controllers:
+            ctrl.reset(1)
             report.video(out / f"{ctrl.name.replace('/', '_')}.mp4", ctrl.act, hardest)
     print(f"[eval] report: {out / 'report.md'}", flush=True)
     return results

@@ -156,25 +156,30 @@ class LQRPolicy:
         )
 
     def act(self, xp, obs):
+        """Actions [..., 4] from the raw measurements of one observation."""
+        raw = self.raw(xp, obs)
+        return self.actions(xp, obs, raw, measured_state(xp, raw, self.schedule.wheel_radius), 0.0)
+
+    def raw(self, xp, obs):
+        """The observation in physical units (obs / obs_scale)."""
+        return obs / xp.asarray(self.obs_scale, dtype=obs.dtype)
+
+    def leg(self, xp, raw):
+        """Mean leg extension [m] from the leg drives."""
+        from twowheel.envs.task import obs_slices
+
+        return self.leg_mid + self.leg_half * raw[..., obs_slices()["leg_pos"]].mean(axis=-1)
+
+    def actions(self, xp, obs, raw, state, leg_offset):
+        """Actions [..., 4]: the LQR on `state` (order STATE, position and heading as errors from the
+        references), legs at the height command plus `leg_offset` (action units)."""
         from twowheel.envs.task import obs_slices
 
         s = obs_slices()
-        raw = obs / xp.asarray(self.obs_scale, dtype=obs.dtype)
-        gyro, cmd = raw[..., s["gyro"]], raw[..., s["command"]]
-        pitch = xp.arcsin(xp.clip(raw[..., s["gravity"]][..., 0], -1.0, 1.0))
-        speed = self.schedule.wheel_radius * (raw[..., s["wheel_speed"]].mean(axis=-1) + gyro[..., 1])
-        error = xp.stack(
-            [
-                raw[..., s["pos_error"]][..., 0],
-                pitch,
-                raw[..., s["heading_error"]][..., 0],
-                speed - cmd[..., 0],
-                gyro[..., 1],
-                gyro[..., 2] - cmd[..., 1],
-            ],
-            axis=-1,
-        )
-        leg = self.leg_mid + self.leg_half * raw[..., s["leg_pos"]].mean(axis=-1)
+        cmd = raw[..., s["command"]]
+        zero = xp.zeros_like(cmd[..., 0])
+        error = state - xp.stack([zero, zero, zero, cmd[..., 0], zero, cmd[..., 1]], axis=-1)
+        leg = self.leg(xp, raw)
         flat = self.schedule.gains.reshape(len(self.schedule.legs), -1)
         gain = xp.stack(
             [
@@ -192,6 +197,32 @@ class LQRPolicy:
         tan_roll = xp.clip(grav[..., 1] / xp.minimum(grav[..., 2], -0.1), -1.0, 1.0)
         tan_roll = tan_roll - xp.clip(tan_roll, -self.level_deadband, self.level_deadband)
         delta = last_legs[..., 1] - last_legs[..., 0] + self.level_gain * tan_roll
-        target = xp.clip(xp.stack([cmd[..., 2] - 0.5 * delta, cmd[..., 2] + 0.5 * delta], axis=-1), -1.0, 1.0)
+        height = cmd[..., 2] + leg_offset
+        target = xp.clip(xp.stack([height - 0.5 * delta, height + 0.5 * delta], axis=-1), -1.0, 1.0)
         legs = last_legs + xp.clip(target - last_legs, -self.leg_rate, self.leg_rate)
         return xp.concatenate([wheels, legs], axis=-1)
+
+
+def measured_state(xp, raw, wheel_radius: float):
+    """The reduced state (order STATE) read straight off one raw observation.
+
+    Position and heading are the task's errors from the references; pitch from the gravity
+    direction, forward speed from the wheel speeds plus pitch rate, yaw rate from the gyro.
+    """
+    from twowheel.envs.task import obs_slices
+
+    s = obs_slices()
+    gyro = raw[..., s["gyro"]]
+    pitch = xp.arcsin(xp.clip(raw[..., s["gravity"]][..., 0], -1.0, 1.0))
+    speed = wheel_radius * (raw[..., s["wheel_speed"]].mean(axis=-1) + gyro[..., 1])
+    return xp.stack(
+        [
+            raw[..., s["pos_error"]][..., 0],
+            pitch,
+            raw[..., s["heading_error"]][..., 0],
+            speed,
+            gyro[..., 1],
+            gyro[..., 2],
+        ],
+        axis=-1,
+    )

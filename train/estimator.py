@@ -1,0 +1,232 @@
+"""The full classical baseline: a steady-state Kalman filter, the scheduled LQR, legs held at height.
+
+Estimator (discrete, at the control period, on the analytic model of envs/dynamics.py):
+- state z = (pos_error, pitch, heading_error, v, pitch_rate, yaw_rate): the LQR's state with
+  position and heading taken from the task's references, which advance by the commands
+  (z_0' = v - v_cmd, z_2' = yaw_rate - yaw_rate_cmd) and stay on the env's `reference_leash`.
+- measurements y (MEASUREMENTS), the ones a policy gets: asin(gravity_x), gyro pitch and yaw rates,
+  both wheel speeds (v / r -+ yaw_rate d / 2r - pitch_rate), position error, heading error.
+- R: diag(obs_noise^2) of the env config, in physical units.
+- Q: process_noise, from the model's own error and the model randomization of the same config.
+- Inputs and latency: the wheel torques the controller commanded (the observation's last action),
+  applied `latency` late: during a period the previous action acts for `latency`, the new one for
+  the rest, so z+ = Ad z + B_now u_k + B_held u_(k-1) (delayed_input), at the mean of the env's
+  latency range. The filter keeps u_(k-1) in its state.
+- Gain-scheduled over leg extension as K is: Ad, B_now, B_held and the Kalman gain L at the same
+  grid of legs, interpolated linearly; at every grid point the estimator is stable
+  (tests/test_estimator.py).
+Legs: the servos sag by their load over kp (envs.robot.leg_sag); the target is the command plus
+that sag.
+The law is written once against an array namespace (numpy for C MuJoCo, jax for MJX); the torch
+module in train/lqr_torch.py is checked against it over whole episodes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import mujoco
+import numpy as np
+import scipy.linalg
+
+from twowheel.envs import dynamics, sensors
+from twowheel.envs.robot import Params, leg_sag, params_at
+from twowheel.train.lqr import MAX_TORQUE, LQRPolicy, discretize, measured_state
+
+MEASUREMENTS = ("pitch", "gyro_pitch", "gyro_yaw", "wheel_L", "wheel_R", "pos_error", "heading_error")
+# Innovation gate: the 99.9% point of chi-square with 7 degrees of freedom. A normalized innovation
+# beyond it is what the Gaussian model cannot explain (a push, a bump, a slope, a large tilt far
+# from the linearization): the estimate restarts from that measurement, as at an episode start.
+GATE = 24.3
+STATE_SIZE = 9  # estimate [6], the previous wheel actions [2], started (0 until the first update) [1]
+
+
+def measurement_matrix(p: Params) -> np.ndarray:
+    """C [7, 6]: y = C z, order MEASUREMENTS and dynamics.STATE."""
+    r, half = p.wheel_radius, p.track_width / 2
+    c = np.zeros((len(MEASUREMENTS), len(dynamics.STATE)))
+    c[0, 1] = c[1, 4] = c[2, 5] = c[5, 0] = c[6, 2] = 1.0
+    c[3:5, 3], c[3:5, 4], c[3:5, 5] = 1 / r, -1.0, [-half / r, half / r]
+    return c
+
+
+def measurement_noise(cfg: dict) -> np.ndarray:
+    """R [7, 7]: the env's obs_noise, per measurement, in physical units (pitch: asin at 0 of gravity_x)."""
+    n = cfg["obs_noise"]
+    std = [n["gravity"], n["gyro"], n["gyro"], n["wheel_speed"], n["wheel_speed"], n["pos_error"]]
+    return np.diag(np.square([*std, n["heading_error"]]))
+
+
+# One-step prediction error of the model against C MuJoCo [per control period] (x, pitch, yaw, v,
+# pitch rate, yaw rate), measured standing with the default noise on the nominal robot: leg bounce
+# on the servos and the contacts' compliance, which the legs-held rigid model lacks.
+MODEL_ERROR = (1e-4, 2e-4, 1e-4, 7e-4, 6e-4, 2e-4)
+
+
+def process_noise(cfg: dict, p: Params, b_d: np.ndarray, dt: float) -> np.ndarray:
+    """Q [6, 6] per control period: what moves the robot that the model does not know.
+
+    - MODEL_ERROR, the model's own one-step error, white.
+    - COM shift U(-com_shift, com_shift): a gravity torque m_B g dx (std m_B g com_shift / sqrt(3))
+      over the inertia about the axle, a pitch acceleration; motor strength U(lo, hi): a torque
+      error of its spread around 1 at the LQR's typical torque (MAX_TORQUE) through B_d. Both are
+      constant in an episode, so they enter as a random walk that reaches its std over one episode
+      (variance x dt / episode_s per period), not as white noise of that std every period.
+    - Pushes are left out: rare impulses (U(0, push_speed) every push_interval_s) that, spread as
+      white noise, give 0.013 m/s per period, the wheel-speed noise itself, and the filter would
+      not filter speed at all. The filter recovers from a kick at its own bandwidth (the push
+      scenarios of the eval suite measure it).
+    Accelerations change velocities and, over half a period, positions (G = [dt/2; 1]).
+    """
+    mass, share = p.body_mass, dt / cfg["episode_s"]
+    inertia = p.body_inertia[1] + mass * p.com_height**2
+    com = (mass * p.g * cfg["com_shift"] / np.sqrt(3) / inertia * dt) ** 2 * share
+    g = np.vstack([dt / 2 * np.eye(3), np.eye(3)])
+    lo, hi = cfg["motor_strength"]
+    strength = ((hi - lo) ** 2 / 12 + ((lo + hi) / 2 - 1) ** 2) * MAX_TORQUE**2 * share
+    return np.diag(np.square(MODEL_ERROR)) + com * np.outer(g[:, 1], g[:, 1]) + strength * b_d @ b_d.T
+
+
+def delayed_input(a: np.ndarray, b: np.ndarray, dt: float, delay: float) -> tuple[np.ndarray, ...]:
+    """(Ad, B_now, B_held): z+ = Ad z + B_now u_k + B_held u_(k-1), u_(k-1) held for `delay` first."""
+    ad_delay, bd_delay = discretize(a, b, delay)
+    ad_rest, bd_rest = discretize(a, b, dt - delay)
+    return ad_rest @ ad_delay, bd_rest, ad_rest @ bd_delay
+
+
+def estimator_poles(ad: np.ndarray, c: np.ndarray, gain: np.ndarray) -> np.ndarray:
+    """Eigenvalues of the estimate's error dynamics, (I - L C) Ad (z-plane)."""
+    return np.linalg.eigvals((np.eye(len(ad)) - gain @ c) @ ad)
+
+
+def design_at(model: mujoco.MjModel, leg: float, dt: float, cfg: dict) -> dict[str, np.ndarray]:
+    """The estimator at one leg extension: Ad, B_now, B_held, C, L."""
+    p = params_at(model, leg)
+    a, b = dynamics.linearize(p)
+    delay = cfg["latency_substeps_max"] / 2 * model.opt.timestep  # the mean of the env's latency
+    ad, b_now, b_held = delayed_input(a, b, dt, delay)
+    c = measurement_matrix(p)
+    q, r = process_noise(cfg, p, b_now + b_held, dt), measurement_noise(cfg)
+    cov = scipy.linalg.solve_discrete_are(ad.T, c.T, q, r)
+    s = c @ cov @ c.T + r
+    gain = cov @ c.T @ np.linalg.inv(s)
+    return {"ad": ad, "b_now": b_now, "b_held": b_held, "c": c, "gain": gain, "innovation_cov": s}
+
+
+@dataclasses.dataclass(frozen=True)
+class FilteredLQR:
+    """Estimator + LQR + held legs: obs [..., OBS_SIZE] and filter state [..., STATE_SIZE] ->
+    (action [..., 4], next filter state). `initial_state` starts an episode."""
+
+    lqr: LQRPolicy
+    legs: np.ndarray  # [n] the LQR's leg grid
+    table: np.ndarray  # [n, 36 + 12 + 12 + 42]: Ad, B_now, B_held, L (row-major) per grid point
+    c: np.ndarray  # [7, 6]
+    s_inv: np.ndarray  # [7, 7]: inverse innovation covariance (C P C^T + R)^-1, mid-grid
+    first: np.ndarray  # [6, 7]: the first estimate, least squares in R's metric (C^T R^-1 C)^-1 C^T R^-1
+    leash: tuple[float, float]  # the references' leash (position m, heading rad)
+    leg_offset: float  # leg action added to the height command: the servos' sag over leg_half
+    ctrl_dt: float
+
+    @classmethod
+    def build(cls, model: mujoco.MjModel, ctrl_dt: float, cfg: dict | None = None) -> FilteredLQR:
+        """For env config `cfg` (default: the base config): its noise, pushes, randomization,
+        latency and leash."""
+        from twowheel.envs.tasks.common import base_config
+
+        cfg = cfg or base_config()
+        lqr = LQRPolicy.build(model, ctrl_dt)
+        legs = lqr.schedule.legs
+        parts = [design_at(model, leg, ctrl_dt, cfg) for leg in legs]
+        table = np.stack(
+            [np.concatenate([d[k].ravel() for k in ("ad", "b_now", "b_held", "gain")]) for d in parts]
+        )
+        c, r_inv = parts[0]["c"], np.linalg.inv(measurement_noise(cfg))
+        first = np.linalg.solve(c.T @ r_inv @ c, c.T @ r_inv)
+        s_inv = np.linalg.inv(parts[len(parts) // 2]["innovation_cov"])
+        pos, yaw = cfg["reference_leash"]
+        return cls(lqr, legs, table, c, s_inv, first, (pos, yaw), leg_sag(model) / lqr.leg_half, ctrl_dt)
+
+    @staticmethod
+    def initial_state(xp, batch_shape: tuple[int, ...]):
+        """The filter state of an episode's first step (the estimate starts from that measurement)."""
+        return xp.zeros(tuple(batch_shape) + (STATE_SIZE,))
+
+    def measure(self, xp, raw):
+        """y [..., 7] (order MEASUREMENTS) from a raw observation."""
+        from twowheel.envs.task import obs_slices
+
+        s = obs_slices()
+        z = measured_state(xp, raw, self.lqr.schedule.wheel_radius)
+        wheels = raw[..., s["wheel_speed"]]
+        return xp.stack(
+            [z[..., 1], z[..., 4], z[..., 5], wheels[..., 0], wheels[..., 1], z[..., 0], z[..., 2]], axis=-1
+        )
+
+    def estimate(self, xp, obs, state):
+        """(estimate z [..., 6], raw observation): the filter's update on one observation."""
+        from twowheel.envs.task import obs_slices
+
+        s = obs_slices()
+        raw = self.lqr.raw(xp, obs)
+        y = self.measure(xp, raw)
+        n = len(self.legs)
+        step = (self.legs[-1] - self.legs[0]) / (n - 1)  # the grid is uniform (GainSchedule.design)
+        leg = xp.clip(self.lqr.leg(xp, raw), self.legs[0], self.legs[-1])
+        hat = xp.clip(1.0 - xp.abs(leg[..., None] - xp.asarray(self.legs)) / step, 0.0, 1.0)
+        m = hat @ xp.asarray(self.table, dtype=hat.dtype)
+        batch = m.shape[:-1]
+        ad, b_now = m[..., :36].reshape(batch + (6, 6)), m[..., 36:48].reshape(batch + (6, 2))
+        b_held, gain = m[..., 48:60].reshape(batch + (6, 2)), m[..., 60:].reshape(batch + (6, 7))
+        limit = self.lqr.schedule.torque_limit
+        u_now, u_held = obs[..., s["last_action"]][..., :2] * limit, state[..., 6:8] * limit
+        cmd = raw[..., s["command"]]
+        zero = xp.zeros_like(cmd[..., 0])
+        drift = xp.stack([-cmd[..., 0], zero, -cmd[..., 1], zero, zero, zero], axis=-1) * self.ctrl_dt
+        prior = (
+            (ad @ state[..., :6, None])[..., 0] + (b_now @ u_now[..., None])[..., 0]
+            + (b_held @ u_held[..., None])[..., 0] + drift
+        )  # fmt: skip
+        pos = xp.clip(prior[..., 0], -self.leash[0], self.leash[0])
+        yaw = xp.clip(sensors.wrap_angle(xp, prior[..., 2]), -self.leash[1], self.leash[1])
+        prior = xp.concatenate([pos[..., None], prior[..., 1:2], yaw[..., None], prior[..., 3:]], axis=-1)
+        innovation = y - (prior @ xp.asarray(self.c.T, dtype=prior.dtype))
+        innovation = xp.concatenate(
+            [innovation[..., :6], sensors.wrap_angle(xp, innovation[..., 6:])], axis=-1
+        )
+        post = prior + (gain @ innovation[..., None])[..., 0]
+        first = y @ xp.asarray(self.first.T, dtype=y.dtype)
+        surprise = ((innovation @ xp.asarray(self.s_inv, dtype=y.dtype)) * innovation).sum(axis=-1)
+        fresh = (state[..., 8] <= 0) | (surprise > GATE)
+        return xp.where(fresh[..., None], first, post), raw
+
+    def step(self, xp, obs, state):
+        """(action [..., 4], next state): estimate, the LQR on the estimate, legs at the command + sag."""
+        from twowheel.envs.task import obs_slices
+
+        z, raw = self.estimate(xp, obs, state)
+        action = self.lqr.actions(xp, obs, raw, z, self.leg_offset)
+        last = obs[..., obs_slices()["last_action"]][..., :2]
+        return action, xp.concatenate([z, last, xp.ones_like(last[..., :1])], axis=-1)
+
+
+class StatefulController:
+    """A FilteredLQR with its filter state kept inside: act(obs) -> action, reset(batch) per episode.
+
+    A batch of another shape than the state's starts fresh, so a caller that never resets still
+    gets a first step that starts from its measurement.
+    """
+
+    def __init__(self, policy: FilteredLQR, xp=np) -> None:
+        self.policy, self.xp, self.state = policy, xp, None
+
+    def reset(self, batch_size: int) -> None:
+        """Start every one of `batch_size` episodes afresh."""
+        self.state = self.policy.initial_state(self.xp, (batch_size,))
+
+    def act(self, obs):
+        obs = self.xp.asarray(obs, self.xp.float64 if self.xp is np else None)
+        if self.state is None or self.state.shape[:-1] != obs.shape[:-1]:
+            self.state = self.policy.initial_state(self.xp, obs.shape[:-1])
+        action, self.state = self.policy.step(self.xp, obs, self.state)
+        return action
