@@ -62,6 +62,36 @@ TRAIN_CASES = {  # name: (config file maker, overrides, words the message must h
     ),
     "tracking width of zero": (None, ["env.tracking_width=[0.0,0.25]"], ["env.tracking_width", "> 0"]),
     "position width of zero": (None, ["env.position_width=0"], ["env.position_width", "> 0"]),
+    "not-a-number learning rate": (None, ["train.learning_rate=.nan"], ["train.learning_rate", "finite"]),
+    "infinite training length": (None, ["train.num_timesteps=.inf"], ["train.num_timesteps", "int"]),
+    "infinite reward scale": (None, ["env.reward_scales.alive=.inf"], ["env.reward_scales.alive", "finite"]),
+    "not-a-number reward scale": (
+        None,
+        ["env.reward_scales.pitch=.nan"],
+        ["env.reward_scales.pitch", "finite"],
+    ),
+    "infinite episode": (None, ["env.episode_s=.inf"], ["env.episode_s", "finite"]),
+    "infinite push": (None, ["env.push_speed=.inf"], ["env.push_speed", "finite"]),
+    "infinite control period": (None, ["env.ctrl_dt=.inf"], ["env.ctrl_dt", "finite"]),
+    "infinite list entry": (None, ["env.friction=[0.5,.inf]"], ["env.friction[1]", "finite"]),
+    "control period of seconds": (None, ["env.ctrl_dt=0.5"], ["env.ctrl_dt", "longer than 0.1 s"]),
+    "episode of days": (None, ["env.episode_s=100000"], ["env.episode_s", "at most"]),
+    "push at highway speed": (None, ["env.push_speed=30"], ["env.push_speed", "at most 5 m/s"]),
+    "deeply nested yaml": (
+        lambda t: _file(t, "deep.yaml", "task: balance\nalgo: brax_ppo\nenv: " + "[" * 500 + "]" * 500),
+        [],
+        ["deep.yaml", "nested more than"],
+    ),
+    "huge yaml": (
+        lambda t: _file(t, "huge.yaml", "task: balance\nalgo: brax_ppo\n" + "#" * (2 << 20)),
+        [],
+        ["huge.yaml", "bytes; a config is at most"],
+    ),
+    "yaml alias bomb": (
+        lambda t: _file(t, "bomb.yaml", "a: &a [1, 1, 1, 1]\nb: &b [*a, *a, *a, *a]\nc: [*b, *b, *b, *b]\n"),
+        [],
+        ["bomb.yaml", "aliases"],
+    ),
     "missing file": (lambda t: str(t / "nope.yaml"), [], ["nope.yaml"]),
     "unreadable file": (lambda t: _file(t, "bin.yaml", b"\xff\xfe\x00task"), [], ["bin.yaml"]),
     "yaml not a mapping": (
@@ -121,3 +151,60 @@ def test_resume_with_another_config_is_refused(tmp_path, capsys):
     line = capsys.readouterr().err.strip()
     assert "--resume" in line and "learning_rate" in line and len(line.splitlines()) == 1
     assert sorted(p.name for p in Path(run).rglob("*")) == before
+
+
+def test_unwritable_outputs_exit_2_before_any_work(tmp_path, capsys, monkeypatch):
+    """A path under a regular file: no one, root included, can create it."""
+    from twowheel.train import controllers, evaluate, launch
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("work started before the output path was checked")
+
+    for module, name in ((evaluate, "evaluate"), (controllers, "load"), (launch, "train")):
+        monkeypatch.setattr(module, name, no_work)
+    blocker = Path(_file(tmp_path, "file", "not a directory"))
+    commands = {
+        "eval": ["eval", "lqr", "--episodes", "1", "--out", str(blocker / "report")],
+        "export": ["export", "lqr", "--out", str(blocker / "lqr.pt")],
+        "train": ["train", QUICK, "--run-dir", str(blocker / "run")],
+    }
+    for name, args in commands.items():
+        assert cli.main(args) == 2, name
+        lines = capsys.readouterr().err.strip().splitlines()
+        assert len(lines) == 1 and str(blocker) in lines[0] and "Traceback" not in lines[0], lines
+        assert "is a file, not a" in lines[0] or "Not a directory" in lines[0], lines
+    assert blocker.read_text() == "not a directory"
+
+
+def test_outputs_that_exist_are_refused_without_force(tmp_path, capsys):
+    notes = Path(_file(tmp_path, "notes.pt", "a user's own file"))
+    assert cli.main(["export", str(SHIPPED), "--out", str(notes)]) == 2
+    line = capsys.readouterr().err.strip()
+    assert str(notes) in line and "--force" in line and len(line.splitlines()) == 1
+    assert notes.read_text() == "a user's own file" and not Path(f"{notes}.json").exists()
+    report = tmp_path / "report"
+    report.mkdir()
+    (report / "report.md").write_text("an older report")
+    assert cli.main(["eval", "lqr", "--episodes", "1", "--out", str(report)]) == 2
+    assert "--force" in capsys.readouterr().err
+    assert cli.main(["export", str(SHIPPED), "--out", str(notes), "--force"]) == 0
+    assert notes.read_bytes()[:2] == b"PK" and Path(f"{notes}.json").is_file()  # a torch archive now
+
+
+def test_an_unexpected_error_is_one_line_exit_1_and_debug_shows_the_traceback(tmp_path, capsys, monkeypatch):
+    from twowheel.train import evaluate
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("simulator fell over\nwith a second line")
+
+    monkeypatch.setattr(evaluate, "evaluate", broken)
+    args = ["eval", "lqr", "--episodes", "1", "--out", str(tmp_path / "report")]
+    assert cli.main(args) == 1
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert lines == [
+        "twowheel eval: unexpected error: RuntimeError: simulator fell over "
+        "(rerun with --debug or TWOWHEEL_DEBUG=1 for the traceback)"
+    ]
+    assert cli.main([*args[:-1], str(tmp_path / "again"), "--debug"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("Traceback") and "RuntimeError: simulator fell over" in err

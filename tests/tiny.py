@@ -20,3 +20,20 @@ SB3_STEPPING = [  # overrides of configs/balance_sb3.yaml: short rollouts, for r
     "train.net_arch=[16,16]",
     "eval.episodes=1",
 ]
+SB3_CHECKPOINTED = [  # configs/balance_sb3.yaml for 512 env steps, a checkpoint every 128 (3 kept)
+    *SB3_STEPPING,
+    "train.total_timesteps=512",
+    "checkpoint_every=128",
+]
+
+
+def train_sb3_run(run_dir) -> None:
+    """Train the SB3_CHECKPOINTED run into `run_dir` in this process, without the final export and eval."""
+    import pytest
+
+    from twowheel.train import cli, launch
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(launch, "finish", lambda run: None)
+        args = ["train", "configs/balance_sb3.yaml", *SB3_CHECKPOINTED, "--run-dir", str(run_dir)]
+        assert cli.main(args) == 0
