@@ -16,7 +16,7 @@ import gymnasium
 import mujoco
 import numpy as np
 
-from twowheel.envs import randomize, task, terrain
+from twowheel.envs import randomize, task, terrain, transition
 
 # C MuJoCo resets the data itself when it meets NaN/Inf (and warns): the step counts that as a blow-up.
 _W = mujoco.mjtWarning
@@ -58,11 +58,7 @@ class CpuBatch:
         self.spec = task.TaskSpec.build(cfg, base)
         self._nominal = randomize.nominal(base)
         self._g = float(np.linalg.norm(base.opt.gravity))
-        dt = cfg["ctrl_dt"]
-        self._push_steps = round(cfg["push_interval_s"] / dt) if cfg["push_interval_s"] else 0
-        self._cmd_steps = round(cfg["command_resample_s"] / dt)
         self._scales = cfg["reward_scales"]
-        self._scale_row = np.array(list(self._scales.values()))
         # Copies of every MjData's qpos, qvel after the last step or reset (the MjData stay the truth).
         self.qpos, self.qvel = np.zeros((n, base.nq)), np.zeros((n, base.nv))
         self.down = np.tile([0.0, 0.0, -1.0], (n, 1))  # unit gravity direction (tilted on a slope)
@@ -96,7 +92,7 @@ class CpuBatch:
             cmd_u[j] = rng.uniform(size=task.COMMAND_UNIFORMS)
             if "command" in opt:
                 fixed[j] = opt["command"]
-            self.countdown[i] = self._countdown(rng, self._push_steps), self._countdown(rng, self._cmd_steps)
+            self.countdown[i] = [self._countdown(rng, p) for p in (spec.push_steps, spec.command_steps)]
             rng.standard_normal(out=noise[j])
         command = task.sample_command(np, spec, cmd_u)
         for j, value in fixed.items():
@@ -113,19 +109,12 @@ class CpuBatch:
             mujoco.mj_resetData(m, d)
             d.qpos[:], d.qvel[:] = qpos[j], qvel[j]
             mujoco.mj_forward(m, d)
-        reading = task.read(np, spec, qpos, qvel, down)
-        last_action = np.zeros((k, len(task.ACTIONS)))
-        last_action[:, 2:] = ((leg - spec.leg_mid) / spec.leg_half)[:, None]  # the legs start held
+        carry, obs = transition.start(np, spec, qpos, qvel, down, command, leg, noise)
         self.qpos[idx], self.qvel[idx], self.down[idx] = qpos, qvel, down
-        self.command[idx] = task.first_command(np, spec, command, leg)
-        self.pos_ref[idx], self.yaw_ref[idx] = 0.0, reading.yaw  # reset_state starts the odometry at 0
-        self.axle_xy[idx], self.travel_error[idx] = task.axle_xy(spec, reading, qpos), 0.0
-        self.last_action[idx], self.last_ctrl[idx] = last_action, task.action_to_ctrl(np, spec, last_action)
+        for name, value in carry._asdict().items():
+            getattr(self, name)[idx] = value
         self.latency[idx] = latency
         self._warnings[idx] = 0  # mj_resetData clears them
-        obs = task.observe(
-            np, spec, reading, qpos, qvel, self.command[idx], 0.0, self.yaw_ref[idx], last_action, noise
-        )
         return obs.astype(np.float32)
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
@@ -149,35 +138,17 @@ class CpuBatch:
         blowups = (warnings != self._warnings)[:, _BLOWUP_WARNINGS].any(axis=1)
         self._warnings = warnings
         finite = ~blowups & np.isfinite(self.qpos).all(axis=1) & np.isfinite(self.qvel).all(axis=1)
-        reading = task.read(np, spec, self.qpos, self.qvel, self.down)
-        self.pos_ref, self.yaw_ref = task.references(
-            np, spec, reading, self.pos_ref, self.yaw_ref, self.command
-        )
-        self.axle_xy, self.travel_error = task.travel_error(
-            np, spec, reading, self.qpos, self.axle_xy, self.travel_error, self.command
-        )
-        fell = task.fallen(np, spec, reading) | ~finite
-        terms = task.reward_terms(
-            np, spec, reading, self.qpos, self.qvel, self.command, self.travel_error, self.yaw_ref,
-            actions, self.last_action, fell,
-        )  # fmt: skip
-        scaled = np.empty((n, len(self._scales)))  # [N, terms]: scaled and summed in one call each
-        for j, k in enumerate(self._scales):
-            scaled[:, j] = terms[k]
-        scaled *= self._scale_row
-        info = {f"reward/{k}": scaled[:, j] for j, k in enumerate(self._scales)}
-        reward = np.where(finite, scaled.sum(axis=1), -self._scales["fall"])
-        info["nonfinite"], info["torque"] = ~finite, force[:, spec.layout.wheel_act]
-        self.last_action, self.last_ctrl = np.clip(actions, -1.0, 1.0), ctrl
         noise = np.empty((n, task.OBS_SIZE))
         for rng, row in zip(self.rngs, noise):
             rng.standard_normal(out=row)
-        obs = task.observe(
-            np, spec, reading, self.qpos, self.qvel, self.command, self.pos_ref, self.yaw_ref,
-            self.last_action, noise,
-        )  # fmt: skip
+        carry = transition.Carry(*(getattr(self, name) for name in transition.Carry._fields))
+        out = transition.step(np, spec, carry, self.qpos, self.qvel, self.down, actions, finite, noise)
+        for name, value in out.carry._asdict().items():
+            setattr(self, name, value)
+        info = {**out.terms, "nonfinite": ~finite, "torque": force[:, spec.layout.wheel_act]}
+        obs = out.obs
         obs[~finite] = 0.0  # a blown-up env ends its episode; its observation carries nothing
-        return obs.astype(np.float32), reward, fell, info
+        return obs.astype(np.float32), out.reward, out.fell, info
 
     def _events(self) -> None:
         """Pushes (a velocity kick to the base, random horizontal direction) and command resamples."""
@@ -190,8 +161,8 @@ class CpuBatch:
             angle = rng.uniform(0, 2 * np.pi)
             d.qvel[:2] += rng.uniform(0, self.cfg["push_speed"]) * np.array([np.cos(angle), np.sin(angle)])
             self.qvel[i] = d.qvel
-            self.countdown[i, 0] = self._countdown(rng, self._push_steps)
+            self.countdown[i, 0] = self._countdown(rng, self.spec.push_steps)
         for i in np.flatnonzero(due[:, 1]):
             rng = self.rngs[i]
             self.command[i] = task.sample_command(np, self.spec, rng.uniform(size=task.COMMAND_UNIFORMS))
-            self.countdown[i, 1] = self._countdown(rng, self._cmd_steps)
+            self.countdown[i, 1] = self._countdown(rng, self.spec.command_steps)

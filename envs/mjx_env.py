@@ -14,7 +14,7 @@ import numpy as np
 from brax.envs.base import Env, State
 from mujoco import mjx
 
-from twowheel.envs import randomize, task, terrain
+from twowheel.envs import randomize, task, terrain, transition
 
 
 class TwoWheelEnv(Env):
@@ -27,9 +27,6 @@ class TwoWheelEnv(Env):
         self.mjx_model = mjx.put_model(self.mj_model)
         self._data0 = mjx.make_data(self.mj_model)
         self._nominal = {k: jnp.asarray(v) for k, v in randomize.nominal(self.mj_model).items()}
-        dt = config["ctrl_dt"]
-        self._push_steps = max(1, round(config["push_interval_s"] / dt)) if config["push_interval_s"] else 0
-        self._cmd_steps = round(config["command_resample_s"] / dt)
         self._g = float(np.linalg.norm(self.mj_model.opt.gravity))
 
     @property
@@ -62,121 +59,70 @@ class TwoWheelEnv(Env):
     def reset_with(self, rng: jax.Array, start: jax.Array, model_u: jax.Array, command: jax.Array) -> State:
         """Reset to a chosen start (task.reset_state's uniforms), model draw and command (eval)."""
         rng, k_push, k_resample, k_noise = jax.random.split(rng, 4)
-        m = self.mj_model
+        m, spec = self.mj_model, self.spec
         down = randomize.down(jnp, self.cfg, model_u)
-        qpos, qvel, leg, latency = task.reset_state(
-            jnp, self.spec, m.nq, m.nv, jnp.asarray(m.qpos0), start, down
-        )
-        command = task.first_command(jnp, self.spec, command, leg)
-        fields = randomize.randomized(jnp, m, self._nominal, self.cfg, model_u)
-        data = self._data0.replace(qpos=qpos, qvel=qvel)
-        reading = task.read(jnp, self.spec, qpos, qvel, down)
-        # The legs start held where they are: that is the last action the policy sees.
-        last_action = jnp.zeros(self.action_size).at[2:].set((leg - self.spec.leg_mid) / self.spec.leg_half)
+        qpos, qvel, leg, latency = task.reset_state(jnp, spec, m.nq, m.nv, jnp.asarray(m.qpos0), start, down)
+        noise = jax.random.normal(k_noise, (task.OBS_SIZE,))
+        carry, obs = transition.start(jnp, spec, qpos, qvel, down, command, leg, noise)
         info = {
             "rng": rng,
-            "command": command,
-            "pos_ref": jnp.float32(0.0),  # reset_state starts the odometry at 0
-            "axle_xy": task.axle_xy(self.spec, reading, qpos),
-            "travel_error": jnp.float32(0.0),
-            "yaw_ref": reading.yaw,
-            "last_action": last_action,
-            "last_ctrl": task.action_to_ctrl(jnp, self.spec, last_action),
+            **carry._asdict(),
             "latency": latency.astype(jnp.int32),
-            "push_countdown": self._countdown(k_push, self._push_steps),
-            "command_countdown": self._countdown(k_resample, self._cmd_steps),
-            "model": fields,
+            "push_countdown": self._countdown(k_push, spec.push_steps),
+            "command_countdown": self._countdown(k_resample, spec.command_steps),
+            "model": randomize.randomized(jnp, m, self._nominal, self.cfg, model_u),
             "down": down,  # unit gravity direction (tilted on a slope)
         }
-        obs = self._observe(data, reading, info, k_noise)
         zero = jnp.float32(0.0)
         metrics = {f"reward/{k}": zero for k in self.cfg["reward_scales"]}
         metrics["nonfinite"] = zero
-        return State(data, obs, zero, zero, metrics, info)
-
-    def _observe(self, data: mjx.Data, reading, info: dict, rng: jax.Array) -> jax.Array:
-        noise = jax.random.normal(rng, (task.OBS_SIZE,))
-        return task.observe(
-            jnp,
-            self.spec,
-            reading,
-            data.qpos,
-            data.qvel,
-            info["command"],
-            info["pos_ref"],
-            info["yaw_ref"],
-            info["last_action"],
-            noise,
-        )
+        return State(self._data0.replace(qpos=qpos, qvel=qvel), obs, zero, zero, metrics, info)
 
     def step(self, state: State, action: jax.Array) -> State:
-        info = dict(state.info)
-        rng, k_push, k_dir, k_cmd, k_noise, k_next = jax.random.split(info["rng"], 6)
+        info, spec = dict(state.info), self.spec
+        # one key per draw, and a fresh one to carry on with
+        rng, k_push, k_angle, k_push_next, k_cmd, k_cmd_next, k_noise = jax.random.split(info["rng"], 7)
         model = self.mjx_model.replace(**info["model"])
         model = model.replace(opt=model.opt.replace(gravity=self._g * info["down"]))
-        ctrl = task.action_to_ctrl(jnp, self.spec, action)
+        ctrl = task.action_to_ctrl(jnp, spec, action)
 
         def substep(data, i):
             data = data.replace(ctrl=jnp.where(i < info["latency"], info["last_ctrl"], ctrl))
             return mjx.step(model, data), None
 
-        data, _ = jax.lax.scan(substep, state.pipeline_state, jnp.arange(self.spec.substeps))
+        data, _ = jax.lax.scan(substep, state.pipeline_state, jnp.arange(spec.substeps))
 
-        if self._push_steps:  # a velocity kick to the base, in a random horizontal direction
+        if spec.push_steps:  # a velocity kick to the base, in a random horizontal direction
             push_now = info["push_countdown"] == 0
-            angle = jax.random.uniform(k_dir, (), maxval=2 * jnp.pi)
+            angle = jax.random.uniform(k_angle, (), maxval=2 * jnp.pi)
             size = jax.random.uniform(k_push, (), maxval=self.cfg["push_speed"])
             kick = jnp.where(push_now, size, 0.0) * jnp.stack([jnp.cos(angle), jnp.sin(angle)])
             data = data.replace(qvel=data.qvel.at[:2].add(kick))
             info["push_countdown"] = jnp.where(
-                push_now, self._countdown(k_push, self._push_steps), info["push_countdown"] - 1
+                push_now, self._countdown(k_push_next, spec.push_steps), info["push_countdown"] - 1
             )
-        if self._cmd_steps:
+        if spec.command_steps:
             resample = info["command_countdown"] == 0
-            new_cmd = task.sample_command(jnp, self.spec, jax.random.uniform(k_cmd, (task.COMMAND_UNIFORMS,)))
+            new_cmd = task.sample_command(jnp, spec, jax.random.uniform(k_cmd, (task.COMMAND_UNIFORMS,)))
             info["command"] = jnp.where(resample, new_cmd, info["command"])
             info["command_countdown"] = jnp.where(
-                resample, self._countdown(k_cmd, self._cmd_steps), info["command_countdown"] - 1
+                resample, self._countdown(k_cmd_next, spec.command_steps), info["command_countdown"] - 1
             )
 
         finite = jnp.isfinite(data.qpos).all() & jnp.isfinite(data.qvel).all()
         # A blown-up env ends its episode; its state is replaced by the next reset.
         data = jax.tree.map(lambda new, old: jnp.where(finite, new, old), data, state.pipeline_state)
-        reading = task.read(jnp, self.spec, data.qpos, data.qvel, info["down"])
-        info["pos_ref"], info["yaw_ref"] = task.references(
-            jnp, self.spec, reading, info["pos_ref"], info["yaw_ref"], info["command"]
-        )
-        info["axle_xy"], info["travel_error"] = task.travel_error(
-            jnp, self.spec, reading, data.qpos, info["axle_xy"], info["travel_error"], info["command"]
-        )
-        fell = task.fallen(jnp, self.spec, reading) | ~finite
-        terms = task.reward_terms(
-            jnp,
-            self.spec,
-            reading,
-            data.qpos,
-            data.qvel,
-            info["command"],
-            info["travel_error"],
-            info["yaw_ref"],
-            action,
-            info["last_action"],
-            fell,
-        )
-        scales = self.cfg["reward_scales"]
-        scaled = {f"reward/{k}": scales[k] * v for k, v in terms.items()}
-        reward = jnp.where(finite, sum(scaled.values()), -scales["fall"])
+        carry = transition.Carry(**{k: info[k] for k in transition.Carry._fields})
+        noise = jax.random.normal(k_noise, (task.OBS_SIZE,))
+        out = transition.step(jnp, spec, carry, data.qpos, data.qvel, info["down"], action, finite, noise)
+        info.update(out.carry._asdict(), rng=rng)
         # Keep keys that wrappers added (brax's EvalWrapper puts 'reward' in at reset).
-        metrics = {**state.metrics, **scaled, "nonfinite": (~finite).astype(jnp.float32)}
-        info["last_action"] = jnp.clip(action, -1.0, 1.0)
-        info["last_ctrl"] = ctrl
-        info["rng"] = k_next
-        obs = self._observe(data, reading, info, k_noise)
+        metrics = {**state.metrics, **out.terms, "nonfinite": (~finite).astype(jnp.float32)}
         return state.replace(
             pipeline_state=data,
-            obs=obs,
-            reward=reward,
-            done=fell.astype(jnp.float32),
+            obs=out.obs,
+            reward=out.reward,
+            done=out.fell.astype(jnp.float32),
             metrics=metrics,
             info=info,
         )

@@ -67,6 +67,8 @@ class TaskSpec:
     obs_scale: np.ndarray  # [OBS_SIZE]
     noise_std: np.ndarray  # [OBS_SIZE], in scaled units
     ctrl_order: np.ndarray  # [nu]: for each actuator (MJCF order), the index of its action in ACTIONS
+    push_steps: int  # mean control steps between pushes (0: no pushes)
+    command_steps: int  # control steps between command resamples (0: one command per episode)
 
     @classmethod
     def build(cls, cfg: dict, model: mujoco.MjModel) -> TaskSpec:
@@ -91,6 +93,11 @@ class TaskSpec:
             obs_scale=scale,
             noise_std=noise,
             ctrl_order=np.argsort(np.concatenate([layout.wheel_act, layout.leg_act])),
+            # at least one step: a period shorter than half a control step still means "push"
+            push_steps=max(1, round(cfg["push_interval_s"] / cfg["ctrl_dt"]))
+            if cfg["push_interval_s"]
+            else 0,
+            command_steps=round(cfg["command_resample_s"] / cfg["ctrl_dt"]),
         )
 
     @property
@@ -110,6 +117,11 @@ class TaskSpec:
     @property
     def leg_half(self) -> float:
         return 0.5 * (self.leg_hi - self.leg_lo)
+
+
+def _event_steps(period_s: float, ctrl_dt: float) -> int:
+    """Control steps per event period; 0 turns the event off, and any other period is at least one step."""
+    return max(1, round(period_s / ctrl_dt)) if period_s else 0
 
 
 def _lerp(lo, hi, u):

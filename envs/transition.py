@@ -1,0 +1,97 @@
+"""One control step of the task, written once for both simulators: the carry and the transition.
+
+A simulator steps the physics (latency, substeps) and draws its events (pushes, command
+resamples) from its own random source; everything after that is `transition`, over the array
+namespace `xp`: jax.numpy per env under vmap in the MJX env, numpy over a batch in the C MuJoCo
+one (envs/cpu_batch.py). The carry is what the task keeps between steps besides the physics.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+from twowheel.envs import sensors, task
+
+Array = Any
+
+
+class Carry(NamedTuple):
+    """What the task keeps from one control step to the next, besides the physics (leading batch dims)."""
+
+    command: Array  # [..., 3] speed [m/s], yaw rate [rad/s], leg height [m]
+    pos_ref: Array  # [...] commanded position along the odometry [m]
+    yaw_ref: Array  # [...] commanded heading [rad]
+    axle_xy: Array  # [..., 2] the axle's world xy at the last step (true travel, for the reward)
+    travel_error: Array  # [...] true position error [m]
+    last_action: Array  # [..., 4] the action applied, clipped
+    last_ctrl: Array  # [..., nu] its actuator commands (held through the next step's latency)
+
+
+class Transition(NamedTuple):
+    """One control step's outcome: what the env hands back, and the carry for the next step."""
+
+    carry: Carry
+    obs: Array  # [..., task.OBS_SIZE]
+    reward: Array  # [...]
+    fell: Array  # [...] bool: the body tipped past the fall angle, or the physics blew up
+    terms: dict  # reward/<term> -> [...] scaled term
+
+
+def start(xp, spec: task.TaskSpec, qpos, qvel, down, command, leg, noise) -> tuple[Carry, Array]:
+    """(carry, first observation) of episodes reset to (qpos, qvel) with `command` (sample_command's).
+
+    The legs start held where they are: that is the last action the policy sees, and the odometry
+    starts at 0 (reset_state), so the commanded position does too.
+    """
+    reading = task.read(xp, spec, qpos, qvel, down)
+    zero = xp.zeros_like(reading.yaw)
+    held = (leg - spec.leg_mid) / spec.leg_half + zero
+    last_action = xp.stack([zero, zero, held, held], axis=-1)
+    carry = Carry(
+        command=task.first_command(xp, spec, command, leg),
+        pos_ref=zero,
+        yaw_ref=reading.yaw,
+        axle_xy=task.axle_xy(spec, reading, qpos),
+        travel_error=zero,
+        last_action=last_action,
+        last_ctrl=task.action_to_ctrl(xp, spec, last_action),
+    )
+    return carry, _observe(xp, spec, reading, qpos, qvel, carry, noise)
+
+
+def step(xp, spec: task.TaskSpec, carry: Carry, qpos, qvel, down, action, finite, noise) -> Transition:
+    """Everything a control step does after the physics: references, reward, termination, observation.
+
+    (qpos, qvel) is the state after the step's substeps and events (pushes, command resamples:
+    they draw from each simulator's own random source, so the envs do them); `action` is what the
+    policy asked for, `finite` whether the physics stayed finite, `noise` a standard normal sample
+    [..., task.OBS_SIZE]. Both simulators call this, so MJX and C MuJoCo run one definition of the task.
+    """
+    reading = task.read(xp, spec, qpos, qvel, down)
+    pos_ref, yaw_ref = task.references(xp, spec, reading, carry.pos_ref, carry.yaw_ref, carry.command)
+    axle, travel_err = task.travel_error(
+        xp, spec, reading, qpos, carry.axle_xy, carry.travel_error, carry.command
+    )
+    fell = task.fallen(xp, spec, reading) | ~finite
+    terms = task.reward_terms(
+        xp, spec, reading, qpos, qvel, carry.command, travel_err, yaw_ref, action, carry.last_action, fell
+    )
+    scales = spec.cfg["reward_scales"]
+    scaled = {f"reward/{k}": scales[k] * v for k, v in terms.items()}
+    reward = xp.where(finite, sum(scaled.values()), -scales["fall"])
+    carry = carry._replace(
+        pos_ref=pos_ref,
+        yaw_ref=yaw_ref,
+        axle_xy=axle,
+        travel_error=travel_err,
+        last_action=xp.clip(action, -1.0, 1.0),
+        last_ctrl=task.action_to_ctrl(xp, spec, action),
+    )
+    return Transition(carry, _observe(xp, spec, reading, qpos, qvel, carry, noise), reward, fell, scaled)
+
+
+def _observe(xp, spec: task.TaskSpec, reading: sensors.Reading, qpos, qvel, carry: Carry, noise) -> Array:
+    """observe() from a carry."""
+    return task.observe(
+        xp, spec, reading, qpos, qvel, carry.command, carry.pos_ref, carry.yaw_ref, carry.last_action, noise
+    )
