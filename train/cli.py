@@ -22,7 +22,8 @@ class UsageError(Exception):
 
 def _model(args: argparse.Namespace) -> None:
     from twowheel.envs import dynamics, robot
-    from twowheel.train import lqr
+    from twowheel.envs.tasks.common import base_config
+    from twowheel.train import estimator, lqr
 
     model = robot.load_model()
     lo, hi = robot.leg_range(model)
@@ -34,6 +35,8 @@ def _model(args: argparse.Namespace) -> None:
     dt = robot.CONTROL_DT
     k = lqr.lqr_gain(a, b, dt)
     poles = lqr.closed_loop_poles(a, b, k, dt)
+    est = estimator.design_at(model, leg, dt, base_config())
+    est_poles = estimator.estimator_poles(est["ad"], est["c"], est["gain"])
     out = {
         "mjcf": str(robot.MJCF_PATH),
         "leg": leg,
@@ -45,6 +48,9 @@ def _model(args: argparse.Namespace) -> None:
         "K": k.tolist(),
         "poles": [[float(z.real), float(z.imag)] for z in poles],
         "dt": dt,
+        "L": est["gain"].tolist(),
+        "estimator_poles": [[float(z.real), float(z.imag)] for z in est_poles],
+        "measurements": list(estimator.MEASUREMENTS),
     }
     if args.json:
         print(json.dumps(out))
@@ -58,6 +64,10 @@ def _model(args: argparse.Namespace) -> None:
     print(f"\nK (discrete LQR at dt = {dt} s, u = -K (x - x_ref)) =\n{k}")
     print(f"\nclosed-loop poles (z-plane): {np.round(poles, 4)}")
     print(f"  |z| max = {np.abs(poles).max():.4f} (stable if < 1)")
+    print(f"\nmeasurements y = {', '.join(estimator.MEASUREMENTS)}")
+    print(f"L (steady-state Kalman gain, z = z_prior + L (y - C z_prior)) =\n{est['gain']}")
+    print(f"\nestimator poles (z-plane): {np.round(est_poles, 4)}")
+    print(f"  |z| max = {np.abs(est_poles).max():.4f} (stable if < 1)")
 
 
 def _train(args: argparse.Namespace) -> int:

@@ -20,7 +20,6 @@ are imported where a function needs them.
 
 from __future__ import annotations
 
-import functools
 import json
 import os
 from pathlib import Path
@@ -198,110 +197,6 @@ class SB3Actor(nn.Module):
         return a  # SB3's predict clips Box actions to [-1, 1]: ActionToCommand and actions() do
 
 
-class LQRModule(nn.Module):
-    """train.lqr.LQRPolicy.act in torch: state estimate, gain interpolated over leg extension, clip.
-
-    The same math in few ops (at batch 1 the time is per op, ~1-3 us each): every quantity the LQR
-    reads but pitch = asin(gravity_x) is an affine function of the observation, so one matmul gives
-    them all; np.interp over the leg grid (clamped at both ends) is a weighted sum of the grid gains
-    with hat-function weights; the torques are one more matmul. Bounds are tensors, not Python
-    floats (a tensor-scalar op costs ~3 us, a tensor-tensor one ~1 us).
-    """
-
-    # columns of the affine map `lin = obs @ P + bias`
-    _ERR, _GX, _LEG, _HEIGHT, _DIFF, _LAST, _GY, _GZ = 0, 6, 7, 8, 9, 10, 12, 13
-
-    def __init__(self, policy: Any, fields: list[tuple[str, int]]) -> None:
-        super().__init__()
-        start, i = {}, 0
-        for name, n in fields:
-            start[name] = i
-            i += n
-        sched = policy.schedule
-        legs = np.asarray(sched.legs, np.float64)
-        if legs.ndim != 1 or len(legs) < 2 or np.any(np.diff(legs) <= 0):
-            raise ExportError("lqr: the gain schedule's leg grid must hold >= 2 increasing points")
-        gains = np.asarray(sched.gains, np.float64)
-        if gains.shape != (len(legs), 2, 6):
-            raise ExportError(f"lqr: gains must be [n, 2, 6], got {gains.shape}")
-        inv = 1.0 / np.asarray(policy.obs_scale, np.float64)  # raw = obs / scale
-        r, half = float(sched.wheel_radius), float(policy.leg_half)
-        g, w, ws, lp = start["gravity"], start["gyro"], start["wheel_speed"], start["leg_pos"]
-        c, la, pe, he = start["command"], start["last_action"], start["pos_error"], start["heading_error"]
-        p, bias = np.zeros((len(inv), 14)), np.zeros(14)
-        # error (without pitch) = (pos_error, 0, heading_error, speed - v_cmd, pitch_rate,
-        # yaw_rate - yaw_cmd), speed = r * (mean(wheel_speed) + gyro_y)
-        p[pe, 0] = inv[pe]
-        p[he, 2] = inv[he]
-        p[[ws, ws + 1], 3] = 0.5 * r * inv[[ws, ws + 1]]
-        p[w + 1, 3] = r * inv[w + 1]
-        p[c, 3] = -inv[c]
-        p[w + 1, 4] = inv[w + 1]
-        p[w + 2, 5] = inv[w + 2]
-        p[c + 1, 5] = -inv[c + 1]
-        p[g, self._GX] = inv[g]  # gravity x: pitch = asin(clip(., -1, 1))
-        p[[lp, lp + 1], self._LEG] = 0.5 * half * inv[[lp, lp + 1]]  # leg extension [m]
-        bias[self._LEG] = float(policy.leg_mid)
-        # legs: last + clip(clip(height -+ delta / 2) - last, +-leg_rate), delta = last_R - last_L +
-        # level_gain * (tan(roll) outside the deadband), tan(roll) = g_y / min(g_z, -0.1) clipped to
-        # +-1 (LQRPolicy.act)
-        p[c + 2, self._HEIGHT] = inv[c + 2]
-        p[la + 3, self._DIFF], p[la + 2, self._DIFF] = 1.0, -1.0  # last_action is read unscaled
-        for j in range(2):
-            p[la + 2 + j, self._LAST + j] = 1.0
-        p[g + 1, self._GY] = inv[g + 1]
-        p[g + 2, self._GZ] = inv[g + 2]
-        rate = float(policy.leg_rate)
-        # hat weights: w_k = clamp(min((leg - x_{k-1}) / (x_k - x_{k-1}), (x_{k+1} - leg) / (x_{k+1} - x_k)),
-        # 0, 1), one-sided at the ends (leg is clamped to the grid first, as np.interp clamps)
-        left = np.concatenate([[legs[0] - 1.0], legs[:-1]])
-        right = np.concatenate([legs[1:], [legs[-1] + 1.0]])
-        f32 = functools.partial(torch.as_tensor, dtype=torch.float32)
-        self.register_buffer("p", f32(p))
-        self.register_buffer("bias", f32(bias))
-        self.register_buffer("e_pitch", f32(np.eye(6)[1]))
-        self.register_buffer("hat_a", f32(np.concatenate([1 / (legs - left), -1 / (right - legs)])))
-        self.register_buffer("hat_b", f32(np.concatenate([-left / (legs - left), right / (right - legs)])))
-        self.register_buffer("gains", f32(gains.reshape(len(legs), 12)))  # K [2, 6] row-major per point
-        # -K e / torque_limit: sums the products of each row
-        self.register_buffer("neg_sum", f32(-np.kron(np.eye(2), np.ones((6, 1))) / sched.torque_limit))
-        for name, lo, hi in [
-            ("unit", -1.0, 1.0),
-            ("leg", legs[0], legs[-1]),
-            ("wheel", -policy.max_action, policy.max_action),
-            ("rate", -rate, rate),
-        ]:
-            self.register_buffer(f"{name}_lo", f32([lo]))
-            self.register_buffer(f"{name}_hi", f32([hi]))
-        self.register_buffer("zero", f32([0.0]))
-        self.register_buffer("level", f32([policy.level_gain]))
-        self.register_buffer("band_lo", f32([-policy.level_deadband]))
-        self.register_buffer("band_hi", f32([policy.level_deadband]))
-        self.register_buffer("halves", f32([-0.5, 0.5]))
-        self.register_buffer("gz_max", f32([-0.1]))
-        self.n = len(legs)
-
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        lin = torch.matmul(obs, self.p) + self.bias  # [..., 12]
-        pitch = torch.asin(torch.clamp(lin[..., 6:7], self.unit_lo, self.unit_hi))
-        error = lin[..., 0:6] + pitch * self.e_pitch  # [..., 6] in LQR state order
-        leg = torch.clamp(lin[..., 7:8], self.leg_lo, self.leg_hi)
-        u = leg * self.hat_a + self.hat_b
-        hat = torch.clamp(torch.minimum(u[..., : self.n], u[..., self.n :]), self.zero, self.unit_hi)
-        gain = torch.matmul(hat, self.gains)  # [..., 12] = K(leg)
-        torque = torch.matmul(gain * torch.cat([error, error], -1), self.neg_sum)  # -K e / limit
-        wheel = torch.clamp(torque, self.wheel_lo, self.wheel_hi)
-        tan_roll = torch.clamp(
-            lin[..., 12:13] / torch.minimum(lin[..., 13:14], self.gz_max), self.unit_lo, self.unit_hi
-        )
-        tan_roll = tan_roll - torch.clamp(tan_roll, self.band_lo, self.band_hi)
-        delta = lin[..., 9:10] + self.level * tan_roll
-        target = torch.clamp(lin[..., 8:9] + delta * self.halves, self.unit_lo, self.unit_hi)
-        last = lin[..., 10:12]
-        legs = last + torch.clamp(target - last, self.rate_lo, self.rate_hi)
-        return torch.cat([wheel, legs], -1)
-
-
 class ExportedPolicy(nn.Module):
     """obs [..., obs_size] -> actuator commands [..., 4]; `actions(obs)` gives the [-1, 1] actions."""
 
@@ -347,11 +242,14 @@ class ExportedPolicy(nn.Module):
 # ------------------------------------------------------------------------------------ writing
 
 
-def _save(core: nn.Module, meta: dict[str, Any], path: str | os.PathLike) -> dict[str, Any]:
-    """Script `core` + scaling, check it loads back, write `path` and `<path>.json` atomically."""
+def _save(
+    core: nn.Module, meta: dict[str, Any], path: str | os.PathLike, wrapper: type[nn.Module] | None = None
+) -> dict[str, Any]:
+    """Script `core` + scaling (in `wrapper`, default ExportedPolicy), check it loads back, write
+    `path` and `<path>.json` atomically."""
     meta = _check_meta(dict(meta), "meta")
     core = core.float().eval().requires_grad_(False)
-    module = ExportedPolicy(core, meta).eval()
+    module = (wrapper or ExportedPolicy)(core, meta).eval()
     try:
         scripted = torch.jit.script(module)
     except Exception as e:  # a source module torch cannot script
@@ -489,23 +387,31 @@ def export_sb3(
 
 
 def export_lqr(policy: Any, path: str | os.PathLike, meta: dict[str, Any]) -> dict[str, Any]:
-    """Write train.lqr.LQRPolicy (its gain schedule, estimate and caps) as a torch module."""
+    """Write train.estimator.FilteredLQR (`lqr`) or train.lqr.LQRPolicy (`lqr-raw`) as a torch module."""
+    from twowheel.train import lqr_torch
+
     meta = _check_meta({**meta, "kind": "lqr"})
     fields = [(str(name), int(size)) for name, size in meta["obs_fields"]]
     need = {"gravity", "gyro", "wheel_speed", "leg_pos", "pos_error", "heading_error", "command"}
     if not need <= {name for name, _ in fields}:
         raise ExportError(f"lqr: the observation lacks {sorted(need - {n for n, _ in fields})}")
-    if len(np.asarray(policy.obs_scale)) != meta["obs_size"]:
-        raise ExportError(f"lqr: obs_scale has {len(policy.obs_scale)} entries, the task {meta['obs_size']}")
-    core = LQRModule(policy, fields)
-    sched = policy.schedule
+    filtered = hasattr(policy, "lqr")
+    lqr = policy.lqr if filtered else policy
+    if len(np.asarray(lqr.obs_scale)) != meta["obs_size"]:
+        raise ExportError(f"lqr: obs_scale has {len(lqr.obs_scale)} entries, the task {meta['obs_size']}")
+    sched = lqr.schedule
     network = {
         "legs": [float(v) for v in sched.legs],
         "gains": np.asarray(sched.gains).tolist(),
-        "max_action": float(policy.max_action),
+        "max_action": float(lqr.max_action),
         "design_dt": float(sched.dt),
+        "estimator": filtered,
     }
-    return _save(core, {**meta, "network": network}, path)
+    if filtered:
+        core = lqr_torch.FilteredLQRModule(policy, fields)
+        network["leg_offset"] = float(policy.leg_offset)
+        return _save(core, {**meta, "network": network}, path, lqr_torch.StatefulExportedPolicy)
+    return _save(lqr_torch.LQRModule(lqr, fields), {**meta, "network": network}, path)
 
 
 def export_controller(
@@ -596,6 +502,8 @@ def load_exported(path: str | os.PathLike, *, check_task: bool = True) -> tuple[
         raise ExportError(
             f"{p}: policy returns shape {tuple(out.shape)}, expected (1, {len(meta['commands'])})"
         )
+    if hasattr(module, "reset"):  # a policy with state (the LQR's estimator) forgets the check
+        module.reset()
     return module, meta
 
 

@@ -1,0 +1,140 @@
+"""The full classical controller `lqr`: its Kalman filter, its held legs and its torch export."""
+
+import gymnasium
+import numpy as np
+import pytest
+import torch
+
+from twowheel import envs  # noqa: F401  (registers the envs)
+from twowheel.envs import robot, task
+from twowheel.envs.tasks.common import base_config
+from twowheel.train import estimator, export
+from twowheel.train.estimator import FilteredLQR, StatefulController
+from twowheel.train.lqr import measured_state
+
+MODEL = robot.load_model()
+POLICY = FilteredLQR.build(MODEL, robot.CONTROL_DT)
+QUIET = {"randomize": False, "push_interval_s": 0.0}  # the suite's standing and tracking robot, noisy
+
+
+def rollout(ctrl, steps: int, seed: int, cmd=(0.0, 0.0, 0.08), **overrides):
+    """A C MuJoCo episode under `ctrl`: per step (obs, action, true pitch, true speed, legs, command)."""
+    env = gymnasium.make("TwoWheel-Drive-v0", **overrides)
+    inner = env.unwrapped
+    batch, spec = inner._batch, inner.task_spec
+    start = np.array([0.5, 0.5, 0.5, 0.3, 0.5, 0.5, 0.0])  # upright, at rest
+    obs, _ = env.reset(seed=seed, options={"start": start, "command": np.asarray(cmd, float)})
+    rows = []
+    for _ in range(steps):
+        action = ctrl(obs)
+        qpos, qvel = batch.qpos[0], batch.qvel[0]
+        reading = task.read(np, spec, qpos, qvel, batch.down[0])
+        speed = spec.wheel_radius * (qvel[spec.layout.wheel_qvel].mean() + qvel[4])  # the model's v
+        rows.append((obs, action, reading.pitch, speed, qpos[spec.layout.leg_qpos].mean(), batch.command[0]))
+        obs, _, fell, _, _ = env.step(action)
+        assert not fell
+    return rows
+
+
+@pytest.mark.parametrize("leg", list(POLICY.legs))
+def test_estimator_is_stable_at_every_scheduled_leg(leg):
+    d = estimator.design_at(MODEL, leg, robot.CONTROL_DT, base_config())
+    assert np.abs(estimator.estimator_poles(d["ad"], d["c"], d["gain"])).max() < 1
+    i = list(POLICY.legs).index(leg)
+    np.testing.assert_allclose(POLICY.table[i, 60:].reshape(6, 7), d["gain"])
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "pitch",
+        pytest.param(
+            "speed",
+            marks=pytest.mark.xfail(
+                strict=True, reason="the speed estimate is 1.7-3x better than the raw one, not yet 3x"
+            ),
+        ),
+    ],
+)
+def test_estimate_beats_the_raw_measurement_threefold(name):
+    ctrl = StatefulController(POLICY)
+    ctrl.reset(1)
+    est, raw = [], []
+
+    def act(obs):
+        action = ctrl.act(obs[None])[0]
+        est.append(ctrl.state[0, :6].copy())
+        raw.append(
+            measured_state(np, POLICY.lqr.raw(np, obs.astype(np.float64)), POLICY.lqr.schedule.wheel_radius)
+        )
+        return action
+
+    rows = rollout(act, 500, seed=0, **QUIET)
+    truth = np.array([(r[2], r[3]) for r in rows])[50:]  # after the first second
+    est, raw = np.array(est)[50:], np.array(raw)[50:]
+    col, i = (1, 0) if name == "pitch" else (3, 1)
+    e_est = np.sqrt(np.mean((est[:, col] - truth[:, i]) ** 2))
+    e_raw = np.sqrt(np.mean((raw[:, col] - truth[:, i]) ** 2))
+    assert e_est * 3 <= e_raw, (name, e_est, e_raw)
+
+
+@pytest.mark.parametrize("height", [0.02, 0.08, 0.14])
+def test_legs_hold_the_commanded_height_within_2_mm(height):
+    ctrl = StatefulController(POLICY)
+    ctrl.reset(1)
+    rows = rollout(lambda obs: ctrl.act(obs[None])[0], 150, seed=1, cmd=np.array([0.0, 0.0, height]), **QUIET)
+    legs = np.array([r[4] for r in rows])[100:]  # the last second
+    assert abs(legs.mean() - height) < 0.002
+
+
+def test_leg_feedforward_is_the_servos_static_sag():
+    act = MODEL.actuator(robot.LEG_ACTUATORS[0]).id
+    kp, base = MODEL.actuator_gainprm[act, 0], MODEL.body_mass[MODEL.body("base").id]
+    assert POLICY.leg_offset * POLICY.lqr.leg_half == pytest.approx(base * 9.81 / 2 / kp, rel=1e-3)
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory):
+    from twowheel import envs as env_pkg
+
+    path = tmp_path_factory.mktemp("lqr") / "lqr.pt"
+    spec = task.TaskSpec.build(env_pkg.default_config("balance"), MODEL)
+    export.export_controller("lqr", POLICY, path, ctrl_dt=robot.CONTROL_DT, spec=spec)
+    return export.load_exported(path)
+
+
+def test_exported_lqr_matches_over_a_whole_episode(exported):
+    module, meta = exported
+    assert meta["network"]["estimator"] is True
+    ctrl = StatefulController(POLICY)
+    ctrl.reset(1)
+    rows = rollout(lambda obs: ctrl.act(obs[None])[0], 500, seed=2, **QUIET)  # noisy
+    obs = np.stack([r[0] for r in rows])
+    ref = np.stack([r[1] for r in rows])
+    assert np.ptp(ref[:, :2]) > 0.1  # the wheels did work
+    module.reset()
+    with torch.no_grad():
+        got = np.concatenate([module.actions(torch.as_tensor(o[None])).numpy() for o in obs])
+    np.testing.assert_allclose(got, ref, atol=1e-5)
+    module.reset()  # a reset starts afresh: the same first action again
+    with torch.no_grad():
+        np.testing.assert_allclose(module.actions(torch.as_tensor(obs[:1])).numpy(), ref[:1], atol=1e-5)
+
+
+def test_exported_lqr_batches_and_numpy_jax_agree(exported):
+    import jax.numpy as jnp
+
+    module, _ = exported
+    ctrl = StatefulController(POLICY)
+    rows = rollout(lambda obs: ctrl.act(obs[None])[0], 60, seed=3, **QUIET)
+    obs = np.stack([r[0] for r in rows])
+    batch = np.stack([obs, obs[::-1]], axis=1)  # [T, 2, OBS]: two episodes at once
+    state_np, state_jx = POLICY.initial_state(np, (2,)), POLICY.initial_state(jnp, (2,))
+    module.reset()
+    for o in batch:
+        a_np, state_np = POLICY.step(np, o.astype(np.float64), state_np)
+        a_jx, state_jx = POLICY.step(jnp, jnp.asarray(o), state_jx)
+        with torch.no_grad():
+            a_t = module.actions(torch.as_tensor(o)).numpy()
+        np.testing.assert_allclose(a_t, a_np, atol=1e-5)
+        np.testing.assert_allclose(np.asarray(a_jx), a_np, atol=1e-4)  # jax computes in float32

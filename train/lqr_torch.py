@@ -1,0 +1,224 @@
+"""The classical controllers as torch modules (TorchScript), checked against train/lqr.py and
+train/estimator.py: LQRModule is `lqr-raw` (LQRPolicy.act), FilteredLQRModule is `lqr`
+(FilteredLQR.step: Kalman filter, LQR, legs held).
+
+The filter's state lives in the module, as a buffer: the file keeps the interface every exported
+policy has, obs [..., OBS_SIZE] -> commands [..., 4], so deployment code and the loaders need no
+second signature for one controller, and `reset()` starts new episodes. A batch of another shape
+than the state's also starts afresh, so the first call after loading starts from its measurement.
+(State in and out would make the caller carry it and break `module(obs)` for this one kind.)
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from twowheel.train.export import ExportedPolicy, ExportError
+
+
+class LQRModule(nn.Module):
+    """train.lqr.LQRPolicy.act in torch: state estimate, gain interpolated over leg extension, clip.
+
+    The same math in few ops (at batch 1 the time is per op, ~1-3 us each): every quantity the LQR
+    reads but pitch = asin(gravity_x) is an affine function of the observation, so one matmul gives
+    them all; np.interp over the leg grid (clamped at both ends) is a weighted sum of the grid gains
+    with hat-function weights; the torques are one more matmul. Bounds are tensors, not Python
+    floats (a tensor-scalar op costs ~3 us, a tensor-tensor one ~1 us).
+    """
+
+    # columns of the affine map `lin = obs @ P + bias`
+    _ERR, _GX, _LEG, _HEIGHT, _DIFF, _LAST, _GY, _GZ = 0, 6, 7, 8, 9, 10, 12, 13
+
+    def __init__(self, policy: Any, fields: list[tuple[str, int]]) -> None:
+        super().__init__()
+        start, i = {}, 0
+        for name, n in fields:
+            start[name] = i
+            i += n
+        sched = policy.schedule
+        legs = np.asarray(sched.legs, np.float64)
+        if legs.ndim != 1 or len(legs) < 2 or np.any(np.diff(legs) <= 0):
+            raise ExportError("lqr: the gain schedule's leg grid must hold >= 2 increasing points")
+        gains = np.asarray(sched.gains, np.float64)
+        if gains.shape != (len(legs), 2, 6):
+            raise ExportError(f"lqr: gains must be [n, 2, 6], got {gains.shape}")
+        inv = 1.0 / np.asarray(policy.obs_scale, np.float64)  # raw = obs / scale
+        r, half = float(sched.wheel_radius), float(policy.leg_half)
+        g, w, ws, lp = start["gravity"], start["gyro"], start["wheel_speed"], start["leg_pos"]
+        c, la, pe, he = start["command"], start["last_action"], start["pos_error"], start["heading_error"]
+        p, bias = np.zeros((len(inv), 14)), np.zeros(14)
+        # error (without pitch) = (pos_error, 0, heading_error, speed - v_cmd, pitch_rate,
+        # yaw_rate - yaw_cmd), speed = r * (mean(wheel_speed) + gyro_y)
+        p[pe, 0] = inv[pe]
+        p[he, 2] = inv[he]
+        p[[ws, ws + 1], 3] = 0.5 * r * inv[[ws, ws + 1]]
+        p[w + 1, 3] = r * inv[w + 1]
+        p[c, 3] = -inv[c]
+        p[w + 1, 4] = inv[w + 1]
+        p[w + 2, 5] = inv[w + 2]
+        p[c + 1, 5] = -inv[c + 1]
+        p[g, self._GX] = inv[g]  # gravity x: pitch = asin(clip(., -1, 1))
+        p[[lp, lp + 1], self._LEG] = 0.5 * half * inv[[lp, lp + 1]]  # leg extension [m]
+        bias[self._LEG] = float(policy.leg_mid)
+        # legs: last + clip(clip(height -+ delta / 2) - last, +-leg_rate), delta = last_R - last_L +
+        # level_gain * (tan(roll) outside the deadband), tan(roll) = g_y / min(g_z, -0.1) clipped to
+        # +-1 (LQRPolicy.act)
+        p[c + 2, self._HEIGHT] = inv[c + 2]
+        p[la + 3, self._DIFF], p[la + 2, self._DIFF] = 1.0, -1.0  # last_action is read unscaled
+        for j in range(2):
+            p[la + 2 + j, self._LAST + j] = 1.0
+        p[g + 1, self._GY] = inv[g + 1]
+        p[g + 2, self._GZ] = inv[g + 2]
+        rate = float(policy.leg_rate)
+        # hat weights: w_k = clamp(min((leg - x_{k-1}) / (x_k - x_{k-1}), (x_{k+1} - leg) / (x_{k+1} - x_k)),
+        # 0, 1), one-sided at the ends (leg is clamped to the grid first, as np.interp clamps)
+        left = np.concatenate([[legs[0] - 1.0], legs[:-1]])
+        right = np.concatenate([legs[1:], [legs[-1] + 1.0]])
+        f32 = functools.partial(torch.as_tensor, dtype=torch.float32)
+        self.register_buffer("p", f32(p))
+        self.register_buffer("bias", f32(bias))
+        self.register_buffer("e_pitch", f32(np.eye(6)[1]))
+        self.register_buffer("hat_a", f32(np.concatenate([1 / (legs - left), -1 / (right - legs)])))
+        self.register_buffer("hat_b", f32(np.concatenate([-left / (legs - left), right / (right - legs)])))
+        self.register_buffer("gains", f32(gains.reshape(len(legs), 12)))  # K [2, 6] row-major per point
+        # -K e / torque_limit: sums the products of each row
+        self.register_buffer("neg_sum", f32(-np.kron(np.eye(2), np.ones((6, 1))) / sched.torque_limit))
+        for name, lo, hi in [
+            ("unit", -1.0, 1.0),
+            ("leg", legs[0], legs[-1]),
+            ("wheel", -policy.max_action, policy.max_action),
+            ("rate", -rate, rate),
+        ]:
+            self.register_buffer(f"{name}_lo", f32([lo]))
+            self.register_buffer(f"{name}_hi", f32([hi]))
+        self.register_buffer("zero", f32([0.0]))
+        self.register_buffer("level", f32([policy.level_gain]))
+        self.register_buffer("band_lo", f32([-policy.level_deadband]))
+        self.register_buffer("band_hi", f32([policy.level_deadband]))
+        self.register_buffer("halves", f32([-0.5, 0.5]))
+        self.register_buffer("gz_max", f32([-0.1]))
+        self.n = len(legs)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        lin = torch.matmul(obs, self.p) + self.bias  # [..., 14]
+        pitch = torch.asin(torch.clamp(lin[..., 6:7], self.unit_lo, self.unit_hi))
+        return self.control(lin, lin[..., 0:6] + pitch * self.e_pitch, self.zero)
+
+    def control(self, lin: torch.Tensor, error: torch.Tensor, leg_offset: torch.Tensor) -> torch.Tensor:
+        """Actions from `lin` (forward's affine map), the LQR error [..., 6] and a leg-height offset."""
+        leg = torch.clamp(lin[..., 7:8], self.leg_lo, self.leg_hi)
+        u = leg * self.hat_a + self.hat_b
+        hat = torch.clamp(torch.minimum(u[..., : self.n], u[..., self.n :]), self.zero, self.unit_hi)
+        gain = torch.matmul(hat, self.gains)  # [..., 12] = K(leg)
+        torque = torch.matmul(gain * torch.cat([error, error], -1), self.neg_sum)  # -K e / limit
+        wheel = torch.clamp(torque, self.wheel_lo, self.wheel_hi)
+        tan_roll = torch.clamp(
+            lin[..., 12:13] / torch.minimum(lin[..., 13:14], self.gz_max), self.unit_lo, self.unit_hi
+        )
+        tan_roll = tan_roll - torch.clamp(tan_roll, self.band_lo, self.band_hi)
+        delta = lin[..., 9:10] + self.level * tan_roll
+        target = torch.clamp(lin[..., 8:9] + leg_offset + delta * self.halves, self.unit_lo, self.unit_hi)
+        last = lin[..., 10:12]
+        legs = last + torch.clamp(target - last, self.rate_lo, self.rate_hi)
+        return torch.cat([wheel, legs], -1)
+
+
+class FilteredLQRModule(nn.Module):
+    """train.estimator.FilteredLQR.step in torch, its filter state [B, STATE_SIZE] in a buffer."""
+
+    def __init__(self, policy: Any, fields: list[tuple[str, int]]) -> None:
+        super().__init__()
+        from twowheel.train.estimator import GATE, STATE_SIZE
+
+        self.lqr = LQRModule(policy.lqr, fields)
+        start, i = {}, 0
+        for name, n in fields:
+            start[name] = i
+            i += n
+        inv = 1.0 / np.asarray(policy.lqr.obs_scale, np.float64)
+        g, w, ws, pe, he = (
+            start[k] for k in ("gravity", "gyro", "wheel_speed", "pos_error", "heading_error")
+        )
+        c, la = start["command"], start["last_action"]
+        # raw measurements y (order estimator.MEASUREMENTS, pitch still as gravity_x), command, last wheels
+        cols = [g, w + 1, w + 2, ws, ws + 1, pe, he, c, c + 1]
+        pick = np.zeros((len(inv), len(cols) + 2))
+        for j, col in enumerate(cols):
+            pick[col, j] = inv[col]
+        pick[la, len(cols)], pick[la + 1, len(cols) + 1] = 1.0, 1.0  # last_action is read unscaled
+        f32 = functools.partial(torch.as_tensor, dtype=torch.float32)
+        legs = np.asarray(policy.legs, np.float64)
+        self.register_buffer("pick", f32(pick))
+        self.register_buffer("table", f32(policy.table))
+        self.register_buffer("grid", f32(legs))
+        self.register_buffer("inv_step", f32([(len(legs) - 1) / (legs[-1] - legs[0])]))
+        self.register_buffer("c_t", f32(policy.c.T))
+        self.register_buffer("first_t", f32(policy.first.T))
+        self.register_buffer("s_inv", f32(policy.s_inv))
+        self.register_buffer("limit", f32([policy.lqr.schedule.torque_limit]))
+        self.register_buffer("dt", f32([policy.ctrl_dt]))
+        self.register_buffer("leash", f32([policy.leash[0], policy.leash[1]]))
+        self.register_buffer("leg_offset", f32([policy.leg_offset]))
+        self.register_buffer("state", torch.zeros(0, STATE_SIZE))
+        self.gate = float(GATE)
+        self.state_size = STATE_SIZE
+
+    @torch.jit.export
+    def reset(self) -> None:
+        """Forget the filter state: the next call starts every episode from its measurement."""
+        self.state = torch.zeros(0, self.state_size)
+
+    def _wrap(self, angle: torch.Tensor) -> torch.Tensor:
+        return torch.remainder(angle + torch.pi, 2 * torch.pi) - torch.pi
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        batch = obs.shape[:-1]
+        flat = obs.reshape(-1, obs.shape[-1])
+        if self.state.shape[0] != flat.shape[0]:
+            self.state = torch.zeros(flat.shape[0], self.state_size)
+        state = self.state
+        lin = torch.matmul(flat, self.lqr.p) + self.lqr.bias
+        m = torch.matmul(flat, self.pick)
+        pitch = torch.asin(torch.clamp(m[:, 0:1], -1.0, 1.0))
+        y = torch.cat([pitch, m[:, 1:7]], -1)
+        leg = torch.clamp(lin[:, 7], self.grid[0], self.grid[-1])
+        hat = torch.clamp(1.0 - torch.abs(leg[:, None] - self.grid) * self.inv_step, 0.0, 1.0)
+        t = torch.matmul(hat, self.table)
+        n = t.shape[0]
+        ad, b_now = t[:, :36].reshape(n, 6, 6), t[:, 36:48].reshape(n, 6, 2)
+        b_held, gain = t[:, 48:60].reshape(n, 6, 2), t[:, 60:].reshape(n, 6, 7)
+        u_now, u_held = m[:, 9:11] * self.limit, state[:, 6:8] * self.limit
+        zero = torch.zeros_like(m[:, 0])
+        drift = torch.stack([-m[:, 7], zero, -m[:, 8], zero, zero, zero], -1) * self.dt
+        prior = (
+            torch.matmul(ad, state[:, :6, None])[:, :, 0] + torch.matmul(b_now, u_now[:, :, None])[:, :, 0]
+            + torch.matmul(b_held, u_held[:, :, None])[:, :, 0] + drift
+        )  # fmt: skip
+        pos = torch.clamp(prior[:, 0:1], -self.leash[0], self.leash[0])
+        yaw = torch.clamp(self._wrap(prior[:, 2:3]), -self.leash[1], self.leash[1])
+        prior = torch.cat([pos, prior[:, 1:2], yaw, prior[:, 3:]], -1)
+        innovation = y - torch.matmul(prior, self.c_t)
+        innovation = torch.cat([innovation[:, :6], self._wrap(innovation[:, 6:])], -1)
+        post = prior + torch.matmul(gain, innovation[:, :, None])[:, :, 0]
+        first = torch.matmul(y, self.first_t)
+        surprise = (torch.matmul(innovation, self.s_inv) * innovation).sum(-1)
+        fresh = (state[:, 8] <= 0) | (surprise > self.gate)
+        z = torch.where(fresh[:, None], first, post)
+        cmd = torch.stack([zero, zero, zero, m[:, 7], zero, m[:, 8]], -1)
+        action = self.lqr.control(lin, z - cmd, self.leg_offset)
+        self.state = torch.cat([z, m[:, 9:11], torch.ones_like(zero)[:, None]], -1)
+        return action.reshape(list(batch) + [4])
+
+
+class StatefulExportedPolicy(ExportedPolicy):
+    """ExportedPolicy of a core with state: `reset()` starts new episodes."""
+
+    @torch.jit.export
+    def reset(self) -> None:
+        """Start new episodes (the estimator forgets its state)."""
+        self.core.reset()
