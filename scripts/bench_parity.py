@@ -23,7 +23,8 @@ from twowheel.envs import task
 from twowheel.train import brax_ppo, controllers
 from twowheel.train.evaluate import metrics, run_suite, suite
 from twowheel.train.launch import checkpoint_meta
-from twowheel.train.runs import RunDir, read_metrics
+from twowheel.train.metrics import read_metrics
+from twowheel.train.runs import RunDir
 
 
 def parity_scenarios(task_name: str, episodes: int) -> list:

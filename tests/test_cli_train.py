@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 from tiny import BRAX
 
-from twowheel.train.runs import read_metrics
+from twowheel.train.metrics import read_metrics
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = {
