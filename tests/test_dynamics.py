@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
+from mujoco_linearization import fd_linearization
 
 from twowheel.envs import dynamics, robot
-from twowheel.envs.linearization import fd_linearization
 
 MODEL = robot.load_model()
 

@@ -3,9 +3,9 @@
 import mujoco
 import numpy as np
 import pytest
+from mujoco_linearization import standing_state
 
 from twowheel.envs import robot, sensors
-from twowheel.envs.linearization import standing_state
 from twowheel.train.lqr import GainSchedule, closed_loop_poles, lqr_gain
 
 MODEL = robot.load_model()
