@@ -15,7 +15,10 @@ out=${OUT:-/tmp/out}; mkdir -p "$out"
 end=$((SECONDS + ${DEADLINE_S:-560}))
 if [ -f .whl/install.sh ]; then
   bash .whl/install.sh >> "$out/train.log" 2>&1
-  export PYTHONPATH=/tmp/site:$PWD
+  # the project itself, as the package `twowheel` (offline: setuptools is on that machine)
+  python3 -m pip install -q --no-deps --no-build-isolation --target /tmp/site . >> "$out/train.log" 2>&1
+  rm -rf build
+  export PYTHONPATH=/tmp/site
 fi
 left() { local l=$((end - SECONDS)); echo $((l < $1 ? (l > 0 ? l : 1) : $1)); }
 export XLA_PYTHON_CLIENT_PREALLOCATE=false MUJOCO_GL=${MUJOCO_GL:-disable} PYTHONUNBUFFERED=1
