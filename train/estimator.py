@@ -31,7 +31,7 @@ import scipy.linalg
 
 from twowheel.envs import dynamics, sensors
 from twowheel.envs.robot import Params, leg_sag, params_at
-from twowheel.train.lqr import MAX_TORQUE, LQRPolicy, discretize, measured_state
+from twowheel.train.lqr import MAX_TORQUE, LQRPolicy, discretize, measured_state, weights
 
 MEASUREMENTS = ("pitch", "gyro_pitch", "gyro_yaw", "wheel_L", "wheel_R", "pos_error", "heading_error")
 # Innovation gate: the 99.9% point of chi-square with 7 degrees of freedom. A normalized innovation
@@ -39,6 +39,21 @@ MEASUREMENTS = ("pitch", "gyro_pitch", "gyro_yaw", "wheel_L", "wheel_R", "pos_er
 # from the linearization): the estimate restarts from that measurement, as at an episode start.
 GATE = 24.3
 STATE_SIZE = 9  # estimate [6], the previous wheel actions [2], started (0 until the first update) [1]
+
+# The LQR of the full controller, Bryson maxima as train/lqr.py's. The raw LQR's weights are set by
+# the measurement noise: high gains on speed and pitch pass the 0.2 rad/s wheel-speed noise straight
+# to the motors. On the estimate (speed noise ~2x, pitch ~3x lower) the regulator can afford more
+# bandwidth: speed held to 0.1 m/s and pitch to 0.1 rad (the lean an acceleration needs), torque up
+# to the motors' 5 N m, and position loose (3 m), so a speed step is followed on speed and the
+# position error of the lean does not make it overshoot as much. Measured on the C MuJoCo eval suite
+# (16 episodes per value; docs/experiments.md): speed-step RMSE 0.120 -> 0.107 m/s, the speed ramp
+# and height change ~10% lower; a tighter position (1 m) or looser speed (0.2 m/s) lost 0.005-0.02.
+FILTERED_DEVIATION = {"x": 3.0, "pitch": 0.10, "yaw": 0.10, "v": 0.10, "pitch_rate": 0.5, "yaw_rate": 0.5}
+FILTERED_MAX_TORQUE = 5.0  # N m, Bryson scale of each wheel torque: the motor limit
+# Torque cap at the traction of mu 0.8 (raw LQR: 0.7). The higher-bandwidth regulator brakes a
+# 40 deg tilt at the cap for longer; at 0.7 it lost 1-3 of 16 such episodes, at 0.8 none, and the
+# friction 0.3 floor (where both caps exceed the traction) lost no more episodes.
+FILTERED_TRACTION_MU = 0.8
 
 
 def measurement_matrix(p: Params) -> np.ndarray:
@@ -135,7 +150,9 @@ class FilteredLQR:
         from twowheel.envs.tasks.common import base_config
 
         cfg = cfg or base_config()
-        lqr = LQRPolicy.build(model, ctrl_dt)
+        lqr = LQRPolicy.build(
+            model, ctrl_dt, FILTERED_TRACTION_MU, weights(FILTERED_DEVIATION, FILTERED_MAX_TORQUE)
+        )
         legs = lqr.schedule.legs
         parts = [design_at(model, leg, ctrl_dt, cfg) for leg in legs]
         table = np.stack(

@@ -39,10 +39,12 @@ LEVEL_RATE = 0.05  # share of the roll error the leg levelling removes per step 
 LEVEL_DEADBAND_DEG = 3.0  # roll the levelling leaves alone: flat-ground noise (~1 deg) and push transients
 
 
-def weights() -> tuple[np.ndarray, np.ndarray]:
-    """(Q [6, 6], R [2, 2]) from MAX_DEVIATION and MAX_TORQUE."""
-    q = np.diag([1 / MAX_DEVIATION[s] ** 2 for s in dynamics.STATE])
-    return q, np.eye(2) / MAX_TORQUE**2
+def weights(
+    deviation: dict[str, float] = MAX_DEVIATION, max_torque: float = MAX_TORQUE
+) -> tuple[np.ndarray, np.ndarray]:
+    """(Q [6, 6], R [2, 2]) by Bryson's rule from the largest deviations and torque."""
+    q = np.diag([1 / deviation[s] ** 2 for s in dynamics.STATE])
+    return q, np.eye(2) / max_torque**2
 
 
 def discretize(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -52,9 +54,12 @@ def discretize(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.
     return big[:n, :n], big[:n, n:]
 
 
-def lqr_gain(a: np.ndarray, b: np.ndarray, dt: float | None) -> np.ndarray:
-    """K [2, 6] for u = -K x: discrete at period dt (ZOH) or continuous when dt is None."""
-    q, r = weights()
+def lqr_gain(
+    a: np.ndarray, b: np.ndarray, dt: float | None, q_r: tuple[np.ndarray, np.ndarray] | None = None
+) -> np.ndarray:
+    """K [2, 6] for u = -K x: discrete at period dt (ZOH) or continuous when dt is None; weights
+    `q_r` (default: weights())."""
+    q, r = q_r if q_r is not None else weights()
     if dt is None:
         p = scipy.linalg.solve_continuous_are(a, b, q, r)
         return np.linalg.solve(r, b.T @ p)
@@ -82,13 +87,15 @@ class GainSchedule:
     dt: float
 
     @classmethod
-    def design(cls, model: mujoco.MjModel, dt: float, points: int = 7) -> GainSchedule:
+    def design(
+        cls, model: mujoco.MjModel, dt: float, points: int = 7, q_r: tuple[np.ndarray, np.ndarray] | None = None
+    ) -> GainSchedule:
         lo, hi = leg_range(model)
         legs = np.linspace(lo, hi, points)
         gains = []
         for leg in legs:
             a, b = dynamics.linearize(params_at(model, leg))
-            gains.append(lqr_gain(a, b, dt))
+            gains.append(lqr_gain(a, b, dt, q_r))
         p = params_at(model, lo)
         return cls(legs, np.stack(gains), p.torque_limit, p.wheel_radius, dt)
 
@@ -129,8 +136,15 @@ class LQRPolicy:
     level_deadband: float  # |tan(roll)| the levelling ignores (LEVEL_DEADBAND_DEG)
 
     @classmethod
-    def build(cls, model: mujoco.MjModel, ctrl_dt: float, traction_mu: float = TRACTION_MU) -> LQRPolicy:
-        """The scheduled LQR, its wheel torques capped at what `traction_mu` can put on the floor.
+    def build(
+        cls,
+        model: mujoco.MjModel,
+        ctrl_dt: float,
+        traction_mu: float = TRACTION_MU,
+        q_r: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> LQRPolicy:
+        """The scheduled LQR (weights `q_r`, default: weights()), its wheel torques capped at what
+        `traction_mu` can put on the floor.
 
         More torque than mu * (weight / 2) * r per wheel only spins the wheel: the LQR, which
         assumes rolling, then loses the robot. Capping at the traction of a cautious mu keeps it
@@ -140,7 +154,7 @@ class LQRPolicy:
         from twowheel.envs.tasks.common import base_config
 
         spec = TaskSpec.build(base_config(), model)
-        sched = GainSchedule.design(model, ctrl_dt)
+        sched = GainSchedule.design(model, ctrl_dt, q_r=q_r)
         p = params_at(model, spec.leg_lo)
         traction = traction_mu * (p.body_mass + 2 * p.wheel_mass) * p.g / 2 * p.wheel_radius
         leg_rate = LEG_SPEED * ctrl_dt / spec.leg_half
