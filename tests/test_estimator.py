@@ -41,7 +41,7 @@ def test_estimator_is_stable_at_every_scheduled_leg(leg):
     d = estimator.design_at(MODEL, leg, robot.CONTROL_DT, base_config())
     assert np.abs(estimator.estimator_poles(d["ad"], d["c"], d["gain"])).max() < 1
     i = list(POLICY.legs).index(leg)
-    np.testing.assert_allclose(POLICY.table[i, 60:].reshape(6, 7), d["gain"])
+    np.testing.assert_allclose(POLICY.table[i, 60:].reshape(-1, 6, 7)[-1], d["gain"])
 
 
 @pytest.mark.parametrize(
@@ -51,7 +51,8 @@ def test_estimator_is_stable_at_every_scheduled_leg(leg):
         pytest.param(
             "speed",
             marks=pytest.mark.xfail(
-                strict=True, reason="the speed estimate is 1.7-3x better than the raw one, not yet 3x"
+                strict=True,
+                reason="the speed estimate is 2.2x better than the raw one on this driving episode, not 3x",
             ),
         ),
     ],

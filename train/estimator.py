@@ -38,7 +38,9 @@ MEASUREMENTS = ("pitch", "gyro_pitch", "gyro_yaw", "wheel_L", "wheel_R", "pos_er
 # beyond it is what the Gaussian model cannot explain (a push, a bump, a slope, a large tilt far
 # from the linearization): the estimate restarts from that measurement, as at an episode start.
 GATE = 24.3
-STATE_SIZE = 9  # estimate [6], the previous wheel actions [2], started (0 until the first update) [1]
+STATE_SIZE = 9  # estimate [6], the previous wheel actions [2], updates since the (re)start (0: none) [1]
+# Steps after a (re)start that use the time-varying Kalman gains (design_at) before the steady one.
+RESTART_STEPS = 25
 
 # The LQR of the full controller, Bryson maxima as train/lqr.py's. The raw LQR's weights are set by
 # the measurement noise: high gains on speed and pitch pass the 0.2 rad/s wheel-speed noise straight
@@ -125,7 +127,24 @@ def design_at(model: mujoco.MjModel, leg: float, dt: float, cfg: dict) -> dict[s
     cov = scipy.linalg.solve_discrete_are(ad.T, c.T, q, r)
     s = c @ cov @ c.T + r
     gain = cov @ c.T @ np.linalg.inv(s)
-    return {"ad": ad, "b_now": b_now, "b_held": b_held, "c": c, "gain": gain, "innovation_cov": s}
+    # After a (re)start from one measurement the estimate's covariance is the least-squares one,
+    # (C^T R^-1 C)^-1, far above the steady state: the Kalman gains from there, step by step.
+    post, after = np.linalg.inv(c.T @ np.linalg.inv(r) @ c), []
+    for _ in range(RESTART_STEPS):
+        prior = ad @ post @ ad.T + q
+        k = prior @ c.T @ np.linalg.inv(c @ prior @ c.T + r)
+        post = (np.eye(len(ad)) - k @ c) @ prior
+        after.append(k)
+    gains = np.stack([*after, gain])
+    return {
+        "ad": ad,
+        "b_now": b_now,
+        "b_held": b_held,
+        "c": c,
+        "gain": gain,
+        "gains": gains,
+        "innovation_cov": s,
+    }
 
 
 @dataclasses.dataclass(frozen=True)
@@ -156,7 +175,7 @@ class FilteredLQR:
         legs = lqr.schedule.legs
         parts = [design_at(model, leg, ctrl_dt, cfg) for leg in legs]
         table = np.stack(
-            [np.concatenate([d[k].ravel() for k in ("ad", "b_now", "b_held", "gain")]) for d in parts]
+            [np.concatenate([d[k].ravel() for k in ("ad", "b_now", "b_held", "gains")]) for d in parts]
         )
         c, r_inv = parts[0]["c"], np.linalg.inv(measurement_noise(cfg))
         first = np.linalg.solve(c.T @ r_inv @ c, c.T @ r_inv)
@@ -181,7 +200,8 @@ class FilteredLQR:
         )
 
     def estimate(self, xp, obs, state):
-        """(estimate z [..., 6], raw observation): the filter's update on one observation."""
+        """(estimate z [..., 6], updates since the (re)start [...], raw observation): the filter's
+        update on one observation."""
         from twowheel.envs.task import obs_slices
 
         s = obs_slices()
@@ -194,7 +214,11 @@ class FilteredLQR:
         m = hat @ xp.asarray(self.table, dtype=hat.dtype)
         batch = m.shape[:-1]
         ad, b_now = m[..., :36].reshape(batch + (6, 6)), m[..., 36:48].reshape(batch + (6, 2))
-        b_held, gain = m[..., 48:60].reshape(batch + (6, 2)), m[..., 60:].reshape(batch + (6, 7))
+        b_held = m[..., 48:60].reshape(batch + (6, 2))
+        count = state[..., 8]
+        pick = xp.arange(RESTART_STEPS + 1) == (xp.clip(count, 1, RESTART_STEPS + 1) - 1)[..., None]
+        gains = m[..., 60:].reshape(batch + (RESTART_STEPS + 1, 42))
+        gain = (pick[..., None] * gains).sum(axis=-2).reshape(batch + (6, 7))
         limit = self.lqr.schedule.torque_limit
         u_now, u_held = obs[..., s["last_action"]][..., :2] * limit, state[..., 6:8] * limit
         cmd = raw[..., s["command"]]
@@ -214,17 +238,18 @@ class FilteredLQR:
         post = prior + (gain @ innovation[..., None])[..., 0]
         first = y @ xp.asarray(self.first.T, dtype=y.dtype)
         surprise = ((innovation @ xp.asarray(self.s_inv, dtype=y.dtype)) * innovation).sum(axis=-1)
-        fresh = (state[..., 8] <= 0) | (surprise > GATE)
-        return xp.where(fresh[..., None], first, post), raw
+        fresh = (count <= 0) | (surprise > GATE)
+        count = xp.where(fresh, 1.0, xp.minimum(count + 1.0, RESTART_STEPS + 1.0))
+        return xp.where(fresh[..., None], first, post), count, raw
 
     def step(self, xp, obs, state):
         """(action [..., 4], next state): estimate, the LQR on the estimate, legs at the command + sag."""
         from twowheel.envs.task import obs_slices
 
-        z, raw = self.estimate(xp, obs, state)
+        z, count, raw = self.estimate(xp, obs, state)
         action = self.lqr.actions(xp, obs, raw, z, self.leg_offset)
         last = obs[..., obs_slices()["last_action"]][..., :2]
-        return action, xp.concatenate([z, last, xp.ones_like(last[..., :1])], axis=-1)
+        return action, xp.concatenate([z, last, count[..., None]], axis=-1)
 
 
 class StatefulController:

@@ -88,7 +88,11 @@ class GainSchedule:
 
     @classmethod
     def design(
-        cls, model: mujoco.MjModel, dt: float, points: int = 7, q_r: tuple[np.ndarray, np.ndarray] | None = None
+        cls,
+        model: mujoco.MjModel,
+        dt: float,
+        points: int = 7,
+        q_r: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> GainSchedule:
         lo, hi = leg_range(model)
         legs = np.linspace(lo, hi, points)

@@ -133,7 +133,7 @@ class FilteredLQRModule(nn.Module):
 
     def __init__(self, policy: Any, fields: list[tuple[str, int]]) -> None:
         super().__init__()
-        from twowheel.train.estimator import GATE, STATE_SIZE
+        from twowheel.train.estimator import GATE, RESTART_STEPS, STATE_SIZE
 
         self.lqr = LQRModule(policy.lqr, fields)
         start, i = {}, 0
@@ -165,8 +165,10 @@ class FilteredLQRModule(nn.Module):
         self.register_buffer("leash", f32([policy.leash[0], policy.leash[1]]))
         self.register_buffer("leg_offset", f32([policy.leg_offset]))
         self.register_buffer("state", torch.zeros(0, STATE_SIZE))
+        self.register_buffer("steps", f32(np.arange(RESTART_STEPS + 1)))
         self.gate = float(GATE)
         self.state_size = STATE_SIZE
+        self.restart_steps = RESTART_STEPS
 
     @torch.jit.export
     def reset(self) -> None:
@@ -191,7 +193,12 @@ class FilteredLQRModule(nn.Module):
         t = torch.matmul(hat, self.table)
         n = t.shape[0]
         ad, b_now = t[:, :36].reshape(n, 6, 6), t[:, 36:48].reshape(n, 6, 2)
-        b_held, gain = t[:, 48:60].reshape(n, 6, 2), t[:, 60:].reshape(n, 6, 7)
+        b_held = t[:, 48:60].reshape(n, 6, 2)
+        # the Kalman gain for the number of updates since the (re)start (FilteredLQR.estimate)
+        count = state[:, 8]
+        pick = (self.steps == (torch.clamp(count, 1.0, self.restart_steps + 1.0) - 1.0)[:, None]).float()
+        gains = t[:, 60:].reshape(n, self.restart_steps + 1, 42)
+        gain = (pick[:, :, None] * gains).sum(1).reshape(n, 6, 7)
         u_now, u_held = m[:, 9:11] * self.limit, state[:, 6:8] * self.limit
         zero = torch.zeros_like(m[:, 0])
         drift = torch.stack([-m[:, 7], zero, -m[:, 8], zero, zero, zero], -1) * self.dt
@@ -207,11 +214,14 @@ class FilteredLQRModule(nn.Module):
         post = prior + torch.matmul(gain, innovation[:, :, None])[:, :, 0]
         first = torch.matmul(y, self.first_t)
         surprise = (torch.matmul(innovation, self.s_inv) * innovation).sum(-1)
-        fresh = (state[:, 8] <= 0) | (surprise > self.gate)
+        fresh = (count <= 0) | (surprise > self.gate)
         z = torch.where(fresh[:, None], first, post)
+        count = torch.where(
+            fresh, torch.ones_like(count), torch.clamp(count + 1.0, max=self.restart_steps + 1.0)
+        )
         cmd = torch.stack([zero, zero, zero, m[:, 7], zero, m[:, 8]], -1)
         action = self.lqr.control(lin, z - cmd, self.leg_offset)
-        self.state = torch.cat([z, m[:, 9:11], torch.ones_like(zero)[:, None]], -1)
+        self.state = torch.cat([z, m[:, 9:11], count[:, None]], -1)
         return action.reshape(list(batch) + [4])
 
 
