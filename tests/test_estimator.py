@@ -52,7 +52,7 @@ def test_estimator_is_stable_at_every_scheduled_leg(leg):
             "speed",
             marks=pytest.mark.xfail(
                 strict=True,
-                reason="the speed estimate is 2.2x better than the raw one on this driving episode, not 3x",
+                reason="the speed estimate is 2.3x better than the raw one on this driving episode, not 3x",
             ),
         ),
     ],

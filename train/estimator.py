@@ -1,4 +1,4 @@
-"""The full classical baseline: a steady-state Kalman filter, the scheduled LQR, legs held at height.
+"""The full classical baseline: a Kalman filter, the scheduled LQR with its own weights, legs held at height.
 
 Estimator (discrete, at the control period, on the analytic model of envs/dynamics.py):
 - state z = (pos_error, pitch, heading_error, v, pitch_rate, yaw_rate): the LQR's state with
@@ -15,6 +15,15 @@ Estimator (discrete, at the control period, on the analytic model of envs/dynami
 - Gain-scheduled over leg extension as K is: Ad, B_now, B_held and the Kalman gain L at the same
   grid of legs, interpolated linearly; at every grid point the estimator is stable
   (tests/test_estimator.py).
+- (Re)starts: the first step, and any step whose innovation fails the gate (GATE), start from that
+  measurement; the RESTART_STEPS updates after it use the Kalman gains (and the gate the innovation
+  covariances) of a filter started at the measurement's covariance, then the steady-state ones.
+  With the steady gain alone a restart's measurement noise took the slow estimator poles (~0.5 s)
+  to average out.
+Regulator: the LQR of train/lqr.py with FILTERED_DEVIATION / FILTERED_MAX_TORQUE (below) and a
+torque cap at FILTERED_TRACTION_MU, plus the wheel torques the wheels' damping takes at the
+commanded speed and yaw rate (damping_feedforward), so no position or speed error is needed to
+supply them.
 Legs: the servos sag by their load over kp (envs.robot.leg_sag); the target is the command plus
 that sag.
 The law is written once against an array namespace (numpy for C MuJoCo, jax for MJX); the torch
@@ -104,6 +113,13 @@ def process_noise(cfg: dict, p: Params, b_d: np.ndarray, dt: float) -> np.ndarra
     return np.diag(np.square(MODEL_ERROR)) + com * np.outer(g[:, 1], g[:, 1]) + strength * b_d @ b_d.T
 
 
+def damping_feedforward(p: Params) -> np.ndarray:
+    """[2, 2]: the wheel torques (L, R) per unit (speed, yaw rate) command that the wheels' viscous
+    damping takes at that steady motion, wheel rates (v -+ yaw_rate d / 2) / r."""
+    k, half = p.wheel_damping / p.wheel_radius, p.track_width / 2
+    return np.array([[k, -k * half], [k, k * half]])
+
+
 def delayed_input(a: np.ndarray, b: np.ndarray, dt: float, delay: float) -> tuple[np.ndarray, ...]:
     """(Ad, B_now, B_held): z+ = Ad z + B_now u_k + B_held u_(k-1), u_(k-1) held for `delay` first."""
     ad_delay, bd_delay = discretize(a, b, delay)
@@ -129,13 +145,15 @@ def design_at(model: mujoco.MjModel, leg: float, dt: float, cfg: dict) -> dict[s
     gain = cov @ c.T @ np.linalg.inv(s)
     # After a (re)start from one measurement the estimate's covariance is the least-squares one,
     # (C^T R^-1 C)^-1, far above the steady state: the Kalman gains from there, step by step.
-    post, after = np.linalg.inv(c.T @ np.linalg.inv(r) @ c), []
+    # The gate judges each innovation by its covariance at that step too.
+    post, after, covs = np.linalg.inv(c.T @ np.linalg.inv(r) @ c), [], []
     for _ in range(RESTART_STEPS):
         prior = ad @ post @ ad.T + q
-        k = prior @ c.T @ np.linalg.inv(c @ prior @ c.T + r)
+        covs.append(c @ prior @ c.T + r)
+        k = prior @ c.T @ np.linalg.inv(covs[-1])
         post = (np.eye(len(ad)) - k @ c) @ prior
         after.append(k)
-    gains = np.stack([*after, gain])
+    gains, covs = np.stack([*after, gain]), np.stack([*covs, s])
     return {
         "ad": ad,
         "b_now": b_now,
@@ -144,6 +162,7 @@ def design_at(model: mujoco.MjModel, leg: float, dt: float, cfg: dict) -> dict[s
         "gain": gain,
         "gains": gains,
         "innovation_cov": s,
+        "innovation_covs": covs,
     }
 
 
@@ -156,11 +175,13 @@ class FilteredLQR:
     legs: np.ndarray  # [n] the LQR's leg grid
     table: np.ndarray  # [n, 36 + 12 + 12 + 42]: Ad, B_now, B_held, L (row-major) per grid point
     c: np.ndarray  # [7, 6]
-    s_inv: np.ndarray  # [7, 7]: inverse innovation covariance (C P C^T + R)^-1, mid-grid
+    s_inv: np.ndarray  # [RESTART_STEPS + 1, 7, 7]: inverse innovation covariances (C P C^T + R)^-1
+    # per update since the (re)start (the last: steady state), mid-grid
     first: np.ndarray  # [6, 7]: the first estimate, least squares in R's metric (C^T R^-1 C)^-1 C^T R^-1
     leash: tuple[float, float]  # the references' leash (position m, heading rad)
     leg_offset: float  # leg action added to the height command: the servos' sag over leg_half
     ctrl_dt: float
+    feedforward: np.ndarray  # [2, 2] wheel torques per (speed, yaw rate) command: damping_feedforward
 
     @classmethod
     def build(cls, model: mujoco.MjModel, ctrl_dt: float, cfg: dict | None = None) -> FilteredLQR:
@@ -179,9 +200,10 @@ class FilteredLQR:
         )
         c, r_inv = parts[0]["c"], np.linalg.inv(measurement_noise(cfg))
         first = np.linalg.solve(c.T @ r_inv @ c, c.T @ r_inv)
-        s_inv = np.linalg.inv(parts[len(parts) // 2]["innovation_cov"])
+        s_inv = np.linalg.inv(parts[len(parts) // 2]["innovation_covs"])
         pos, yaw = cfg["reference_leash"]
-        return cls(lqr, legs, table, c, s_inv, first, (pos, yaw), leg_sag(model) / lqr.leg_half, ctrl_dt)
+        ff = damping_feedforward(params_at(model, legs[0]))
+        return cls(lqr, legs, table, c, s_inv, first, (pos, yaw), leg_sag(model) / lqr.leg_half, ctrl_dt, ff)
 
     @staticmethod
     def initial_state(xp, batch_shape: tuple[int, ...]):
@@ -237,7 +259,8 @@ class FilteredLQR:
         )
         post = prior + (gain @ innovation[..., None])[..., 0]
         first = y @ xp.asarray(self.first.T, dtype=y.dtype)
-        surprise = ((innovation @ xp.asarray(self.s_inv, dtype=y.dtype)) * innovation).sum(axis=-1)
+        s_inv = (pick[..., None, None] * xp.asarray(self.s_inv, dtype=y.dtype)).sum(axis=-3)
+        surprise = ((innovation[..., None, :] @ s_inv)[..., 0, :] * innovation).sum(axis=-1)
         fresh = (count <= 0) | (surprise > GATE)
         count = xp.where(fresh, 1.0, xp.minimum(count + 1.0, RESTART_STEPS + 1.0))
         return xp.where(fresh[..., None], first, post), count, raw
@@ -247,7 +270,7 @@ class FilteredLQR:
         from twowheel.envs.task import obs_slices
 
         z, count, raw = self.estimate(xp, obs, state)
-        action = self.lqr.actions(xp, obs, raw, z, self.leg_offset)
+        action = self.lqr.actions(xp, obs, raw, z, self.leg_offset, self.feedforward)
         last = obs[..., obs_slices()["last_action"]][..., :2]
         return action, xp.concatenate([z, last, count[..., None]], axis=-1)
 

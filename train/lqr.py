@@ -188,9 +188,10 @@ class LQRPolicy:
 
         return self.leg_mid + self.leg_half * raw[..., obs_slices()["leg_pos"]].mean(axis=-1)
 
-    def actions(self, xp, obs, raw, state, leg_offset):
+    def actions(self, xp, obs, raw, state, leg_offset, feedforward=None):
         """Actions [..., 4]: the LQR on `state` (order STATE, position and heading as errors from the
-        references), legs at the height command plus `leg_offset` (action units)."""
+        references) plus `feedforward` [2, 2] N m per (speed, yaw rate) command (None: none), legs at
+        the height command plus `leg_offset` (action units)."""
         from twowheel.envs.task import obs_slices
 
         s = obs_slices()
@@ -207,6 +208,8 @@ class LQRPolicy:
             axis=-1,
         ).reshape(leg.shape + (2, 6))
         torque = -(gain @ error[..., None])[..., 0]
+        if feedforward is not None:
+            torque = torque + cmd[..., :2] @ xp.asarray(feedforward, dtype=cmd.dtype).T
         wheels = xp.clip(torque / self.schedule.torque_limit, -self.max_action, self.max_action)
         # Legs: mean at the height command, difference levelling the roll against gravity, both at
         # a bounded rate (a step would jolt the body off the floor). tan(roll) = g_y / g_z.

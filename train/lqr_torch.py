@@ -107,16 +107,19 @@ class LQRModule(nn.Module):
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         lin = torch.matmul(obs, self.p) + self.bias  # [..., 14]
         pitch = torch.asin(torch.clamp(lin[..., 6:7], self.unit_lo, self.unit_hi))
-        return self.control(lin, lin[..., 0:6] + pitch * self.e_pitch, self.zero)
+        return self.control(lin, lin[..., 0:6] + pitch * self.e_pitch, self.zero, self.zero)
 
-    def control(self, lin: torch.Tensor, error: torch.Tensor, leg_offset: torch.Tensor) -> torch.Tensor:
-        """Actions from `lin` (forward's affine map), the LQR error [..., 6] and a leg-height offset."""
+    def control(
+        self, lin: torch.Tensor, error: torch.Tensor, leg_offset: torch.Tensor, wheel_ff: torch.Tensor
+    ) -> torch.Tensor:
+        """Actions from `lin` (forward's affine map), the LQR error [..., 6], a leg-height offset and
+        a wheel feedforward (action units)."""
         leg = torch.clamp(lin[..., 7:8], self.leg_lo, self.leg_hi)
         u = leg * self.hat_a + self.hat_b
         hat = torch.clamp(torch.minimum(u[..., : self.n], u[..., self.n :]), self.zero, self.unit_hi)
         gain = torch.matmul(hat, self.gains)  # [..., 12] = K(leg)
         torque = torch.matmul(gain * torch.cat([error, error], -1), self.neg_sum)  # -K e / limit
-        wheel = torch.clamp(torque, self.wheel_lo, self.wheel_hi)
+        wheel = torch.clamp(torque + wheel_ff, self.wheel_lo, self.wheel_hi)
         tan_roll = torch.clamp(
             lin[..., 12:13] / torch.minimum(lin[..., 13:14], self.gz_max), self.unit_lo, self.unit_hi
         )
@@ -164,6 +167,8 @@ class FilteredLQRModule(nn.Module):
         self.register_buffer("dt", f32([policy.ctrl_dt]))
         self.register_buffer("leash", f32([policy.leash[0], policy.leash[1]]))
         self.register_buffer("leg_offset", f32([policy.leg_offset]))
+        # (speed, yaw rate) command -> wheel feedforward in action units
+        self.register_buffer("ff_t", f32(np.asarray(policy.feedforward).T / policy.lqr.schedule.torque_limit))
         self.register_buffer("state", torch.zeros(0, STATE_SIZE))
         self.register_buffer("steps", f32(np.arange(RESTART_STEPS + 1)))
         self.gate = float(GATE)
@@ -213,14 +218,15 @@ class FilteredLQRModule(nn.Module):
         innovation = torch.cat([innovation[:, :6], self._wrap(innovation[:, 6:])], -1)
         post = prior + torch.matmul(gain, innovation[:, :, None])[:, :, 0]
         first = torch.matmul(y, self.first_t)
-        surprise = (torch.matmul(innovation, self.s_inv) * innovation).sum(-1)
+        s_inv = (pick[:, :, None, None] * self.s_inv).sum(1)
+        surprise = (torch.matmul(innovation[:, None, :], s_inv)[:, 0] * innovation).sum(-1)
         fresh = (count <= 0) | (surprise > self.gate)
         z = torch.where(fresh[:, None], first, post)
         count = torch.where(
             fresh, torch.ones_like(count), torch.clamp(count + 1.0, max=self.restart_steps + 1.0)
         )
         cmd = torch.stack([zero, zero, zero, m[:, 7], zero, m[:, 8]], -1)
-        action = self.lqr.control(lin, z - cmd, self.leg_offset)
+        action = self.lqr.control(lin, z - cmd, self.leg_offset, torch.matmul(m[:, 7:9], self.ff_t))
         self.state = torch.cat([z, m[:, 9:11], count[:, None]], -1)
         return action.reshape(list(batch) + [4])
 
