@@ -53,17 +53,18 @@ RESTART_STEPS = 25
 
 # The LQR of the full controller, Bryson maxima as train/lqr.py's. The raw LQR's weights are set by
 # the measurement noise: high gains on speed and pitch pass the 0.2 rad/s wheel-speed noise straight
-# to the motors. On the estimate (speed noise ~2x, pitch ~3x lower) the regulator can afford more
-# bandwidth: speed held to 0.1 m/s and pitch to 0.1 rad (the lean an acceleration needs), torque up
-# to the motors' 5 N m, and position loose (3 m), so a speed step is followed on speed and the
-# position error of the lean does not make it overshoot as much. Measured on the C MuJoCo eval suite
-# (16 episodes per value; docs/experiments.md): speed-step RMSE 0.120 -> 0.107 m/s, the speed ramp
-# and height change ~10% lower; a tighter position (1 m) or looser speed (0.2 m/s) lost 0.005-0.02.
+# to the motors. On the estimate (on a driving episode pitch ~6x, speed ~2.3x less noisy than the
+# raw reading) the regulator can afford more bandwidth: speed held to 0.1 m/s and pitch to 0.1 rad
+# (the lean an acceleration needs), torque up to the motors' 5 N m, and position loose (3 m), so a
+# speed step is followed on speed and the distance lost while leaning is made up slowly instead of
+# by an overshoot. Measured on the C MuJoCo eval suite (16 episodes per value; docs/experiments.md):
+# speed-step RMSE 0.120 -> 0.107 m/s (the linear model's own floor for that step, which must first
+# lean, is 0.104); a tighter position (1 m) or looser speed (0.2 m/s) cost 0.005-0.02 m/s.
 FILTERED_DEVIATION = {"x": 3.0, "pitch": 0.10, "yaw": 0.10, "v": 0.10, "pitch_rate": 0.5, "yaw_rate": 0.5}
 FILTERED_MAX_TORQUE = 5.0  # N m, Bryson scale of each wheel torque: the motor limit
-# Torque cap at the traction of mu 0.8 (raw LQR: 0.7). The higher-bandwidth regulator brakes a
-# 40 deg tilt at the cap for longer; at 0.7 it lost 1-3 of 16 such episodes, at 0.8 none, and the
-# friction 0.3 floor (where both caps exceed the traction) lost no more episodes.
+# Torque cap at the traction of mu 0.8 (raw LQR: 0.7). A 40 deg tilt is braked at the cap; at 0.7
+# this controller lost 3 (raw LQR weights) to 6 (the weights above) of the 16 such episodes, at 0.8
+# none, and the friction 0.3 floor (where both caps exceed the traction) lost no more episodes.
 FILTERED_TRACTION_MU = 0.8
 
 

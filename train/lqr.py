@@ -6,7 +6,9 @@ the task integrates x_ref and yaw_ref from the commands (kept on the env's `refe
 robot), so a velocity command is held without steady-state error and "stand still" is the special
 case v_cmd = yaw_rate_cmd = 0.
 
-Weights, by Bryson's rule (Q_ii = 1 / max_i^2, R_jj = 1 / max_j^2) from what a good balancer does:
+Weights, by Bryson's rule (Q_ii = 1 / max_i^2, R_jj = 1 / max_j^2) from what a good balancer on the
+raw measurements (`lqr-raw`) does; the full controller `lqr`, on its filtered state, has its own
+(train/estimator.py, FILTERED_DEVIATION):
 - pitch 0.05 rad (3 deg) and pitch rate 0.5 rad/s: the body is what must stay up; tight.
 - position 0.30 m, velocity 1.0 m/s: on a push it rolls with the push and comes back (at most the
   leash, 0.25 m), instead of fighting it. Measured on the eval suite (MJX, 2 episodes per value):
