@@ -14,7 +14,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering unless the user 
 
 import gymnasium  # noqa: E402
 
-from twowheel.envs.tasks import balance, drive  # noqa: E402
+from twowheel.envs import robot  # noqa: E402
+from twowheel.envs.tasks import balance, common, drive  # noqa: E402
 
 TASKS = {"balance": balance, "drive": drive}
 
@@ -28,11 +29,8 @@ def default_config(task: str) -> dict:
 
 def config_problem(cfg: dict) -> tuple[str, str] | None:
     """The first out-of-range or inconsistent value of a resolved env config: (key, message) or None."""
-    from twowheel.envs import robot
-    from twowheel.envs.tasks.common import config_problem as problem
-
     model = robot.load_model()
-    return problem(cfg, float(model.opt.timestep), robot.leg_range(model))
+    return common.config_problem(cfg, float(model.opt.timestep), robot.leg_range(model))
 
 
 def resolve_config(task: str, overrides: dict) -> dict:
@@ -53,7 +51,7 @@ def resolve_config(task: str, overrides: dict) -> dict:
 
 def make(task: str, **overrides):
     """The MJX env of `task` (brax Env API), with env config `overrides`."""
-    from twowheel.envs.mjx_env import TwoWheelEnv
+    from twowheel.envs.mjx_env import TwoWheelEnv  # lazy: jax loads when an MJX env is made
 
     return TwoWheelEnv(resolve_config(task, overrides))
 

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import hashlib
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import mujoco
@@ -164,9 +166,6 @@ def physics_sha256(path: str | Path = MJCF_PATH) -> str:
     colour of one, the render buffer) keeps every trained policy valid while any change of mass,
     geometry that collides, joint, actuator or option does not.
     """
-    import hashlib
-    import xml.etree.ElementTree as ET
-
     root = ET.parse(path).getroot()
     for parent in root.iter():
         for child in list(parent):

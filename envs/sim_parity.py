@@ -23,7 +23,7 @@ def turn_and_pump(c_env: Any, step: Callable[[Any, Any], Any], state: Any, steps
     `c_env` is a TwoWheelGymEnv and `state` an MJX env state at the same start; `step` is the MJX
     env's (jitted) step. Both get the same actions, `steps` control steps (1.5 s at 50 Hz).
     """
-    import jax.numpy as jnp
+    import jax.numpy as jnp  # lazy: the C MuJoCo side runs without jax
 
     lay, worst = c_env.task_spec.layout, np.zeros(4)
     for k in range(steps):

@@ -4,7 +4,7 @@
 
 Exports a Brax-PPO MLP (random weights of brax's shapes: 21 -> hidden -> 2 * 4, swish), an SB3
 PPO 'MlpPolicy' (SB3's defaults, untrained) and the LQR, loads each file back with
-torch.jit.load and times `module(obs)` on a [1, 21] float32 observation, as a robot would call it.
+torch.export.load and times `module(obs)` on a [1, 21] float32 observation, as a robot would call it.
 Prints `| metric | value | unit |`.
 """
 
@@ -25,38 +25,38 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from twowheel.envs.robot import load_model  # noqa: E402
 from twowheel.envs.task import ACTIONS, OBS_SIZE, TaskSpec  # noqa: E402
 from twowheel.envs.tasks.common import base_config  # noqa: E402
-from twowheel.train import export  # noqa: E402
+from twowheel.train import policy_file  # noqa: E402
+from twowheel.train.controllers.lqr import LQR  # noqa: E402
+from twowheel.train.controllers.sb3_policy import SB3Policy  # noqa: E402
+from twowheel.train.export import export  # noqa: E402
+from twowheel.train.mlp_torch import BraxMLP  # noqa: E402
 
 
-def brax_description(hidden: tuple[int, ...], seed: int = 0) -> dict:
-    """A policy_to_numpy description with brax's layer shapes and lecun-uniform-like weights."""
+def brax_params(hidden: tuple[int, ...], seed: int = 0) -> dict:
+    """Numpy params (train.brax_ppo.Params) with brax's layer shapes and lecun-uniform-like weights."""
     rng = np.random.default_rng(seed)
     sizes = [OBS_SIZE, *hidden, 2 * len(ACTIONS)]
-    layers = []
-    for n_in, n_out in zip(sizes, sizes[1:]):
+    layers = {}
+    for i, (n_in, n_out) in enumerate(zip(sizes, sizes[1:])):
         lim = np.sqrt(3.0 / n_in)
-        layers.append(
-            {
-                "kernel": rng.uniform(-lim, lim, (n_in, n_out)).astype(np.float32),
-                "bias": rng.normal(scale=0.1, size=n_out).astype(np.float32),
-            }
-        )
-    return {
-        "obs_mean": rng.normal(size=OBS_SIZE).astype(np.float32),
-        "obs_std": rng.uniform(0.5, 2.0, OBS_SIZE).astype(np.float32),
-        "layers": layers,
-        "activation": "swish",
-        "act_size": len(ACTIONS),
-        "action": "tanh(out[..., :act_size])",
+        layers[f"hidden_{i}"] = {
+            "kernel": rng.uniform(-lim, lim, (n_in, n_out)).astype(np.float32),
+            "bias": rng.normal(scale=0.1, size=n_out).astype(np.float32),
+        }
+    normalizer = {
+        "mean": rng.normal(size=OBS_SIZE).astype(np.float32),
+        "std": rng.uniform(0.5, 2.0, OBS_SIZE).astype(np.float32),
     }
+    return {"normalizer": normalizer, "policy": {"params": layers}}
 
 
 def latency_us(path: Path, calls: int, warmup: int, obs: torch.Tensor) -> float:
     """Median wall time of one call of the exported file, in microseconds."""
-    module = torch.jit.load(str(path))
+    with open(path, "rb") as f:
+        module = torch.export.load(f).module()
     times = []
     with torch.no_grad():
-        for _ in range(warmup):  # the profiling executor specializes over the first calls
+        for _ in range(warmup):  # caches and allocator settle over the first calls
             module(obs)
         for _ in range(calls):
             t0 = time.perf_counter_ns()
@@ -82,9 +82,8 @@ def main(argv: list[str] | None = None) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         paths = {}
         paths["policy"] = Path(tmp) / "brax.pt"
-        export.export_controller(
-            "brax", brax_description(hidden), paths["policy"], ctrl_dt=cfg["ctrl_dt"], spec=spec
-        )
+        meta = policy_file.make_meta(spec, ctrl_dt=cfg["ctrl_dt"], kind="brax_ppo")
+        policy_file.save(BraxMLP(brax_params(hidden), normalize=True), meta, paths["policy"])
 
         import gymnasium
         from stable_baselines3 import PPO
@@ -94,10 +93,9 @@ def main(argv: list[str] | None = None) -> None:
 
         sb3 = PPO("MlpPolicy", gymnasium.make("TwoWheel-Balance-v0"), seed=0, device="cpu")
         paths["sb3"] = Path(tmp) / "sb3.pt"
-        export.export_controller("sb3", sb3, paths["sb3"], ctrl_dt=cfg["ctrl_dt"], spec=spec)
+        export(SB3Policy("sb3", sb3, cfg), paths["sb3"])
         paths["lqr"] = Path(tmp) / "lqr.pt"
-        lqr = LQRPolicy.build(model, cfg["ctrl_dt"])
-        export.export_controller("lqr", lqr, paths["lqr"], ctrl_dt=cfg["ctrl_dt"], spec=spec)
+        export(LQR(LQRPolicy.build(model, cfg["ctrl_dt"])), paths["lqr"])
 
         obs = torch.zeros(1, OBS_SIZE)
         obs[0, 2] = -1.0  # upright gravity

@@ -21,10 +21,11 @@ import numpy as np
 
 from twowheel.envs import task
 from twowheel.train import brax_ppo, controllers
-from twowheel.train.evaluate import metrics, run_suite, suite
-from twowheel.train.launch import checkpoint_meta
+from twowheel.train.evaluate import metrics
 from twowheel.train.metrics import read_metrics
-from twowheel.train.runs import RunDir
+from twowheel.train.rollout import run_suite
+from twowheel.train.runs import RunDir, checkpoint_meta
+from twowheel.train.scenarios import suite
 
 
 def parity_scenarios(task_name: str, episodes: int) -> list:

@@ -14,7 +14,7 @@ wall_s is not the time alone), and the scoring follows, one after another.
 
 Overrides are split on whitespace: write list values without spaces (`env.tracking_width=[0.5,0.25]`).
 An existing DIR/NAME is skipped, never scored as this sweep's. Every variant is scored in the eval
-suite's env (train/evaluate.py: SUITE_ENV), as the LQR is: an env override that changes what the
+suite's env (train/scenarios.py: SUITE_ENV), as the LQR is: an env override that changes what the
 policy observes (`reference_leash`, `obs_noise`) is scored outside the setting it trained in.
 """
 
@@ -31,8 +31,10 @@ sys.path.insert(0, str(Path(__file__).parent))  # bench_parity sits beside this 
 from bench_parity import parity_scenarios, policy_act, summarize  # noqa: E402
 
 from twowheel.train import controllers  # noqa: E402
-from twowheel.train.evaluate import metrics, run_suite, suite  # noqa: E402
+from twowheel.train.evaluate import metrics  # noqa: E402
+from twowheel.train.rollout import run_suite  # noqa: E402
 from twowheel.train.runs import RunDir, is_run_dir  # noqa: E402
+from twowheel.train.scenarios import suite  # noqa: E402
 
 SCORE_RESERVE_S = 90.0  # kept back from each training for its scoring (an MJX compile, rollouts)
 STOP_GRACE_S = 60.0  # after SIGTERM, the time train gets to checkpoint and leave

@@ -224,7 +224,7 @@ def test_resume_continues_step_count(run: dict) -> None:
 
 
 @pytest.mark.slow
-def test_inference_matches_brax_and_numpy(run: dict) -> None:
+def test_inference_matches_brax(run: dict) -> None:
     result = run["result"]
     obs = np.random.default_rng(0).normal(size=(16, 3)).astype(np.float32) * 2.0
     act = brax_ppo.make_inference_fn(3, 1, HP, result.params)
@@ -233,9 +233,6 @@ def test_inference_matches_brax_and_numpy(run: dict) -> None:
     theirs = np.asarray(brax_policy(jnp.asarray(obs), jax.random.PRNGKey(0))[0])
     assert ours.shape == (16, 1)
     np.testing.assert_allclose(ours, theirs, atol=1e-6)
-    desc = brax_ppo.policy_to_numpy(result.params)
-    assert desc["activation"] == "swish" and desc["act_size"] == 1
-    np.testing.assert_allclose(brax_ppo.numpy_policy(desc, obs), ours, atol=1e-5)
 
 
 def _python(code: str, **env: str) -> str:

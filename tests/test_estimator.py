@@ -1,15 +1,19 @@
 """The full classical controller `lqr`: its Kalman filter, its held legs and its torch export."""
 
 import gymnasium
+import jax.numpy as jnp
 import numpy as np
 import pytest
 import torch
+from torch_only import run_torch_only
 
 from twowheel import envs  # noqa: F401  (registers the envs)
 from twowheel.envs import robot, task
 from twowheel.envs.tasks.common import base_config
-from twowheel.train import estimator, export
+from twowheel.train import estimator, policy_file
+from twowheel.train.controllers.lqr import LQR
 from twowheel.train.estimator import FilteredLQR, StatefulController
+from twowheel.train.export import export as write
 from twowheel.train.lqr import measured_state
 
 MODEL = robot.load_model()
@@ -96,46 +100,45 @@ def test_leg_feedforward_is_the_servos_static_sag():
 
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory):
-    from twowheel import envs as env_pkg
-
     path = tmp_path_factory.mktemp("lqr") / "lqr.pt"
-    spec = task.TaskSpec.build(env_pkg.default_config("balance"), MODEL)
-    export.export_controller("lqr", POLICY, path, ctrl_dt=robot.CONTROL_DT, spec=spec)
-    return export.load_exported(path)
+    write(LQR(POLICY), path)
+    return path, policy_file.load(path)
 
 
-def test_exported_lqr_matches_over_a_whole_episode(exported):
-    module, meta = exported
-    assert meta["network"]["estimator"] is True
+def test_exported_lqr_matches_over_a_whole_episode_in_a_torch_only_process(exported, tmp_path):
+    path, (_, meta) = exported
+    assert meta["network"]["estimator"] is True and meta["state_size"] == estimator.STATE_SIZE
     ctrl = StatefulController(POLICY)
     ctrl.reset(1)
     rows = rollout(lambda obs: ctrl.act(obs[None])[0], 500, seed=2, **QUIET)  # noisy
-    obs = np.stack([r[0] for r in rows])
+    obs = np.stack([r[0] for r in rows]).astype(np.float32)
     ref = np.stack([r[1] for r in rows])
     assert np.ptp(ref[:, :2]) > 0.1  # the wheels did work
-    module.reset()
-    with torch.no_grad():
-        got = np.concatenate([module.actions(torch.as_tensor(o[None])).numpy() for o in obs])
-    np.testing.assert_allclose(got, ref, atol=1e-5)
-    module.reset()  # a reset starts afresh: the same first action again
-    with torch.no_grad():
-        np.testing.assert_allclose(module.actions(torch.as_tensor(obs[:1])).numpy(), ref[:1], atol=1e-5)
+    commands = run_torch_only([path], obs[:, None], tmp_path)[str(path)][:, 0]  # state passed along
+    actions = policy_file.commands_to_actions(meta, commands)
+    np.testing.assert_allclose(actions, np.clip(ref, -1, 1), atol=1e-5)
 
 
-def test_exported_lqr_batches_and_numpy_jax_agree(exported):
-    import jax.numpy as jnp
-
-    module, _ = exported
+def test_exported_lqr_state_persists_and_zeros_reset_it(exported):
+    module, meta = exported[1]
     ctrl = StatefulController(POLICY)
     rows = rollout(lambda obs: ctrl.act(obs[None])[0], 60, seed=3, **QUIET)
-    obs = np.stack([r[0] for r in rows])
+    obs = np.stack([r[0] for r in rows]).astype(np.float32)
     batch = np.stack([obs, obs[::-1]], axis=1)  # [T, 2, OBS]: two episodes at once
     state_np, state_jx = POLICY.initial_state(np, (2,)), POLICY.initial_state(jnp, (2,))
-    module.reset()
+    state_t = torch.zeros(2, meta["state_size"])
     for o in batch:
         a_np, state_np = POLICY.step(np, o.astype(np.float64), state_np)
         a_jx, state_jx = POLICY.step(jnp, jnp.asarray(o), state_jx)
         with torch.no_grad():
-            a_t = module.actions(torch.as_tensor(o)).numpy()
-        np.testing.assert_allclose(a_t, a_np, atol=1e-5)
+            commands, state_t = module(torch.as_tensor(o), state_t)
+        np.testing.assert_allclose(policy_file.commands_to_actions(meta, commands.numpy()), a_np, atol=1e-5)
         np.testing.assert_allclose(np.asarray(a_jx), a_np, atol=1e-4)  # jax computes in float32
+    np.testing.assert_allclose(state_t.numpy(), state_np, atol=1e-4)
+    with torch.no_grad():  # zeros start afresh: the first action again, not the carried-on one
+        first, _ = module(torch.as_tensor(batch[0]), torch.zeros(2, meta["state_size"]))
+        carried, _ = module(torch.as_tensor(batch[0]), state_t)
+    a0, _ = POLICY.step(np, batch[0].astype(np.float64), POLICY.initial_state(np, (2,)))
+    a_carried, _ = POLICY.step(np, batch[0].astype(np.float64), state_np)
+    np.testing.assert_allclose(policy_file.commands_to_actions(meta, first.numpy()), a0, atol=1e-5)
+    np.testing.assert_allclose(policy_file.commands_to_actions(meta, carried.numpy()), a_carried, atol=1e-5)

@@ -94,27 +94,26 @@ def test_resume_with_nothing_left_returns_the_checkpoint(tiny_run):
     assert ckpts == [] and progress == []
 
 
-def test_numpy_policy_matches_predict(tiny_run):
+def test_torch_form_matches_predict(tiny_run):
+    from twowheel.train.controllers.sb3_policy import SB3Policy
+
     result, _, _ = tiny_run
     model = sb3_ppo.load_policy(result.payload)
     rng = np.random.default_rng(0)
     obs = rng.normal(0, 2, (1000, model.observation_space.shape[0])).astype(np.float32)
-    desc = sb3_ppo.policy_to_numpy(result.payload)
-    assert desc["activation"] == "tanh" and desc["act_size"] == model.action_space.shape[0]
-    assert [layer["kernel"].shape[1] for layer in desc["layers"]] == [16, 16, desc["act_size"]]
+    ctrl = SB3Policy("tiny", model, {"ctrl_dt": 0.02})
+    assert ctrl.describe()["network"] == {"hidden": [16, 16], "activation": ["Tanh"]}
     want = sb3_ppo.deterministic_action(model, obs)
-    np.testing.assert_allclose(sb3_ppo.numpy_policy(desc, obs), want, atol=1e-5, rtol=0)
     one = sb3_ppo.deterministic_action(model, obs[0])
-    assert one.shape == (desc["act_size"],)
+    assert one.shape == want.shape[1:]
     np.testing.assert_allclose(one, want[0], atol=1e-6)
-    # blow the action head up so that predict's clip to [-1, 1] is exercised too
     with torch.no_grad():
-        model.policy.action_net.weight.mul_(300.0)
+        np.testing.assert_allclose(ctrl.to_torch()(torch.from_numpy(obs)).numpy(), want, atol=1e-5, rtol=0)
+        model.policy.action_net.weight.mul_(300.0)  # so that predict's clip to [-1, 1] is exercised too
     want = sb3_ppo.deterministic_action(model, obs)
     assert (np.abs(want) == 1.0).mean() > 0.3
-    np.testing.assert_allclose(
-        sb3_ppo.numpy_policy(sb3_ppo.policy_to_numpy(model), obs), want, atol=1e-5, rtol=0
-    )
+    with torch.no_grad():
+        np.testing.assert_allclose(ctrl.to_torch()(torch.from_numpy(obs)).numpy(), want, atol=1e-5, rtol=0)
 
 
 def test_bad_arguments_fail_before_training():

@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from twowheel import envs  # noqa: F401  (registers the envs)
-from twowheel.train.export import commands_to_actions
+from twowheel.train.policy_file import commands_to_actions
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "checkpoints" / "shipped-balance-cpu"
@@ -32,8 +32,7 @@ def exported(tmp_path_factory):
 
 @pytest.mark.parametrize("seed", range(4))
 def test_exported_shipped_policy_stays_upright_from_10_degrees_in_c_mujoco(exported, seed):
-    policy = torch.jit.load(str(exported))
-    meta = json.loads(policy.metadata())
+    policy, meta = load_with_torch(exported)
     env = gymnasium.make("TwoWheel-Balance-v0", init_pitch_deg=10.0)
     obs, _ = env.reset(seed=seed)
     start = np.array([0.0 if seed % 2 else 1.0, 0.5, 0.5, 0.5, 0.5, 0.5, 0.0])  # +-10 deg exactly
@@ -47,9 +46,16 @@ def test_exported_shipped_policy_stays_upright_from_10_degrees_in_c_mujoco(expor
             break
 
 
+def load_with_torch(path: Path) -> tuple[torch.nn.Module, dict]:
+    """The README's deployment snippet: the program and its metadata, with torch alone."""
+    extra = {"meta.json": ""}
+    with open(path, "rb") as f:
+        policy = torch.export.load(f, extra_files=extra).module()
+    return policy, json.loads(extra["meta.json"])
+
+
 def test_readme_deployment_snippet_runs(exported):
-    policy = torch.jit.load(str(exported))
-    meta = json.loads(policy.metadata())
+    policy, meta = load_with_torch(exported)
     commands = policy(torch.zeros(1, meta["obs_size"]))
     assert commands.shape == (1, 4) and meta["ctrl_dt"] == 0.02
 

@@ -8,10 +8,17 @@ import json
 import os
 import sys
 import tempfile
+import time
 import traceback
 from pathlib import Path
 
 import numpy as np
+
+from twowheel.train import evaluate
+from twowheel.train.config import ConfigError, load_config
+from twowheel.train.controllers import ControllerError, load
+from twowheel.train.lock import LockError, owning
+from twowheel.train.runs import RunDir, RunDirError, default_run_dir, latest_run_dir
 
 DEBUG_ENV = "TWOWHEEL_DEBUG"
 
@@ -21,6 +28,7 @@ class UsageError(Exception):
 
 
 def _model(args: argparse.Namespace) -> None:
+    # lazy: sympy's derivation and scipy's Riccati solvers load for `model` only
     from twowheel.envs import dynamics, robot
     from twowheel.envs.tasks.common import base_config
     from twowheel.train import estimator, lqr
@@ -71,10 +79,6 @@ def _model(args: argparse.Namespace) -> None:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from twowheel.train.config import ConfigError, load_config
-    from twowheel.train.lock import LockError, owning
-    from twowheel.train.runs import RunDir, RunDirError, default_run_dir, latest_run_dir
-
     with contextlib.ExitStack() as held:
         try:
             cfg = load_config(args.config, args.overrides)  # validated before anything compiles
@@ -88,7 +92,7 @@ def _train(args: argparse.Namespace) -> int:
             path = Path(path or default_run_dir(args.config))
             held.enter_context(owning(path))  # one process per run directory, until it returns
             run = RunDir.create(path, cfg, resume=args.resume, keep=cfg.keep_checkpoints)
-            from twowheel.train import launch
+            from twowheel.train import launch  # lazy: torch and the backends load once the config is valid
 
             restore = launch.restore_point(cfg, run)
         except (ConfigError, LockError, RunDirError) as e:
@@ -97,8 +101,6 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _controllers(args_list: list[str]) -> list:
-    from twowheel.train.controllers import ControllerError, load
-
     try:
         ctrls = [load(a) for a in args_list]
     except ControllerError as e:
@@ -148,20 +150,16 @@ def _fresh_file(path: Path, flag: str, force: bool) -> None:
 
 
 def _eval(args: argparse.Namespace) -> None:
-    import time
-
     if args.episodes < 1:
         raise UsageError(f"--episodes {args.episodes}: must be at least 1")
     out = Path(args.out or f"reports/eval-{time.strftime('%Y%m%d-%H%M%S')}")
     _fresh_dir(out, "--out", args.force)
     ctrls = _controllers(args.controllers)
-    from twowheel.train.evaluate import evaluate
-
-    evaluate(ctrls, args.suite, args.sim, args.episodes, out, video=args.video)
+    evaluate.evaluate(ctrls, args.suite, args.sim, args.episodes, out, video=args.video)
 
 
 def _export(args: argparse.Namespace) -> None:
-    from twowheel.train.controllers import ControllerError, export
+    from twowheel.train.export import export  # lazy: torch loads for `export` only
 
     run_dir = Path(args.run_dir)
     out = Path(args.out) if args.out else (run_dir / "policy.pt" if run_dir.is_dir() else Path("lqr.pt"))

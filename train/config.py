@@ -24,6 +24,7 @@ from typing import Any
 
 import yaml
 
+from twowheel import envs
 from twowheel.train import atomic, yaml_io
 from twowheel.train.validate import (
     ConfigError,
@@ -165,16 +166,12 @@ def save_config(cfg: Config, path: str | Path) -> None:
 
 
 def _env_defaults(task: str) -> dict:
-    """The task's default env config (imported lazily: `envs` must not pull in jax for this)."""
-    from twowheel import envs
-
+    """The task's default env config."""
     return envs.default_config(task)
 
 
 def _env_problem(env: dict) -> tuple[str, str] | None:
     """The env's own range and consistency check of a resolved env config (envs.config_problem)."""
-    from twowheel import envs
-
     return envs.config_problem(env)
 
 

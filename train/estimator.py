@@ -40,6 +40,8 @@ import scipy.linalg
 
 from twowheel.envs import dynamics, sensors
 from twowheel.envs.robot import Params, leg_sag, params_at
+from twowheel.envs.task import obs_slices
+from twowheel.envs.tasks.common import base_config
 from twowheel.train.lqr import MAX_TORQUE, LQRPolicy, discretize, measured_state, weights
 
 MEASUREMENTS = ("pitch", "gyro_pitch", "gyro_yaw", "wheel_L", "wheel_R", "pos_error", "heading_error")
@@ -188,7 +190,6 @@ class FilteredLQR:
     def build(cls, model: mujoco.MjModel, ctrl_dt: float, cfg: dict | None = None) -> FilteredLQR:
         """For env config `cfg` (default: the base config): its noise, pushes, randomization,
         latency and leash."""
-        from twowheel.envs.tasks.common import base_config
 
         cfg = cfg or base_config()
         lqr = LQRPolicy.build(
@@ -213,7 +214,6 @@ class FilteredLQR:
 
     def measure(self, xp, raw):
         """y [..., 7] (order MEASUREMENTS) from a raw observation."""
-        from twowheel.envs.task import obs_slices
 
         s = obs_slices()
         z = measured_state(xp, raw, self.lqr.schedule.wheel_radius)
@@ -225,7 +225,6 @@ class FilteredLQR:
     def estimate(self, xp, obs, state):
         """(estimate z [..., 6], updates since the (re)start [...], raw observation): the filter's
         update on one observation."""
-        from twowheel.envs.task import obs_slices
 
         s = obs_slices()
         raw = self.lqr.raw(xp, obs)
@@ -268,7 +267,6 @@ class FilteredLQR:
 
     def step(self, xp, obs, state):
         """(action [..., 4], next state): estimate, the LQR on the estimate, legs at the command + sag."""
-        from twowheel.envs.task import obs_slices
 
         z, count, raw = self.estimate(xp, obs, state)
         action = self.lqr.actions(xp, obs, raw, z, self.leg_offset, self.feedforward)

@@ -12,24 +12,13 @@ import pickle
 import sys
 import time
 
-from twowheel.envs import robot, task
-from twowheel.train import stop
+from twowheel import envs
+from twowheel.train import controllers, stop
 from twowheel.train.config import Config
+from twowheel.train.evaluate import evaluate
+from twowheel.train.export import export
 from twowheel.train.metrics import plot_curves
-from twowheel.train.runs import RunDir, describe_skipped
-
-
-def checkpoint_meta(cfg: Config) -> dict:
-    """What a checkpoint must match to be resumed, evaluated or exported (robot + interface)."""
-    return {
-        "format": "brax-pickle" if cfg.algo == "brax_ppo" else "sb3-zip",
-        "task": cfg.task,
-        "obs_layout": [list(f) for f in task.OBS_FIELDS],
-        "obs_size": task.OBS_SIZE,
-        "action_size": len(task.ACTIONS),
-        "ctrl_dt": cfg.env["ctrl_dt"],
-        "model_sha256": robot.physics_sha256(),
-    }
+from twowheel.train.runs import RunDir, checkpoint_meta, describe_skipped
 
 
 def _format_s(s: float | None) -> str:
@@ -108,7 +97,7 @@ def train(cfg: Config, run: RunDir, restore: dict | None = None) -> int:
         )
     if restore is not None:
         print(f"[train] resuming {run.path} from step {restore['step']:,d}", flush=True)
-    from tensorboardX import SummaryWriter
+    from tensorboardX import SummaryWriter  # lazy: tensorboardX loads once training starts
 
     metrics = run.metrics()
     if metrics.dropped:
@@ -153,11 +142,10 @@ def train(cfg: Config, run: RunDir, restore: dict | None = None) -> int:
 
 
 def _train_brax(cfg, run, meta, restore, progress):
-    import jax
+    import jax  # lazy: the backend's libraries load for its runs only
 
-    from twowheel import envs
-    from twowheel.envs.wrappers import wrap_for_training
-    from twowheel.train import brax_ppo
+    from twowheel.envs.wrappers import wrap_for_training  # lazy, as jax: brax's wrappers
+    from twowheel.train import brax_ppo  # lazy, as jax
 
     env = envs.make(cfg.task, **cfg.env)
 
@@ -183,7 +171,7 @@ def _train_brax(cfg, run, meta, restore, progress):
 
 
 def _train_sb3(cfg, run, meta, restore, progress):
-    from twowheel.train import sb3_ppo
+    from twowheel.train import sb3_ppo  # lazy: the backend's libraries (torch, SB3) load for its runs only
 
     def save(step: int, payload: bytes) -> None:
         run.save_checkpoint(step, payload, meta)
@@ -203,11 +191,8 @@ def _train_sb3(cfg, run, meta, restore, progress):
 
 def finish(run: RunDir) -> None:
     """The end of a run: policy.pt (torch only) and the eval report against the LQR."""
-    from twowheel.train import controllers
-    from twowheel.train.evaluate import evaluate
-
     policy = controllers.load(str(run.path))
-    controllers.export(policy, run.policy_path)
+    export(policy, run.policy_path)
     print(f"[train] exported {run.policy_path}", flush=True)
     cfg = run.config
     if run.eval_dir.exists():  # a resumed run re-evaluates: keep the old report beside the new

@@ -32,6 +32,8 @@ import scipy.linalg
 
 from twowheel.envs import dynamics
 from twowheel.envs.robot import leg_range, params_at
+from twowheel.envs.task import TaskSpec, obs_slices
+from twowheel.envs.tasks.common import base_config
 
 MAX_DEVIATION = {"x": 0.30, "pitch": 0.05, "yaw": 0.10, "v": 1.0, "pitch_rate": 0.5, "yaw_rate": 0.5}
 MAX_TORQUE = 1.5  # N m, Bryson scale of each wheel torque
@@ -156,8 +158,6 @@ class LQRPolicy:
         assumes rolling, then loses the robot. Capping at the traction of a cautious mu keeps it
         rolling on the floors the envs randomize over (tests/test_mjx_env.py).
         """
-        from twowheel.envs.task import TaskSpec
-        from twowheel.envs.tasks.common import base_config
 
         spec = TaskSpec.build(base_config(), model)
         sched = GainSchedule.design(model, ctrl_dt, q_r=q_r)
@@ -186,7 +186,6 @@ class LQRPolicy:
 
     def leg(self, xp, raw):
         """Mean leg extension [m] from the leg drives."""
-        from twowheel.envs.task import obs_slices
 
         return self.leg_mid + self.leg_half * raw[..., obs_slices()["leg_pos"]].mean(axis=-1)
 
@@ -194,7 +193,6 @@ class LQRPolicy:
         """Actions [..., 4]: the LQR on `state` (order STATE, position and heading as errors from the
         references) plus `feedforward` [2, 2] N m per (speed, yaw rate) command (None: none), legs at
         the height command plus `leg_offset` (action units)."""
-        from twowheel.envs.task import obs_slices
 
         s = obs_slices()
         cmd = raw[..., s["command"]]
@@ -232,7 +230,6 @@ def measured_state(xp, raw, wheel_radius: float):
     Position and heading are the task's errors from the references; pitch from the gravity
     direction, forward speed from the wheel speeds plus pitch rate, yaw rate from the gyro.
     """
-    from twowheel.envs.task import obs_slices
 
     s = obs_slices()
     gyro = raw[..., s["gyro"]]

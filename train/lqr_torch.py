@@ -1,12 +1,12 @@
-"""The classical controllers as torch modules (TorchScript), checked against train/lqr.py and
-train/estimator.py: LQRModule is `lqr-raw` (LQRPolicy.act), FilteredLQRModule is `lqr`
-(FilteredLQR.step: Kalman filter, LQR, legs held).
+"""The classical controllers as torch modules, checked against train/lqr.py and train/estimator.py:
+LQRModule is `lqr-raw` (LQRPolicy.act), FilteredLQRModule is `lqr` (FilteredLQR.step: Kalman
+filter, LQR, legs held).
 
-The filter's state lives in the module, as a buffer: the file keeps the interface every exported
-policy has, obs [..., OBS_SIZE] -> commands [..., 4], so deployment code and the loaders need no
-second signature for one controller, and `reset()` starts new episodes. A batch of another shape
-than the state's also starts afresh, so the first call after loading starts from its measurement.
-(State in and out would make the caller carry it and break `module(obs)` for this one kind.)
+The filter's state goes in and out as a tensor, `(obs, state) -> (action, next_state)`, as
+FilteredLQR.step takes it: torch.export captures a pure function of its inputs, so state passed
+explicitly works at any batch size, persists wherever the caller keeps it, and resets with torch
+alone (`torch.zeros(B, STATE_SIZE)` starts every episode from its measurement). A buffer would fix
+the batch size at export time and need a second entry point to reset.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from twowheel.train.export import ExportedPolicy, ExportError
+from twowheel.train.estimator import GATE, RESTART_STEPS, STATE_SIZE
 
 
 class LQRModule(nn.Module):
@@ -43,10 +43,10 @@ class LQRModule(nn.Module):
         sched = policy.schedule
         legs = np.asarray(sched.legs, np.float64)
         if legs.ndim != 1 or len(legs) < 2 or np.any(np.diff(legs) <= 0):
-            raise ExportError("lqr: the gain schedule's leg grid must hold >= 2 increasing points")
+            raise ValueError("lqr: the gain schedule's leg grid must hold >= 2 increasing points")
         gains = np.asarray(sched.gains, np.float64)
         if gains.shape != (len(legs), 2, 6):
-            raise ExportError(f"lqr: gains must be [n, 2, 6], got {gains.shape}")
+            raise ValueError(f"lqr: gains must be [n, 2, 6], got {gains.shape}")
         inv = 1.0 / np.asarray(policy.obs_scale, np.float64)  # raw = obs / scale
         r, half = float(sched.wheel_radius), float(policy.leg_half)
         g, w, ws, lp = start["gravity"], start["gyro"], start["wheel_speed"], start["leg_pos"]
@@ -132,12 +132,10 @@ class LQRModule(nn.Module):
 
 
 class FilteredLQRModule(nn.Module):
-    """train.estimator.FilteredLQR.step in torch, its filter state [B, STATE_SIZE] in a buffer."""
+    """train.estimator.FilteredLQR.step in torch: (obs [B, OBS], state [B, STATE_SIZE]) -> (action, state)."""
 
     def __init__(self, policy: Any, fields: list[tuple[str, int]]) -> None:
         super().__init__()
-        from twowheel.train.estimator import GATE, RESTART_STEPS, STATE_SIZE
-
         self.lqr = LQRModule(policy.lqr, fields)
         start, i = {}, 0
         for name, n in fields:
@@ -169,26 +167,15 @@ class FilteredLQRModule(nn.Module):
         self.register_buffer("leg_offset", f32([policy.leg_offset]))
         # (speed, yaw rate) command -> wheel feedforward in action units
         self.register_buffer("ff_t", f32(np.asarray(policy.feedforward).T / policy.lqr.schedule.torque_limit))
-        self.register_buffer("state", torch.zeros(0, STATE_SIZE))
         self.register_buffer("steps", f32(np.arange(RESTART_STEPS + 1)))
         self.gate = float(GATE)
         self.state_size = STATE_SIZE
         self.restart_steps = RESTART_STEPS
 
-    @torch.jit.export
-    def reset(self) -> None:
-        """Forget the filter state: the next call starts every episode from its measurement."""
-        self.state = torch.zeros(0, self.state_size)
-
     def _wrap(self, angle: torch.Tensor) -> torch.Tensor:
         return torch.remainder(angle + torch.pi, 2 * torch.pi) - torch.pi
 
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        batch = obs.shape[:-1]
-        flat = obs.reshape(-1, obs.shape[-1])
-        if self.state.shape[0] != flat.shape[0]:
-            self.state = torch.zeros(flat.shape[0], self.state_size)
-        state = self.state
+    def forward(self, flat: torch.Tensor, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         lin = torch.matmul(flat, self.lqr.p) + self.lqr.bias
         m = torch.matmul(flat, self.pick)
         pitch = torch.asin(torch.clamp(m[:, 0:1], -1.0, 1.0))
@@ -227,14 +214,4 @@ class FilteredLQRModule(nn.Module):
         )
         cmd = torch.stack([zero, zero, zero, m[:, 7], zero, m[:, 8]], -1)
         action = self.lqr.control(lin, z - cmd, self.leg_offset, torch.matmul(m[:, 7:9], self.ff_t))
-        self.state = torch.cat([z, m[:, 9:11], count[:, None]], -1)
-        return action.reshape(list(batch) + [4])
-
-
-class StatefulExportedPolicy(ExportedPolicy):
-    """ExportedPolicy of a core with state: `reset()` starts new episodes."""
-
-    @torch.jit.export
-    def reset(self) -> None:
-        """Start new episodes (the estimator forgets its state)."""
-        self.core.reset()
+        return action, torch.cat([z, m[:, 9:11], count[:, None]], -1)

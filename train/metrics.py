@@ -137,6 +137,7 @@ def plot_curves(run_dir: str | Path) -> Path | None:
     """Write training_curve.png: reward and each reward/<term> against env steps, in a grid.
 
     Returns the PNG's path, or None when metrics.jsonl has no reward yet."""
+    # lazy: matplotlib loads where the curve is drawn
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 

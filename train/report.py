@@ -7,6 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
+from twowheel.envs.gym_env import TwoWheelGymEnv
+from twowheel.train.scenarios import SUITE_ENV
+
 # Rows of the side-by-side table: (metric key, label, format).
 ROWS = (
     ("success_rate", "success rate", "{:.0%}"),
@@ -61,7 +64,7 @@ def write(out: Path, results: dict, meta: dict) -> None:
 
 def plots(out: Path, results: dict, traces: dict) -> None:
     """Success against tilt and push, tracking and terrain (roll) traces, one line per controller."""
-    import matplotlib
+    import matplotlib  # lazy: matplotlib loads where plots are drawn, not with every eval import
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -134,10 +137,7 @@ def _stacked(plt, path: Path, scenarios: list[str], height: float, draw) -> None
 
 def video(path: Path, controller, episode, seconds: float = 5.0) -> None:
     """An MP4 of one episode in C MuJoCo, rendered headless (MUJOCO_GL=egl by default)."""
-    import imageio
-
-    from twowheel.envs.gym_env import TwoWheelGymEnv
-    from twowheel.train.evaluate import SUITE_ENV
+    import imageio  # lazy: the video writer and renderer load for --video only
 
     env = TwoWheelGymEnv("balance", render_mode="rgb_array", **SUITE_ENV)
     obs, _ = env.reset(

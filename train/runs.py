@@ -38,6 +38,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
+from twowheel.envs import robot, task
 from twowheel.train.config import LENGTH_KEYS, Config, ConfigError, load_config, save_config
 from twowheel.train.lock import LOCK
 from twowheel.train.metrics import CURVE, METRICS, MetricsLog, jsonable
@@ -378,3 +379,16 @@ def _show(value: Any) -> str:
 def _normal(value: Any) -> Any:
     """JSON's view of a value (tuples as lists), so a dict from meta.json compares with a live one."""
     return json.loads(json.dumps(value, default=jsonable))
+
+
+def checkpoint_meta(cfg: Config) -> dict:
+    """What a checkpoint must match to be resumed, evaluated or exported (robot + interface)."""
+    return {
+        "format": "brax-pickle" if cfg.algo == "brax_ppo" else "sb3-zip",
+        "task": cfg.task,
+        "obs_layout": [list(f) for f in task.OBS_FIELDS],
+        "obs_size": task.OBS_SIZE,
+        "action_size": len(task.ACTIONS),
+        "ctrl_dt": cfg.env["ctrl_dt"],
+        "model_sha256": robot.physics_sha256(),
+    }

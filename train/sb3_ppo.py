@@ -44,7 +44,6 @@ import numpy as np
 import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.common.vec_env import VecMonitor
 
 from twowheel.train import stop
@@ -52,8 +51,6 @@ from twowheel.train.vec_env import BatchVecEnv
 
 ProgressCb = Callable[[dict[str, Any]], None]
 CheckpointCb = Callable[[int, bytes], None]
-
-_ACTIVATIONS: dict[type, str] = {torch.nn.Tanh: "tanh", torch.nn.ReLU: "relu"}
 
 
 @dataclasses.dataclass
@@ -284,55 +281,3 @@ def deterministic_action(model: PPO, obs: np.ndarray) -> np.ndarray:
     """SB3's own deterministic policy: obs[B, obs] (or one obs[obs]) -> actions clipped to [-1, 1]."""
     actions, _ = model.predict(np.asarray(obs, np.float32), deterministic=True)
     return np.asarray(actions)
-
-
-def policy_to_numpy(model: PPO | bytes) -> dict[str, Any]:
-    """The deterministic policy as plain numpy, in the layout of `brax_ppo.policy_to_numpy`.
-
-    Forward (see `numpy_policy`): x = (obs - obs_mean) / obs_std (identity here: SB3 runs without
-    observation normalization); x = act(x @ W + b) for every layer but the last (the policy MLP,
-    activation `activation`), out = x @ W + b for the last (SB3's action_net: the Gaussian's mean,
-    act_size wide; log_std is unused by the deterministic policy); action = clip(out, action_low,
-    action_high), as SB3's predict clips Box actions.
-    """
-    if not isinstance(model, PPO):
-        model = load_policy(model)
-    pol = model.policy
-    if not isinstance(pol.features_extractor, FlattenExtractor) or pol.squash_output or pol.use_sde:
-        raise ValueError("policy_to_numpy supports MlpPolicy with a flatten extractor, no SDE, no squash")
-    layers, activation = [], None
-    for mod in [*pol.mlp_extractor.policy_net, pol.action_net]:
-        if isinstance(mod, torch.nn.Linear):
-            layers.append(
-                {
-                    "kernel": mod.weight.detach().cpu().numpy().T.astype(np.float32),
-                    "bias": mod.bias.detach().cpu().numpy().astype(np.float32),
-                }
-            )
-        elif type(mod) in _ACTIVATIONS and activation in (None, _ACTIVATIONS[type(mod)]):
-            activation = _ACTIVATIONS[type(mod)]
-        else:
-            raise ValueError(f"policy_to_numpy cannot describe layer {mod!r}")
-    space = model.action_space
-    obs_size = int(np.prod(model.observation_space.shape))
-    return {
-        "obs_mean": np.zeros(obs_size, np.float32),
-        "obs_std": np.ones(obs_size, np.float32),
-        "layers": layers,
-        "activation": activation or "tanh",
-        "act_size": int(layers[-1]["bias"].shape[0]),
-        "action_low": np.asarray(space.low, np.float32),
-        "action_high": np.asarray(space.high, np.float32),
-        "action": "clip(out, action_low, action_high)",
-    }
-
-
-def numpy_policy(desc: dict[str, Any], obs: np.ndarray) -> np.ndarray:
-    """Run a `policy_to_numpy` description on obs[B, obs] in numpy (reference for exports)."""
-    x = (np.asarray(obs, np.float32) - desc["obs_mean"]) / desc["obs_std"]
-    act = {"tanh": np.tanh, "relu": lambda v: np.maximum(v, 0)}[desc["activation"]]
-    for i, layer in enumerate(desc["layers"]):
-        x = x @ layer["kernel"] + layer["bias"]
-        if i < len(desc["layers"]) - 1:
-            x = act(x)
-    return np.clip(x, desc["action_low"], desc["action_high"])

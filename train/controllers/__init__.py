@@ -1,0 +1,60 @@
+"""A CONTROLLER on the command line (a word, a run directory, an exported policy.pt) -> a Controller."""
+
+from __future__ import annotations
+
+import pickle
+import sys
+from pathlib import Path
+
+from twowheel.train.controllers.base import Controller, ControllerError
+from twowheel.train.runs import RunDir, RunDirError, checkpoint_meta, describe_skipped
+
+__all__ = ["CLASSICAL", "Controller", "ControllerError", "load"]
+
+CLASSICAL = ("lqr", "lqr-raw")  # estimator + LQR + held legs; the same LQR on the raw measurements
+
+
+def load(arg: str) -> Controller:
+    """Load `arg`: a classical controller's word (CLASSICAL), a run directory, or an exported .pt file."""
+    if arg in CLASSICAL:
+        # lazy, as below: each kind loads its own libraries (scipy; jax; torch), none the others'
+        from twowheel.train.controllers.lqr import LQR
+
+        return LQR.build(filtered=arg == "lqr")
+    path = Path(arg)
+    if path.is_dir():
+        return _load_run(path)
+    if path.is_file():
+        from twowheel.train.controllers.exported import ExportedPolicy
+
+        return ExportedPolicy(path)
+    raise ControllerError(f"{arg}: not 'lqr', 'lqr-raw', a run directory or an exported policy file")
+
+
+def _load_run(path: Path) -> Controller:
+    """The policy of a run directory's newest complete checkpoint."""
+    try:
+        run = RunDir.open(path)
+        cfg = run.config
+        complete, skipped = run.scan()
+        if not complete:
+            why = f" (skipped {describe_skipped(skipped)})" if skipped else " yet"
+            raise ControllerError(f"{path}: run directory holds no complete checkpoint{why}")
+        ckpt = complete[-1]
+        if newer := [s for s in skipped if s.step > ckpt.step]:
+            print(
+                f"warning: {path}: skipped damaged checkpoints {describe_skipped(newer)}; "
+                f"using the one at step {ckpt.step:,d}",
+                file=sys.stderr,
+            )
+        _, payload = run.load_checkpoint(ckpt, expected=checkpoint_meta(cfg))
+    except RunDirError as e:
+        raise ControllerError(str(e)) from None
+    if cfg.algo == "brax_ppo":
+        from twowheel.train.controllers.brax_policy import BraxPolicy  # lazy: jax, for brax runs only
+
+        return BraxPolicy(path.name, pickle.loads(payload), cfg.train, cfg.env, ckpt.step)
+    from twowheel.train import sb3_ppo  # lazy: torch and SB3, for SB3 runs only
+    from twowheel.train.controllers.sb3_policy import SB3Policy
+
+    return SB3Policy(path.name, sb3_ppo.load_policy(payload), cfg.env, ckpt.step)

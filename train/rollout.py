@@ -1,0 +1,151 @@
+"""Rollouts: a batch of scenario episodes on MJX or C MuJoCo, one controller, traces [T, B]."""
+
+from __future__ import annotations
+
+import functools
+import json
+from collections.abc import Callable
+
+import numpy as np
+
+from twowheel import envs
+from twowheel.envs import randomize, task
+from twowheel.envs.cpu_batch import CpuBatch
+from twowheel.train.scenarios import SUITE_ENV, Episode, Scenario
+
+Act = Callable[[np.ndarray], np.ndarray]  # obs [B, OBS_SIZE] -> action [B, 4]
+Reset = Callable[[int], None]  # batch size -> None: a controller's episodes start
+
+
+@functools.cache
+def _mjx_fns(env_json: str):
+    """(env, jit(vmap(reset_with)), jit(vmap(step))) for one env config, built once per process.
+
+    Cached so that every controller of an eval, and every checkpoint of a parity benchmark, reuses
+    one compiled step (jit caches by function identity: a fresh closure per batch would re-trace).
+    """
+    import jax  # lazy, as in MJXSim: a C MuJoCo eval runs without jax
+
+    env = envs.make("balance", **json.loads(env_json))
+
+    def one(state, action, command, kick):
+        """One env step with the scenario's command and push applied first."""
+        info = {**state.info, "command": command}
+        data = state.pipeline_state.replace(qvel=state.pipeline_state.qvel.at[:2].add(kick))
+        return env.step(state.replace(info=info, pipeline_state=data), action)
+
+    return env, jax.jit(jax.vmap(env.reset_with)), jax.jit(jax.vmap(one))
+
+
+class MJXSim:
+    """A batch of episodes on the MJX env; one jitted vmapped step per control step."""
+
+    def __init__(self, env_cfg: dict, episodes: list[Episode], seed: int):
+        import jax  # lazy: a C MuJoCo eval runs without jax
+        import jax.numpy as jnp
+
+        self.jnp = jnp
+        _, reset, self._step = _mjx_fns(json.dumps(env_cfg, sort_keys=True))
+        keys = jax.random.split(jax.random.PRNGKey(seed), len(episodes))
+        self.state = reset(
+            keys,
+            jnp.asarray(np.stack([e.start for e in episodes]), jnp.float32),
+            jnp.asarray(np.stack([e.model_u for e in episodes]), jnp.float32),
+            jnp.asarray(np.stack([e.commands[0] for e in episodes]), jnp.float32),
+        )
+
+    def obs(self) -> np.ndarray:
+        return np.asarray(self.state.obs)
+
+    def step(self, action: np.ndarray, command: np.ndarray, kick: np.ndarray):
+        jnp = self.jnp
+        self.state = self._step(
+            self.state,
+            jnp.asarray(action, jnp.float32),
+            jnp.asarray(command, jnp.float32),
+            jnp.asarray(kick, jnp.float32),
+        )
+        d = self.state.pipeline_state
+        return np.asarray(d.qpos), np.asarray(d.qvel), np.asarray(self.state.done)
+
+
+class MujocoSim:
+    """The same batch on C MuJoCo: one envs.cpu_batch.CpuBatch, episode i seeded with seed + i."""
+
+    def __init__(self, env_cfg: dict, episodes: list[Episode], seed: int):
+        self.batch = CpuBatch(env_cfg, len(episodes))
+        self.batch.rngs = [np.random.default_rng(seed + i) for i in range(len(episodes))]
+        options = [{"start": e.start, "model": e.model_u, "command": e.commands[0]} for e in episodes]
+        self._obs = self.batch.reset(range(len(episodes)), options)
+        self._done = np.zeros(len(episodes), bool)
+        b = self.batch
+        self._frozen = b.qpos.copy(), b.qvel.copy()
+
+    def obs(self) -> np.ndarray:
+        return self._obs
+
+    def step(self, action, command, kick):
+        b = self.batch
+        b.command[:] = command
+        for i in np.flatnonzero(np.any(kick != 0, axis=1)):
+            b.datas[i].qvel[:2] += kick[i]
+        obs, _, done, _ = b.step(action)
+        # A fallen robot stays where it fell: its rows keep the state of the step it fell on.
+        live = ~self._done
+        self._obs[live] = obs[live]
+        for frozen, now in zip(self._frozen, (b.qpos, b.qvel)):
+            frozen[live] = now[live]
+        self._done |= done
+        return *(x.copy() for x in self._frozen), self._done.astype(np.float32)
+
+
+def run_suite(
+    scenarios: list[Scenario], controller: Act, sim: str, seed: int, reset: Reset | None = None
+) -> dict[str, dict]:
+    """Roll every episode of every scenario as ONE batch (one compile); traces [T, B] per scenario.
+
+    `reset(B)` starts the controller's episodes (a controller with state: the LQR's estimator).
+    Shorter episodes hold their last command until the longest ends; their traces are cut back.
+    """
+    env_cfg = envs.resolve_config("balance", SUITE_ENV)
+    eps = [e for sc in scenarios for e in sc.episodes]
+    if reset is not None:
+        reset(len(eps))
+    batch = (MJXSim if sim == "mjx" else MujocoSim)(env_cfg, eps, seed)
+    spec = task.TaskSpec.build(env_cfg, envs.robot.load_model())
+    steps = max(len(e.commands) for e in eps)
+    commands = np.stack(
+        [np.concatenate([e.commands, np.repeat(e.commands[-1:], steps - len(e.commands), 0)]) for e in eps],
+        axis=1,
+    )  # [T, B, 3]
+    fallen = np.zeros((steps, len(eps)), bool)
+    down = np.stack([randomize.down(np, env_cfg, e.model_u) for e in eps])  # [B, 3]
+    trace = {k: [] for k in ("pitch", "roll", "speed", "yaw_rate", "xy", "leg", "torque")}
+    for t in range(steps):
+        kick = np.array([e.push if e.push_step == t else (0.0, 0.0) for e in eps])
+        action = np.asarray(controller(batch.obs()), dtype=np.float64)
+        qpos, qvel, done = batch.step(action, commands[t], kick)
+        fallen[t] = (done > 0) | (fallen[t - 1] if t else False)
+        reading = task.read(np, spec, qpos, qvel, down)  # one pass over the quaternions, as the envs
+        trace["pitch"].append(np.where(fallen[t], np.nan, reading.pitch))
+        trace["roll"].append(np.where(fallen[t], np.nan, reading.roll))
+        trace["speed"].append(task.ground_speed(np, spec, reading, qpos, qvel))  # the truth, not the encoders
+        trace["yaw_rate"].append(qvel[:, 5])
+        trace["xy"].append(qpos[:, :2])  # the base over the floor: drift is the truth, not the encoders
+        trace["leg"].append(qpos[:, spec.layout.leg_qpos].mean(axis=1))
+        trace["torque"].append(np.clip(action[:, :2], -1, 1) * spec.torque_limit)
+    full = {k: np.stack(v) for k, v in trace.items()}
+    out, i = {}, 0
+    for sc in scenarios:
+        n, length = len(sc.episodes), len(sc.episodes[0].commands)
+        cut = {k: v[:length, i : i + n] for k, v in full.items()}
+        cut.update(
+            fallen=fallen[length - 1, i : i + n],
+            labels=np.array([e.label for e in sc.episodes]),
+            commands=commands[:length, i : i + n],
+            torque_limit=spec.torque_limit,
+            dt=env_cfg["ctrl_dt"],
+        )
+        out[sc.name] = cut
+        i += n
+    return out
