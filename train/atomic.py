@@ -13,7 +13,7 @@ from pathlib import Path
 def replacing(path: str | Path) -> Iterator[Path]:
     """A temporary path beside `path`; on a clean exit it is fsynced and renamed over `path`, else removed.
 
-    For writers that want a file name (torch.jit.save, savefig) as much as for plain bytes.
+    For writers that want a file name (torch.export.save, savefig) as much as for plain bytes.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
