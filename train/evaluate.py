@@ -94,14 +94,22 @@ def evaluate(
     out = Path(out)
     scenarios = suite(suite_name, episodes, seed)
     results, traces, seconds = {}, {}, {}
+    n_episodes = sum(len(s.episodes) for s in scenarios)
     for ctrl in controllers:
         t0 = time.time()
-        traces[ctrl.name] = run_suite(scenarios, ctrl.act, sim, seed, ctrl.reset)
+
+        def beat(t: int, steps: int, name: str = ctrl.name, t0: float = t0) -> None:
+            print(
+                f"[eval] {name}: step {t:,d}/{steps:,d} of {n_episodes} episodes, {time.time() - t0:.0f}s",
+                flush=True,
+            )
+
+        traces[ctrl.name] = run_suite(scenarios, ctrl.act, sim, seed, ctrl.reset, beat)
         results[ctrl.name] = {sc.name: metrics(sc, traces[ctrl.name][sc.name]) for sc in scenarios}
         seconds[ctrl.name] = round(time.time() - t0, 1)
         print(
-            f"[eval] {ctrl.name}: {len(scenarios)} scenarios, "
-            f"{sum(len(s.episodes) for s in scenarios)} episodes in {seconds[ctrl.name]:.0f}s",
+            f"[eval] {ctrl.name}: {len(scenarios)} scenarios, {n_episodes} episodes "
+            f"in {seconds[ctrl.name]:.0f}s",
             flush=True,
         )
     meta = {

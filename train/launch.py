@@ -97,6 +97,12 @@ def train(cfg: Config, run: RunDir, restore: dict | None = None) -> int:
         )
     if restore is not None:
         print(f"[train] resuming {run.path} from step {restore['step']:,d}", flush=True)
+    # the first progress line follows the compile (a minute on 2 CPU cores): say what is coming
+    where = "MJX, compiling first" if cfg.algo == "brax_ppo" else "C MuJoCo"
+    print(
+        f"[train] {cfg.task} with {cfg.algo}, {cfg.timesteps:,d} env steps on {where} -> {run.path}",
+        flush=True,
+    )
     from tensorboardX import SummaryWriter  # lazy: tensorboardX loads once training starts
 
     metrics = run.metrics()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import json
+import time
 from collections.abc import Callable
 
 import numpy as np
@@ -15,6 +16,7 @@ from twowheel.train.scenarios import SUITE_ENV, Episode, Scenario
 
 Act = Callable[[np.ndarray], np.ndarray]  # obs [B, OBS_SIZE] -> action [B, 4]
 Reset = Callable[[int], None]  # batch size -> None: a controller's episodes start
+HEARTBEAT_S = 20.0
 
 
 @functools.cache
@@ -100,12 +102,19 @@ class MujocoSim:
 
 
 def run_suite(
-    scenarios: list[Scenario], controller: Act, sim: str, seed: int, reset: Reset | None = None
+    scenarios: list[Scenario],
+    controller: Act,
+    sim: str,
+    seed: int,
+    reset: Reset | None = None,
+    heartbeat: Callable[[int, int], None] | None = None,
 ) -> dict[str, dict]:
     """Roll every episode of every scenario as ONE batch (one compile); traces [T, B] per scenario.
 
     `reset(B)` starts the controller's episodes (a controller with state: the LQR's estimator).
     Shorter episodes hold their last command until the longest ends; their traces are cut back.
+    `heartbeat(t, T)` is called every HEARTBEAT_S seconds of the rollout (a CPU rollout of the
+    balance suite takes a minute or more).
     """
     env_cfg = envs.resolve_config("balance", SUITE_ENV)
     eps = [e for sc in scenarios for e in sc.episodes]
@@ -121,7 +130,11 @@ def run_suite(
     fallen = np.zeros((steps, len(eps)), bool)
     down = np.stack([randomize.down(np, env_cfg, e.model_u) for e in eps])  # [B, 3]
     trace = {k: [] for k in ("pitch", "roll", "speed", "yaw_rate", "xy", "leg", "torque")}
+    beat = time.time()
     for t in range(steps):
+        if heartbeat is not None and time.time() - beat >= HEARTBEAT_S:
+            beat = time.time()
+            heartbeat(t, steps)
         kick = np.array([e.push if e.push_step == t else (0.0, 0.0) for e in eps])
         action = np.asarray(controller(batch.obs()), dtype=np.float64)
         qpos, qvel, done = batch.step(action, commands[t], kick)
