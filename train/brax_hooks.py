@@ -128,6 +128,7 @@ class RecentEpisodes:
 
     def take(self) -> dict[str, float]:
         """Means over the window under the evaluator's keys (`eval/episode_reward`, ...); {} before any."""
+        self._last_beat = time.time()  # a report is a line too: the next heartbeat is a period away
         with self._lock:
             window, new, self._new = dict(self._window), self._new, 0
         if not window:
