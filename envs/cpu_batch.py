@@ -142,7 +142,7 @@ class CpuBatch:
         for rng, row in zip(self.rngs, noise):
             rng.standard_normal(out=row)
         carry = transition.Carry(*(getattr(self, name) for name in transition.Carry._fields))
-        out = transition.step(np, spec, carry, self.qpos, self.qvel, self.down, actions, finite, noise)
+        out = transition.step(np, spec, carry, self.qpos, self.qvel, self.down, actions, ctrl, finite, noise)
         for name, value in out.carry._asdict().items():
             setattr(self, name, value)
         info = {**out.terms, "nonfinite": ~finite, "torque": force[:, spec.layout.wheel_act]}

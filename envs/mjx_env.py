@@ -114,7 +114,9 @@ class TwoWheelEnv(Env):
         data = jax.tree.map(lambda new, old: jnp.where(finite, new, old), data, state.pipeline_state)
         carry = transition.Carry(**{k: info[k] for k in transition.Carry._fields})
         noise = jax.random.normal(k_noise, (task.OBS_SIZE,))
-        out = transition.step(jnp, spec, carry, data.qpos, data.qvel, info["down"], action, finite, noise)
+        out = transition.step(
+            jnp, spec, carry, data.qpos, data.qvel, info["down"], action, ctrl, finite, noise
+        )
         info.update(out.carry._asdict(), rng=rng)
         # Keep keys that wrappers added (brax's EvalWrapper puts 'reward' in at reset).
         metrics = {**state.metrics, **out.terms, "nonfinite": (~finite).astype(jnp.float32)}

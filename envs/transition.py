@@ -59,12 +59,13 @@ def start(xp, spec: task.TaskSpec, qpos, qvel, down, command, leg, noise) -> tup
     return carry, _observe(xp, spec, reading, qpos, qvel, carry, noise)
 
 
-def step(xp, spec: task.TaskSpec, carry: Carry, qpos, qvel, down, action, finite, noise) -> Transition:
+def step(xp, spec: task.TaskSpec, carry: Carry, qpos, qvel, down, action, ctrl, finite, noise) -> Transition:
     """Everything a control step does after the physics: references, reward, termination, observation.
 
     (qpos, qvel) is the state after the step's substeps and events (pushes, command resamples:
     they draw from each simulator's own random source, so the envs do them); `action` is what the
-    policy asked for, `finite` whether the physics stayed finite, `noise` a standard normal sample
+    policy asked for and `ctrl` its actuator commands (task.action_to_ctrl, which the physics
+    already used), `finite` whether the physics stayed finite, `noise` a standard normal sample
     [..., task.OBS_SIZE]. Both simulators call this, so MJX and C MuJoCo run one definition of the task.
     """
     reading = task.read(xp, spec, qpos, qvel, down)
@@ -85,7 +86,7 @@ def step(xp, spec: task.TaskSpec, carry: Carry, qpos, qvel, down, action, finite
         axle_xy=axle,
         travel_error=travel_err,
         last_action=xp.clip(action, -1.0, 1.0),
-        last_ctrl=task.action_to_ctrl(xp, spec, action),
+        last_ctrl=ctrl,
     )
     return Transition(carry, _observe(xp, spec, reading, qpos, qvel, carry, noise), reward, fell, scaled)
 
