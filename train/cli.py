@@ -165,8 +165,6 @@ def _export(args: argparse.Namespace) -> None:
     out = Path(args.out) if args.out else (run_dir / "policy.pt" if run_dir.is_dir() else Path("lqr.pt"))
     _fresh_file(out, "--out" if args.out else "output", args.force)
     (ctrl,) = _controllers([args.run_dir])
-    if ctrl.kind == "exported":
-        raise UsageError(f"{args.run_dir}: already an exported policy")
     try:
         meta = export(ctrl, out)
     except ControllerError as e:

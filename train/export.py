@@ -12,15 +12,14 @@ from typing import Any
 from twowheel.envs import robot
 from twowheel.envs.task import TaskSpec
 from twowheel.train import policy_file
-from twowheel.train.controllers.base import Controller, ControllerError
+from twowheel.train.controllers.base import Controller
 
 
 def export(ctrl: Controller, out: str | os.PathLike) -> dict[str, Any]:
     """Write `ctrl` at `out` (and `<out>.json`), only once everything checked out; returns the metadata."""
-    if ctrl.kind == "exported":
-        raise ControllerError(f"{ctrl.name}: already an exported policy")
+    module = ctrl.to_torch()  # ControllerError for what has no torch form of its own (an exported file)
     desc = ctrl.describe()
     spec = TaskSpec.build(desc["env"], robot.load_model())
     extra = {k: desc[k] for k in ("network", "state_size", "checkpoint_step") if k in desc}
     meta = policy_file.make_meta(spec, ctrl_dt=desc["ctrl_dt"], kind=ctrl.kind, **extra)
-    return policy_file.save(ctrl.to_torch(), meta, out)
+    return policy_file.save(module, meta, out)
