@@ -183,7 +183,8 @@ def train(
 
     def heartbeat(steps: int) -> None:
         now = time.time()
-        train_s = max(now - t0 - CompileClock.seconds(t0, now), 1e-9)
+        compile_s = CompileClock.seconds(t0, now)
+        train_s = max(now - t0 - compile_s, 1e-9)
         if progress_cb is not None:
             progress_cb(
                 {
@@ -192,8 +193,8 @@ def train(
                     "total_steps": planned,
                     "steps_per_s": steps / train_s,
                     "eta_s": max(planned - step0 - steps, 0) * train_s / steps,
-                    "compile_s": CompileClock.seconds(t0, now),
-                    "eval/episode_reward": episodes.mean_reward() if episodes else None,
+                    "compile_s": compile_s,
+                    "eval/episode_reward": episodes.mean_reward(),  # only RecentEpisodes calls this
                 }
             )
 

@@ -21,6 +21,12 @@ from torch import nn
 from twowheel.train.estimator import GATE, RESTART_STEPS, STATE_SIZE
 
 
+def _field_starts(fields: list[tuple[str, int]]) -> dict[str, int]:
+    """Where each observation field (name, size) starts in the vector."""
+    sizes = [n for _, n in fields]
+    return {name: int(i) for (name, _), i in zip(fields, np.cumsum([0, *sizes[:-1]]))}
+
+
 class LQRModule(nn.Module):
     """train.lqr.LQRPolicy.act in torch: state estimate, gain interpolated over leg extension, clip.
 
@@ -36,10 +42,7 @@ class LQRModule(nn.Module):
 
     def __init__(self, policy: Any, fields: list[tuple[str, int]]) -> None:
         super().__init__()
-        start, i = {}, 0
-        for name, n in fields:
-            start[name] = i
-            i += n
+        start = _field_starts(fields)
         sched = policy.schedule
         legs = np.asarray(sched.legs, np.float64)
         if legs.ndim != 1 or len(legs) < 2 or np.any(np.diff(legs) <= 0):
@@ -137,10 +140,7 @@ class FilteredLQRModule(nn.Module):
     def __init__(self, policy: Any, fields: list[tuple[str, int]]) -> None:
         super().__init__()
         self.lqr = LQRModule(policy.lqr, fields)
-        start, i = {}, 0
-        for name, n in fields:
-            start[name] = i
-            i += n
+        start = _field_starts(fields)
         inv = 1.0 / np.asarray(policy.lqr.obs_scale, np.float64)
         g, w, ws, pe, he = (
             start[k] for k in ("gravity", "gyro", "wheel_speed", "pos_error", "heading_error")
