@@ -190,7 +190,6 @@ class FilteredLQR:
     def build(cls, model: mujoco.MjModel, ctrl_dt: float, cfg: dict | None = None) -> FilteredLQR:
         """For env config `cfg` (default: the base config): its noise, pushes, randomization,
         latency and leash."""
-
         cfg = cfg or base_config()
         lqr = LQRPolicy.build(
             model, ctrl_dt, FILTERED_TRACTION_MU, weights(FILTERED_DEVIATION, FILTERED_MAX_TORQUE)
@@ -214,7 +213,6 @@ class FilteredLQR:
 
     def measure(self, xp, raw):
         """y [..., 7] (order MEASUREMENTS) from a raw observation."""
-
         s = obs_slices()
         z = measured_state(xp, raw, self.lqr.schedule.wheel_radius)
         wheels = raw[..., s["wheel_speed"]]
@@ -225,7 +223,6 @@ class FilteredLQR:
     def estimate(self, xp, obs, state):
         """(estimate z [..., 6], updates since the (re)start [...], raw observation): the filter's
         update on one observation."""
-
         s = obs_slices()
         raw = self.lqr.raw(xp, obs)
         y = self.measure(xp, raw)
@@ -267,7 +264,6 @@ class FilteredLQR:
 
     def step(self, xp, obs, state):
         """(action [..., 4], next state): estimate, the LQR on the estimate, legs at the command + sag."""
-
         z, count, raw = self.estimate(xp, obs, state)
         action = self.lqr.actions(xp, obs, raw, z, self.leg_offset, self.feedforward)
         last = obs[..., obs_slices()["last_action"]][..., :2]

@@ -158,7 +158,6 @@ class LQRPolicy:
         assumes rolling, then loses the robot. Capping at the traction of a cautious mu keeps it
         rolling on the floors the envs randomize over (tests/test_mjx_env.py).
         """
-
         spec = TaskSpec.build(base_config(), model)
         sched = GainSchedule.design(model, ctrl_dt, q_r=q_r)
         p = params_at(model, spec.leg_lo)
@@ -186,14 +185,12 @@ class LQRPolicy:
 
     def leg(self, xp, raw):
         """Mean leg extension [m] from the leg drives."""
-
         return self.leg_mid + self.leg_half * raw[..., obs_slices()["leg_pos"]].mean(axis=-1)
 
     def actions(self, xp, obs, raw, state, leg_offset, feedforward=None):
         """Actions [..., 4]: the LQR on `state` (order STATE, position and heading as errors from the
         references) plus `feedforward` [2, 2] N m per (speed, yaw rate) command (None: none), legs at
         the height command plus `leg_offset` (action units)."""
-
         s = obs_slices()
         cmd = raw[..., s["command"]]
         zero = xp.zeros_like(cmd[..., 0])
