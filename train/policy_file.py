@@ -52,7 +52,7 @@ def make_meta(spec: TaskSpec, *, ctrl_dt: float, kind: str, **extra: Any) -> dic
         "format_version": FORMAT_VERSION,
         "kind": kind,
         "obs_fields": [[name, int(n)] for name, n in OBS_FIELDS],
-        "obs_size": int(sum(n for _, n in OBS_FIELDS)),
+        "obs_size": OBS_SIZE,
         "obs_scale": [float(v) for v in np.asarray(spec.obs_scale).ravel()],
         "actions": list(ACTIONS),
         "commands": commands,
