@@ -2,8 +2,14 @@
 
 Prints `| metric | value | unit |` rows (metric names as in BENCHMARKS.md). Usage:
     python scripts/bench_mjx.py [BATCH ...] [--opt NAME=VALUE ...]
+    python scripts/bench_mjx.py --ppo CONFIG [KEY=VALUE ...]
 BATCH defaults to 256 on CPU, 4096 32768 on GPU. `--opt` overrides a solver option of the compiled
 model (mjOption field: iterations=2, ls_iterations=4, cone=pyramidal, ...) to measure what it pays.
+
+`--ppo` trains the config's Brax PPO (no checkpoints, no report) first, so its JIT meets the
+compilation cache as a launch would, then measures the raw physics and the env step at the
+config's `num_envs` and `unroll_length` in the same process: the ratio of PPO's env steps/s to the
+raw physics' (`ppo_physics_ceiling_ratio`) is never taken across machines.
 """
 
 import argparse
@@ -18,6 +24,9 @@ from mujoco import mjx
 from twowheel import envs
 from twowheel.envs import terrain
 from twowheel.envs.mjx_env import TwoWheelEnv
+from twowheel.envs.wrappers import wrap_for_training
+from twowheel.train import brax_ppo
+from twowheel.train.config import ConfigError, load_config
 
 
 def timed(fn, state, reps: int) -> float:
@@ -71,11 +80,42 @@ def with_options(model: mujoco.MjModel, options: list[str]) -> mujoco.MjModel:
     return model
 
 
+def ppo(config: str, overrides: list[str]) -> None:
+    """Rows of a PPO training of `config`, then of the physics ceiling at its batch (see module doc)."""
+    try:
+        cfg = load_config(config, overrides)
+    except ConfigError as e:
+        raise SystemExit(f"bench_mjx: {e}") from None
+    hp = cfg.train
+    env = envs.make(cfg.task, **cfg.env)
+    print(f"backend {jax.default_backend()} {jax.devices()[0].device_kind}, jax {jax.__version__}; {config}")
+    t0 = time.perf_counter()
+    result = brax_ppo.train(
+        env, hp, seed=cfg.seed, episode_length=hp.episode_length, checkpoint_cb=None,
+        progress_cb=lambda p: print(f"  step {p['step']:,d}  {p['steps_per_s']:,.0f} steps/s", flush=True),
+        wrap_env_fn=wrap_for_training,
+    )  # fmt: skip
+    ppo_sps, wall, n = result.step / result.train_s, time.perf_counter() - t0, hp.num_envs
+    print(f"| ppo_{cfg.task}_env_steps_per_s | {ppo_sps:,.0f} | env steps/s, training only, {n} envs |")
+    print(f"| ppo_train_jit_seconds | {result.train_jit_s:.1f} | s, compiling the training step |")
+    print(f"| ppo_compile_seconds | {result.compile_s:.1f} | s, every compile of the run |")
+    print(f"| ppo_wall_seconds | {wall:.1f} | s, {result.step:,d} env steps |", flush=True)
+    raw, env_sps = bench(env, n, unroll=hp.unroll_length)
+    ceiling, substeps = raw / env.spec.substeps, env.spec.substeps
+    print(f"| mjx_raw_env_steps_per_s_b{n} | {ceiling:,.0f} | env steps/s of raw mjx.step |")
+    print(f"| mjx_env_steps_per_s_b{n} | {env_sps:,.0f} | env steps/s ({substeps} substeps) |")
+    print(f"| ppo_physics_ceiling_ratio | {ppo_sps / ceiling:.3f} | PPO over raw physics, same batch |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("batches", nargs="*", type=int)
+    ap.add_argument("batches", nargs="*")
     ap.add_argument("--opt", action="append", default=[], metavar="NAME=VALUE")
+    ap.add_argument("--ppo", metavar="CONFIG", help="train CONFIG (the positionals: its KEY=VALUE overrides)")
     args = ap.parse_args()
+    if args.ppo:
+        return ppo(args.ppo, args.batches)
+    args.batches = [int(b) for b in args.batches]
     gpu = jax.default_backend() == "gpu"
     batches = args.batches or ([4096, 32768] if gpu else [256])
     cfg = envs.resolve_config("balance", {})
