@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 from tiny import BRAX
 
+from twowheel.train import cli
 from twowheel.train.metrics import read_metrics
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -123,3 +124,13 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(args, needle, tmp_path)
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0] and "Traceback" not in out.stderr
     assert not (tmp_path / "r").exists()
+
+
+def test_the_compile_cache_defaults_to_the_users_cache_folder(monkeypatch, tmp_path):
+    monkeypatch.delenv(cli.CACHE_ENV, raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    cli.default_compile_cache()
+    assert cli.os.environ[cli.CACHE_ENV] == str(tmp_path / "twowheel" / "jax")
+    monkeypatch.setenv(cli.CACHE_ENV, "/elsewhere")  # a choice of the user's stays
+    cli.default_compile_cache()
+    assert cli.os.environ[cli.CACHE_ENV] == "/elsewhere"

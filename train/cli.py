@@ -21,6 +21,7 @@ from twowheel.train.lock import LockError, owning
 from twowheel.train.runs import RunDir, RunDirError, default_run_dir, latest_run_dir
 
 DEBUG_ENV = "TWOWHEEL_DEBUG"
+CACHE_ENV = "JAX_COMPILATION_CACHE_DIR"
 
 
 class UsageError(Exception):
@@ -220,7 +221,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def default_compile_cache() -> None:
+    """Give JAX's persistent compilation cache the user's cache folder, unless one is chosen already.
+
+    Every repeat launch of the same shapes then loads its programs instead of compiling them: on an
+    H100 the training step's JIT goes from ~29 s to ~9 s (BENCHMARKS.md, ppo_train_jit_seconds*).
+    JAX_COMPILATION_CACHE_DIR moves it; JAX_ENABLE_COMPILATION_CACHE=false turns it off. Set before
+    jax is imported, which reads it then.
+    """
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    os.environ.setdefault(CACHE_ENV, os.path.join(base, "twowheel", "jax"))
+
+
 def main(argv: list[str] | None = None) -> int:
+    default_compile_cache()
     parser = build_parser()
     try:
         args, extra = parser.parse_known_args(argv)
