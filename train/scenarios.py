@@ -90,8 +90,10 @@ def suite(name: str, episodes: int, seed: int = 0) -> list[Scenario]:
 
     out: list[Scenario] = []
     if name in ("balance", "all"):
+        # Both sweeps run to where every controller fails, so their maxima tell controllers apart:
+        # tilts to 45 deg (the last step below the 50 deg fall limit), kicks to 2 m/s.
         tilt = []
-        for deg in range(5, 45, 5):
+        for deg in range(5, 50, 5):
             for i in range(episodes):
                 rate = rng.uniform(-0.5, 0.5)
                 tilt += eps(
@@ -103,7 +105,7 @@ def suite(name: str, episodes: int, seed: int = 0) -> list[Scenario]:
         out.append(Scenario("tilt_recovery", "tilt", tilt))
         for direction, axis in (("forward", (1.0, 0.0)), ("sideways", (0.0, 1.0))):
             push = []
-            for speed in (0.25, 0.5, 0.75, 1.0, 1.25, 1.5):
+            for speed in np.arange(1, 9) * 0.25:
                 push += eps(
                     speed, episodes, commands=hold(5), push_step=50, push=(speed * axis[0], speed * axis[1])
                 )
