@@ -71,6 +71,7 @@ class TwoWheelEnv(Env):
             "push_countdown": self._countdown(k_push, spec.push_steps),
             "command_countdown": self._countdown(k_resample, spec.command_steps),
             "model": randomize.randomized(jnp, m, self._nominal, self.cfg, model_u),
+            "model_u": model_u,  # the draw itself, for a privileged critic (wrappers.PrivilegedObs)
             "down": down,  # unit gravity direction (tilted on a slope)
         }
         zero = jnp.float32(0.0)

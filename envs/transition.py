@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple
 
-from twowheel.envs import sensors, task
+from twowheel.envs import randomize, sensors, task
 
 Array = Any
 
@@ -89,6 +89,24 @@ def step(xp, spec: task.TaskSpec, carry: Carry, qpos, qvel, down, action, ctrl, 
         last_ctrl=ctrl,
     )
     return Transition(carry, _observe(xp, spec, reading, qpos, qvel, carry, noise), reward, fell, scaled)
+
+
+# The critic's privileged view (MuJoCo Playground's `privileged_state`): the observation without
+# noise, what the sensors cannot see (true attitude, speed over the floor, travel), and the
+# episode's hidden draws (model randomisation, latency, gravity direction on a slope).
+PRIVILEGED_SIZE = task.OBS_SIZE + 4 + randomize.UNIFORMS + 1 + 3
+
+
+def privileged(xp, spec: task.TaskSpec, carry: Carry, qpos, qvel, down, model_u, latency) -> Array:
+    """[..., PRIVILEGED_SIZE] true state for an asymmetric critic; never an input of the policy."""
+    reading = task.read(xp, spec, qpos, qvel, down)
+    clean = _observe(xp, spec, reading, qpos, qvel, carry, xp.zeros(qpos.shape[:-1] + (task.OBS_SIZE,)))
+    truth = xp.stack(
+        [reading.pitch, reading.roll, task.ground_speed(xp, spec, reading, qpos, qvel), carry.travel_error],
+        axis=-1,
+    )
+    late = (latency / max(spec.cfg["latency_substeps_max"], 1))[..., None]
+    return xp.concatenate([clean, truth, model_u, late, down], axis=-1)
 
 
 def _observe(xp, spec: task.TaskSpec, reading: sensors.Reading, qpos, qvel, carry: Carry, noise) -> Array:

@@ -13,6 +13,8 @@ import jax.numpy as jnp
 from brax.envs.base import Env, State, Wrapper
 from brax.envs.wrappers.training import EpisodeWrapper, VmapWrapper
 
+from twowheel.envs import transition
+
 
 class RedrawResetWrapper(Wrapper):
     """Replaces finished envs (done) with a fresh reset drawn from their own rng."""
@@ -36,9 +38,36 @@ class RedrawResetWrapper(Wrapper):
             info[key] = state.info[key]
         return state.replace(
             pipeline_state=jax.tree.map(pick, fresh.pipeline_state, state.pipeline_state),
-            obs=pick(fresh.obs, state.obs),
+            obs=jax.tree.map(pick, fresh.obs, state.obs),
             info=info,
         )
+
+
+class PrivilegedObs(Wrapper):
+    """Observations as {'state': the policy's, 'privileged_state': transition.privileged} (one env).
+
+    For an asymmetric actor-critic (brax PPO's `value_obs_key`): the critic learns values from the
+    true state and the episode's hidden draws, the policy still acts on the noisy sensors alone.
+    """
+
+    @property
+    def observation_size(self) -> dict[str, tuple[int, ...]]:
+        return {"state": (self.env.observation_size,), "privileged_state": (transition.PRIVILEGED_SIZE,)}
+
+    def reset(self, rng: jax.Array) -> State:
+        return self._with_privileged(self.env.reset(rng))
+
+    def step(self, state: State, action: jax.Array) -> State:
+        return self._with_privileged(self.env.step(state.replace(obs=state.obs["state"]), action))
+
+    def _with_privileged(self, state: State) -> State:
+        info, data = state.info, state.pipeline_state
+        carry = transition.Carry(**{k: info[k] for k in transition.Carry._fields})
+        spec = self.env.spec
+        extra = transition.privileged(
+            jnp, spec, carry, data.qpos, data.qvel, info["down"], info["model_u"], info["latency"]
+        )
+        return state.replace(obs={"state": state.obs, "privileged_state": extra})
 
 
 def wrap_for_training(

@@ -235,6 +235,38 @@ def test_inference_matches_brax(run: dict) -> None:
     np.testing.assert_allclose(ours, theirs, atol=1e-6)
 
 
+class PrivilegedPendulum(Pendulum):
+    """The pendulum with dict observations: the policy's 'state' and a critic's 'privileged_state'."""
+
+    def _obs(self, d: mjx.Data) -> dict[str, jax.Array]:
+        return {"state": super()._obs(d), "privileged_state": jnp.concatenate([d.qpos, d.qvel])}
+
+
+@pytest.mark.slow
+def test_privileged_critic_trains_resumes_and_acts_on_the_policy_obs_alone() -> None:
+    hp = dataclasses.replace(HP, privileged_critic=True, num_evals=2)
+    ckpts: list[tuple[int, dict]] = []
+    first = brax_ppo.train(
+        PrivilegedPendulum(), hp, seed=0, episode_length=EPISODE,
+        checkpoint_cb=lambda step, p: ckpts.append((step, p)), progress_cb=None,
+    )  # fmt: skip
+    params = first.params
+    assert params["normalizer"]["mean"].shape == (3,) and params["value_normalizer"]["mean"].shape == (2,)
+    assert params["value"]["params"]["hidden_0"]["kernel"].shape[0] == 2  # the critic reads qpos, qvel
+    obs = np.random.default_rng(0).normal(size=(16, 3)).astype(np.float32)
+    ours = np.asarray(brax_ppo.make_inference_fn(3, 1, hp, params)(jnp.asarray(obs)))
+    policy = first.make_policy(brax_ppo.params_to_brax(params), deterministic=True)
+    both = {"state": jnp.asarray(obs), "privileged_state": jnp.zeros((16, 2))}
+    theirs = policy(both, jax.random.PRNGKey(0))
+    np.testing.assert_allclose(ours, np.asarray(theirs[0]), atol=1e-6)
+    resumed = brax_ppo.train(
+        PrivilegedPendulum(), dataclasses.replace(hp, num_timesteps=256), seed=0, episode_length=EPISODE,
+        restore={"step": ckpts[-1][0], "params": ckpts[-1][1]}, checkpoint_cb=None, progress_cb=None,
+    )  # fmt: skip
+    assert resumed.step > ckpts[-1][0]
+    assert int(resumed.params["value_normalizer"]["count"]) > int(params["value_normalizer"]["count"])
+
+
 def _python(code: str, **env: str) -> str:
     """Run code in a fresh interpreter (XLA flags and jax patches must precede `import jax`)."""
     out = subprocess.run(

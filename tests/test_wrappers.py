@@ -5,7 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from twowheel import envs
-from twowheel.envs.wrappers import wrap_for_training
+from twowheel.envs import task, transition
+from twowheel.envs.wrappers import PrivilegedObs, wrap_for_training
 
 
 def test_finished_episode_sums_survive_the_redraw_for_one_step():
@@ -24,3 +25,15 @@ def test_finished_episode_sums_survive_the_redraw_for_one_step():
     state = step(state, jnp.zeros((2, env.action_size)))
     assert state.info["episode_metrics"]["length"].tolist() == [1.0, 1.0]  # cleared, counting again
     assert state.info["episode_done"].tolist() == [0.0, 0.0]
+
+
+def test_privileged_obs_is_the_noiseless_obs_plus_what_the_sensors_miss():
+    quiet = {k: 0.0 for k in envs.default_config("balance")["obs_noise"]}
+    env = wrap_for_training(PrivilegedObs(envs.make("balance", obs_noise=quiet)), episode_length=1)
+    state = jax.jit(env.reset)(jax.random.split(jax.random.PRNGKey(0), 2))
+    state = jax.jit(env.step)(state, jnp.zeros((2, env.action_size)))  # ends the episodes: redrawn
+    obs, extra = state.obs["state"], state.obs["privileged_state"]
+    assert obs.shape == (2, task.OBS_SIZE) and extra.shape == (2, transition.PRIVILEGED_SIZE)
+    np.testing.assert_allclose(extra[:, : task.OBS_SIZE], obs, atol=1e-6)
+    model_u = extra[:, task.OBS_SIZE + 4 : -4]
+    np.testing.assert_array_equal(model_u, state.info["model_u"])  # the redrawn episode's own draw

@@ -57,6 +57,7 @@ class PPOConfig:
     num_eval_envs: int = 128  # optional on other hp objects (default 128, as brax's)
     deterministic_eval: bool = True  # optional; True judges the policy that gets exported
     run_evals: bool = True  # optional; False: progress from the training rollouts (see `train`)
+    privileged_critic: bool = False  # optional; True: the value net sees obs['privileged_state']
 
 
 @dataclasses.dataclass
@@ -85,11 +86,17 @@ def _check(hp: Any, devices: int) -> None:
 
 
 def _network_factory(hp: Any) -> Callable[..., ppo_networks.PPONetworks]:
-    """brax's make_ppo_networks with the configured hidden sizes (swish, tanh-normal)."""
+    """brax's make_ppo_networks with the configured hidden sizes (swish, tanh-normal).
+
+    With `privileged_critic` the env's observations are a dict (envs.wrappers.PrivilegedObs): the
+    policy reads 'state', the value net 'privileged_state'. On a flat observation (inference) the
+    policy net reads it whole, so one set of policy params serves both.
+    """
     return functools.partial(
         ppo_networks.make_ppo_networks,
         policy_hidden_layer_sizes=tuple(hp.policy_hidden),
         value_hidden_layer_sizes=tuple(hp.value_hidden),
+        value_obs_key="privileged_state" if getattr(hp, "privileged_critic", False) else "state",
     )
 
 
@@ -100,19 +107,28 @@ def _networks(obs_size: int, act_size: int, hp: Any) -> ppo_networks.PPONetworks
 
 
 def params_to_numpy(params: tuple[Any, Any, Any]) -> Params:
-    """brax's (normalizer, policy, value) params -> plain dicts of numpy arrays."""
+    """brax's (normalizer, policy, value) params -> plain dicts of numpy arrays.
+
+    'normalizer' is always the policy's (flat) one; a privileged critic's dict normalizer keeps its
+    'privileged_state' half as 'value_normalizer', so readers of the policy need not know of it.
+    """
     norm, policy, value = params
-    return {
-        "normalizer": {
-            "mean": np.asarray(norm.mean),
-            "std": np.asarray(norm.std),
-            "summed_variance": np.asarray(norm.summed_variance),
+
+    def half(key: str | None) -> dict[str, np.ndarray]:
+        pick = (lambda x: x) if key is None else (lambda x: x[key])
+        return {
+            "mean": np.asarray(pick(norm.mean)),
+            "std": np.asarray(pick(norm.std)),
+            "summed_variance": np.asarray(pick(norm.summed_variance)),
             "count": np.asarray(int(norm.count), dtype=np.uint64),
             "std_eps": np.asarray(norm.std_eps, dtype=np.float32),
-        },
-        "policy": jax.tree.map(np.asarray, policy),
-        "value": jax.tree.map(np.asarray, value),
-    }
+        }
+
+    split = isinstance(norm.mean, dict)
+    out = {"normalizer": half("state" if split else None)}
+    if split:
+        out["value_normalizer"] = half("privileged_state")
+    return {**out, "policy": jax.tree.map(np.asarray, policy), "value": jax.tree.map(np.asarray, value)}
 
 
 def params_to_brax(params: Params | tuple[Any, Any, Any]) -> tuple[Any, Any, Any]:
@@ -120,11 +136,20 @@ def params_to_brax(params: Params | tuple[Any, Any, Any]) -> tuple[Any, Any, Any
     if not isinstance(params, dict):
         return tuple(params)  # already brax's
     n = params["normalizer"]
+    halves = (
+        {"state": n, "privileged_state": params["value_normalizer"]} if "value_normalizer" in params else None
+    )
+
+    def field(name: str):
+        if halves is None:
+            return jnp.asarray(n[name], jnp.float32)
+        return {key: jnp.asarray(h[name], jnp.float32) for key, h in halves.items()}
+
     count = int(n["count"])
     norm = running_statistics.RunningStatisticsState(
-        mean=jnp.asarray(n["mean"], jnp.float32),
-        std=jnp.asarray(n["std"], jnp.float32),
-        summed_variance=jnp.asarray(n["summed_variance"], jnp.float32),
+        mean=field("mean"),
+        std=field("std"),
+        summed_variance=field("summed_variance"),
         count=brax_types.UInt64(hi=count >> 32, lo=count & 0xFFFFFFFF),
         std_eps=float(n["std_eps"]),
     )
@@ -292,8 +317,13 @@ def train(
 def make_inference_fn(
     obs_size: int, act_size: int, hp: Any, params: Params | tuple[Any, Any, Any]
 ) -> Callable[[jax.Array], jax.Array]:
-    """Jitted deterministic policy obs[B, obs] -> tanh(loc)[B, act], no env needed."""
+    """Jitted deterministic policy obs[B, obs] -> tanh(loc)[B, act], no env needed.
+
+    It reads the policy's observation alone: numpy params drop a privileged critic's normalizer.
+    """
     nets = _networks(obs_size, act_size, hp)
+    if isinstance(params, dict):
+        params = {k: v for k, v in params.items() if k != "value_normalizer"}
     norm, policy, _ = params_to_brax(params)
 
     @jax.jit

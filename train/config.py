@@ -89,6 +89,9 @@ class BraxPPO:
     # false: no evaluator (its episode-long unroll is about a third of a launch's compile); progress
     # then comes from the episodes the training rollouts finished (stochastic policy, as SB3's)
     run_evals: bool = True
+    # true: an asymmetric actor-critic; the value net sees the true state and the episode's hidden
+    # draws (envs.transition.privileged), the policy the noisy sensors as before
+    privileged_critic: bool = False
     episode_length: int = positive(1000)  # env steps per episode
     action_repeat: int = positive(1)
 

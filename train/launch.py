@@ -150,10 +150,12 @@ def train(cfg: Config, run: RunDir, restore: dict | None = None) -> int:
 def _train_brax(cfg, run, meta, restore, progress):
     import jax  # lazy: the backend's libraries load for its runs only
 
-    from twowheel.envs.wrappers import wrap_for_training  # lazy, as jax: brax's wrappers
+    from twowheel.envs.wrappers import PrivilegedObs, wrap_for_training  # lazy, as jax: brax's wrappers
     from twowheel.train import brax_ppo  # lazy, as jax
 
     env = envs.make(cfg.task, **cfg.env)
+    if cfg.train.privileged_critic:
+        env = PrivilegedObs(env)
 
     def save(step: int, params) -> None:
         stop.check_finite(jax.tree.leaves(params), step)
