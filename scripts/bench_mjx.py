@@ -80,7 +80,7 @@ def with_options(model: mujoco.MjModel, options: list[str]) -> mujoco.MjModel:
     return model
 
 
-def ppo(config: str, overrides: list[str]) -> None:
+def ppo(config: str, overrides: list[str], ceiling: bool = True) -> None:
     """Rows of a PPO training of `config`, then of the physics ceiling at its batch (see module doc)."""
     try:
         cfg = load_config(config, overrides)
@@ -100,6 +100,8 @@ def ppo(config: str, overrides: list[str]) -> None:
     print(f"| ppo_train_jit_seconds | {result.train_jit_s:.1f} | s, compiling the training step |")
     print(f"| ppo_compile_seconds | {result.compile_s:.1f} | s, every compile of the run |")
     print(f"| ppo_wall_seconds | {wall:.1f} | s, {result.step:,d} env steps |", flush=True)
+    if not ceiling:
+        return
     raw, env_sps = bench(env, n, unroll=hp.unroll_length)
     ceiling, substeps = raw / env.spec.substeps, env.spec.substeps
     print(f"| mjx_raw_env_steps_per_s_b{n} | {ceiling:,.0f} | env steps/s of raw mjx.step |")
@@ -112,9 +114,10 @@ def main() -> None:
     ap.add_argument("batches", nargs="*")
     ap.add_argument("--opt", action="append", default=[], metavar="NAME=VALUE")
     ap.add_argument("--ppo", metavar="CONFIG", help="train CONFIG (the positionals: its KEY=VALUE overrides)")
+    ap.add_argument("--no-ceiling", action="store_true", help="with --ppo: skip the physics ceiling")
     args = ap.parse_args()
     if args.ppo:
-        return ppo(args.ppo, args.batches)
+        return ppo(args.ppo, args.batches, ceiling=not args.no_ceiling)
     args.batches = [int(b) for b in args.batches]
     gpu = jax.default_backend() == "gpu"
     batches = args.batches or ([4096, 32768] if gpu else [256])
