@@ -56,7 +56,8 @@ def test_estimator_is_stable_at_every_scheduled_leg(leg):
             "speed",
             marks=pytest.mark.xfail(
                 strict=True,
-                reason="the speed estimate is 2.3x better than the raw one on this driving episode, not 3x",
+                reason="speed estimate 2.3x better than the raw reading here (2.0-2.8x over seeds 0-3, 0 and "
+                "0.5 m/s, latency 0 and 1): the steady filter's own floor is 2.9x (docs/lqr.md, Must show)",
             ),
         ),
     ],
