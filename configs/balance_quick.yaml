@@ -7,7 +7,7 @@ algo: brax_ppo
 seed: 0
 checkpoint_every: 600_000     # env steps between checkpoints (brax checkpoints at its evals)
 
-# Overrides of the task's default env config (envs/tasks/common.py); {} = the task's defaults.
+# Overrides of the task's default env config (envs/config.py); {} = the task's defaults.
 env: {}
 
 train:

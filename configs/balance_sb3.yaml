@@ -6,7 +6,7 @@ algo: sb3_ppo
 seed: 0
 checkpoint_every: 200_000     # env steps between checkpoints in <run>/ckpt/
 
-# Overrides of the task's default env config (envs/tasks/common.py); {} = the task's defaults.
+# Overrides of the task's default env config (envs/config.py); {} = the task's defaults.
 env: {}
 
 train:

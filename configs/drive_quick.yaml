@@ -7,7 +7,7 @@ algo: brax_ppo
 seed: 0
 checkpoint_every: 600_000     # env steps between checkpoints (brax checkpoints at its evals)
 
-# Overrides of the task's default env config (envs/tasks/common.py, envs/tasks/drive.py).
+# Overrides of the task's default env config (envs/config.py, envs/tasks/drive.py).
 env:
   reward_scales:
     # 3x the task's 0.5: at 8M steps the default leaves the policy standing 2.4-2.9 cm taller

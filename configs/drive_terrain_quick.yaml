@@ -7,7 +7,7 @@ algo: brax_ppo
 seed: 0
 checkpoint_every: 600_000     # env steps between checkpoints (brax checkpoints at its evals)
 
-# Overrides of the task's default env config (envs/tasks/common.py): terrain on (envs/terrain.py).
+# Overrides of the task's default env config (envs/config.py): terrain on (envs/terrain.py).
 env:
   slope_deg: 15.0              # slope U(0, 15 deg) towards a random heading per episode
   bumps: 4                     # a washboard of capsules 1.5 m apart, U(0, 4 cm) high

@@ -1,56 +1,68 @@
 """twowheel environments: the robot, its analytic model, and its tasks on MJX and C MuJoCo.
 
-`envs.make(task, **overrides)` builds the MJX env (brax Env API); importing this package
-registers the Gymnasium twins `TwoWheel-Balance-v0` and `TwoWheel-Drive-v0` (C MuJoCo).
-Nothing here imports jax until an MJX env is made.
+`envs.resolve_config(task, overrides)` resolves an env config (envs/config.py: EnvConfig), once;
+`envs.make(config)` builds the MJX env (brax Env API) from it. Importing this package registers the
+Gymnasium twins `TwoWheel-Balance-v0` and `TwoWheel-Drive-v0` (C MuJoCo). Nothing here imports jax
+until an MJX env is made.
 """
 
 from __future__ import annotations
 
-import copy
+import dataclasses
 import os
+from collections.abc import Mapping
+from typing import Any
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering unless the user chose otherwise
 
 import gymnasium  # noqa: E402
 
-from twowheel.envs import robot  # noqa: E402
-from twowheel.envs.tasks import balance, common, drive  # noqa: E402
+from twowheel.envs import config, robot  # noqa: E402
+from twowheel.envs.config import EnvConfig  # noqa: E402
+from twowheel.envs.tasks import balance, drive  # noqa: E402
 
 TASKS = {"balance": balance, "drive": drive}
+_KEYS = {f.name for f in dataclasses.fields(EnvConfig)} - {"task"}  # what overrides may set
 
 
-def default_config(task: str) -> dict:
-    """The task's default env config (a fresh copy)."""
+def default_config(task: str) -> EnvConfig:
+    """The task's default env config."""
     if task not in TASKS:
         raise KeyError(f"unknown task {task!r}; known: {', '.join(TASKS)}")
-    return copy.deepcopy(TASKS[task].default_config())
+    return TASKS[task].default_config()
 
 
-def config_problem(cfg: dict) -> tuple[str, str] | None:
-    """The first out-of-range or inconsistent value of a resolved env config: (key, message) or None."""
+def config_problem(cfg: EnvConfig) -> tuple[str, str] | None:
+    """The first out-of-range or inconsistent value of an env config: (key, message) or None."""
     model = robot.load_model()
-    return common.config_problem(cfg, float(model.opt.timestep), robot.leg_range(model))
+    return config.config_problem(cfg, float(model.opt.timestep), robot.leg_range(model))
 
 
-def resolve_config(task: str, overrides: dict) -> dict:
-    """Defaults with `overrides` merged in (nested dicts merge); unknown keys raise KeyError."""
-    cfg = default_config(task)
+def resolve_config(task: str | EnvConfig, overrides: Mapping[str, Any]) -> EnvConfig:
+    """The task's defaults (or a resolved config) with `overrides` merged in; unknown keys raise KeyError.
+
+    Groups (obs_noise, reward_scales) merge key by key. A resolved config without overrides comes
+    back as it is: whoever holds one passes it on, and nothing resolves it again.
+    """
+    cfg = default_config(task) if isinstance(task, str) else task
+    if not overrides:
+        return cfg
+    changes = {}
     for key, value in overrides.items():
-        if key not in cfg:
-            raise KeyError(f"unknown env key {key!r} for task {task!r}")
-        if isinstance(cfg[key], dict) and isinstance(value, dict):
-            unknown = set(value) - set(cfg[key])
+        if key not in _KEYS:
+            raise KeyError(f"unknown env key {key!r} for task {cfg.task!r}")
+        group = getattr(cfg, key)
+        if isinstance(group, Mapping) and isinstance(value, Mapping):
+            unknown = set(value) - set(group)
             if unknown:
-                raise KeyError(f"unknown env key {key}.{sorted(unknown)[0]} for task {task!r}")
-            cfg[key] = {**cfg[key], **value}
-        else:
-            cfg[key] = value
-    return cfg
+                raise KeyError(f"unknown env key {key}.{sorted(unknown)[0]} for task {cfg.task!r}")
+            value = {**group, **value}
+        changes[key] = value
+    return dataclasses.replace(cfg, **changes)
 
 
-def make(task: str, **overrides):
-    """The MJX env of `task` (brax Env API), with env config `overrides`."""
+def make(task: str | EnvConfig, **overrides):
+    """The MJX env (brax Env API) of a resolved config, or of a task with env config `overrides`."""
     from twowheel.envs.mjx_env import TwoWheelEnv  # lazy: jax loads when an MJX env is made
 
     return TwoWheelEnv(resolve_config(task, overrides))
@@ -60,8 +72,6 @@ for _task in TASKS:
     gymnasium.register(
         id=f"TwoWheel-{_task.capitalize()}-v0",
         entry_point="twowheel.envs.gym_env:TwoWheelGymEnv",
-        kwargs={"task_name": _task},
-        max_episode_steps=round(
-            TASKS[_task].default_config()["episode_s"] / TASKS[_task].default_config()["ctrl_dt"]
-        ),
+        kwargs={"config": _task},
+        max_episode_steps=round(default_config(_task).episode_s / default_config(_task).ctrl_dt),
     )

@@ -17,6 +17,7 @@ import mujoco
 import numpy as np
 
 from twowheel.envs import randomize, task, terrain, transition
+from twowheel.envs.config import EnvConfig
 
 # C MuJoCo resets the data itself when it meets NaN/Inf (and warns): the step counts that as a blow-up.
 _W = mujoco.mjtWarning
@@ -47,7 +48,7 @@ def split_info(info: dict[str, np.ndarray]) -> list[dict]:
 class CpuBatch:
     """N envs of one resolved env config: private MjModels (randomization writes them), MjDatas, state."""
 
-    def __init__(self, cfg: dict, n: int):
+    def __init__(self, cfg: EnvConfig, n: int):
         self.cfg, self.n = cfg, n
         base = terrain.model_for(cfg)
         self.models = [copy.deepcopy(base) for _ in range(n)]
@@ -58,7 +59,7 @@ class CpuBatch:
         self.spec = task.TaskSpec.build(cfg, base)
         self._nominal = randomize.nominal(base)
         self._g = float(np.linalg.norm(base.opt.gravity))
-        self._scales = cfg["reward_scales"]
+        self._scales = cfg.reward_scales
         # Copies of every MjData's qpos, qvel after the last step or reset (the MjData stay the truth).
         self.qpos, self.qvel = np.zeros((n, base.nq)), np.zeros((n, base.nv))
         self.down = np.tile([0.0, 0.0, -1.0], (n, 1))  # unit gravity direction (tilted on a slope)
@@ -159,7 +160,7 @@ class CpuBatch:
         for i in np.flatnonzero(due[:, 0]):
             rng, d = self.rngs[i], self.datas[i]
             angle = rng.uniform(0, 2 * np.pi)
-            d.qvel[:2] += rng.uniform(0, self.cfg["push_speed"]) * np.array([np.cos(angle), np.sin(angle)])
+            d.qvel[:2] += rng.uniform(0, self.cfg.push_speed) * np.array([np.cos(angle), np.sin(angle)])
             self.qvel[i] = d.qvel
             self.countdown[i, 0] = self._countdown(rng, self.spec.push_steps)
         for i in np.flatnonzero(due[:, 1]):

@@ -7,6 +7,7 @@ import mujoco
 import numpy as np
 
 from twowheel import envs
+from twowheel.envs.config import EnvConfig
 from twowheel.envs.cpu_batch import CpuBatch, spaces, split_info
 
 
@@ -24,7 +25,7 @@ def _row(name: str, cast: type | None = None) -> property:
 
 
 class TwoWheelGymEnv(gymnasium.Env):
-    """`TwoWheel-Balance-v0` / `TwoWheel-Drive-v0`; `**overrides` change the task's env config."""
+    """`TwoWheel-Balance-v0` / `TwoWheel-Drive-v0` of a resolved env config, or of a task and overrides."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
     command = _row("command")
@@ -37,11 +38,11 @@ class TwoWheelGymEnv(gymnasium.Env):
     latency = _row("latency", int)
     down = _row("down")
 
-    def __init__(self, task_name: str = "balance", render_mode: str | None = None, **overrides):
-        self.cfg = envs.resolve_config(task_name, overrides)
+    def __init__(self, config: EnvConfig | str = "balance", render_mode: str | None = None, **overrides):
+        self.cfg = envs.resolve_config(config, overrides)
         self._batch = CpuBatch(self.cfg, 1)
         self.task_spec = self._batch.spec
-        self.metadata = {**self.metadata, "render_fps": round(1 / self.cfg["ctrl_dt"])}
+        self.metadata = {**self.metadata, "render_fps": round(1 / self.cfg.ctrl_dt)}
         self.render_mode = render_mode
         self._renderer = None
         self.observation_space, self.action_space = spaces()

@@ -15,12 +15,13 @@ from brax.envs.base import Env, State
 from mujoco import mjx
 
 from twowheel.envs import randomize, task, terrain, transition
+from twowheel.envs.config import EnvConfig
 
 
 class TwoWheelEnv(Env):
-    """Balance or drive on MJX; `config` is a resolved env config (envs.default_config)."""
+    """Balance or drive on MJX; `config` is a resolved env config (envs.resolve_config)."""
 
-    def __init__(self, config: dict, model: mujoco.MjModel | None = None):
+    def __init__(self, config: EnvConfig, model: mujoco.MjModel | None = None):
         self.cfg = config
         self.mj_model = model if model is not None else terrain.model_for(config)
         self.spec = task.TaskSpec.build(config, self.mj_model)
@@ -74,7 +75,7 @@ class TwoWheelEnv(Env):
             "down": down,  # unit gravity direction (tilted on a slope)
         }
         zero = jnp.float32(0.0)
-        metrics = {f"reward/{k}": zero for k in self.cfg["reward_scales"]}
+        metrics = {f"reward/{k}": zero for k in self.cfg.reward_scales}
         metrics["nonfinite"] = zero
         return State(self._data0.replace(qpos=qpos, qvel=qvel), obs, zero, zero, metrics, info)
 
@@ -95,7 +96,7 @@ class TwoWheelEnv(Env):
         if spec.push_steps:  # a velocity kick to the base, in a random horizontal direction
             push_now = info["push_countdown"] == 0
             angle = jax.random.uniform(k_angle, (), maxval=2 * jnp.pi)
-            size = jax.random.uniform(k_push, (), maxval=self.cfg["push_speed"])
+            size = jax.random.uniform(k_push, (), maxval=self.cfg.push_speed)
             kick = jnp.where(push_now, size, 0.0) * jnp.stack([jnp.cos(angle), jnp.sin(angle)])
             data = data.replace(qvel=data.qvel.at[:2].add(kick))
             info["push_countdown"] = jnp.where(

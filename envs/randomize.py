@@ -15,6 +15,7 @@ import mujoco
 import numpy as np
 
 from twowheel.envs import terrain
+from twowheel.envs.config import EnvConfig
 from twowheel.envs.robot import Layout
 
 Array = Any
@@ -37,7 +38,7 @@ def nominal(model: mujoco.MjModel) -> dict[str, np.ndarray]:
     return {f: np.array(getattr(model, f)) for f in fields}
 
 
-def down(xp, cfg: dict, u: Array) -> Array:
+def down(xp, cfg: EnvConfig, u: Array) -> Array:
     """[..., 3] the episode's unit gravity direction (tilted on a slope)."""
     return terrain.down(xp, cfg, u[..., ROBOT_UNIFORMS:])
 
@@ -49,7 +50,7 @@ def _scale_rows(xp, arr, rows, cols, factor):
     return xp.where(mask, arr * factor[..., None, None], arr)
 
 
-def randomized(xp, model: mujoco.MjModel, fields: dict[str, Array], cfg: dict, u: Array) -> dict:
+def randomized(xp, model: mujoco.MjModel, fields: dict[str, Array], cfg: EnvConfig, u: Array) -> dict:
     """Model fields for episodes from u [..., UNIFORMS] (each [..., *shape]; robot nominal if not randomized).
 
     Fields that no draw changes come back as they are in `fields`, without the batch dims.
@@ -57,19 +58,19 @@ def randomized(xp, model: mujoco.MjModel, fields: dict[str, Array], cfg: dict, u
     out = dict(fields)
     if "geom_pos" in fields:
         out.update(terrain.bump_fields(xp, model, fields, cfg, u[..., ROBOT_UNIFORMS:]))
-    if cfg["randomize"]:
+    if cfg.randomize:
         out.update(_robot(xp, model, fields, cfg, u))
     return out
 
 
-def _robot(xp, model: mujoco.MjModel, fields: dict[str, Array], cfg: dict, u: Array) -> dict:
+def _robot(xp, model: mujoco.MjModel, fields: dict[str, Array], cfg: EnvConfig, u: Array) -> dict:
     lay = Layout.of(model)
     base = np.array([lay.base_body])
-    mass = 1 + cfg["mass_scale"] * (2 * u[..., 0] - 1)
-    shift = cfg["com_shift"] * (2 * u[..., 1:3] - 1)
-    friction = cfg["friction"][0] + (cfg["friction"][1] - cfg["friction"][0]) * u[..., 3]
-    strength = cfg["motor_strength"][0] + (cfg["motor_strength"][1] - cfg["motor_strength"][0]) * u[..., 4]
-    stiff = cfg["leg_stiffness"][0] + (cfg["leg_stiffness"][1] - cfg["leg_stiffness"][0]) * u[..., 5]
+    mass = 1 + cfg.mass_scale * (2 * u[..., 0] - 1)
+    shift = cfg.com_shift * (2 * u[..., 1:3] - 1)
+    friction = cfg.friction[0] + (cfg.friction[1] - cfg.friction[0]) * u[..., 3]
+    strength = cfg.motor_strength[0] + (cfg.motor_strength[1] - cfg.motor_strength[0]) * u[..., 4]
+    stiff = cfg.leg_stiffness[0] + (cfg.leg_stiffness[1] - cfg.leg_stiffness[0]) * u[..., 5]
     wheel_pairs = np.array([model.pair(f"{w}_floor").id for w in ("wheel_L", "wheel_R")])
     ipos_shift = np.zeros(fields["body_ipos"].shape)
     ipos_shift[lay.base_body, :2] = 1.0

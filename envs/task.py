@@ -18,6 +18,7 @@ import numpy as np
 
 from twowheel.envs import sensors, terrain
 from twowheel.envs.arrays import written
+from twowheel.envs.config import EnvConfig
 from twowheel.envs.robot import Layout, leg_range, params_at
 
 Array = Any
@@ -55,7 +56,7 @@ def obs_slices() -> dict[str, slice]:
 class TaskSpec:
     """Everything the task functions need, resolved from a config and the MjModel."""
 
-    cfg: dict
+    cfg: EnvConfig
     layout: Layout
     substeps: int
     wheel_radius: float
@@ -71,19 +72,19 @@ class TaskSpec:
     command_steps: int  # control steps between command resamples (0: one command per episode)
 
     @classmethod
-    def build(cls, cfg: dict, model: mujoco.MjModel) -> TaskSpec:
+    def build(cls, cfg: EnvConfig, model: mujoco.MjModel) -> TaskSpec:
         lo, hi = leg_range(model)
         p = params_at(model, lo)
         scale = np.ones(OBS_SIZE)
         noise = np.zeros(OBS_SIZE)
         for name, sl in obs_slices().items():
             scale[sl] = _OBS_SCALE.get(name, 1.0)
-            noise[sl] = cfg["obs_noise"].get(name, 0.0) * scale[sl]
+            noise[sl] = cfg.obs_noise.get(name, 0.0) * scale[sl]
         layout = Layout.of(model)
         return cls(
             cfg=cfg,
             layout=layout,
-            substeps=round(cfg["ctrl_dt"] / model.opt.timestep),
+            substeps=round(cfg.ctrl_dt / model.opt.timestep),
             wheel_radius=p.wheel_radius,
             track_width=p.track_width,
             base_height0=p.base_height - lo,
@@ -94,10 +95,8 @@ class TaskSpec:
             noise_std=noise,
             ctrl_order=np.argsort(np.concatenate([layout.wheel_act, layout.leg_act])),
             # at least one step: a period shorter than half a control step still means "push"
-            push_steps=max(1, round(cfg["push_interval_s"] / cfg["ctrl_dt"]))
-            if cfg["push_interval_s"]
-            else 0,
-            command_steps=round(cfg["command_resample_s"] / cfg["ctrl_dt"]),
+            push_steps=max(1, round(cfg.push_interval_s / cfg.ctrl_dt)) if cfg.push_interval_s else 0,
+            command_steps=round(cfg.command_resample_s / cfg.ctrl_dt),
         )
 
     @property
@@ -135,12 +134,12 @@ def reset_state(xp, spec: TaskSpec, nq: int, nv: int, qpos0: Array, u: Array, do
     """
     c = spec.cfg
     yaw = xp.pi * (2 * u[..., 3] - 1)
-    pitch = xp.deg2rad(c["init_pitch_deg"]) * (2 * u[..., 0] - 1) + terrain.upright_pitch(xp, down, yaw)
-    pitch_rate = c["init_pitch_rate"] * (2 * u[..., 1] - 1)
-    speed = c["init_speed"] * (2 * u[..., 2] - 1)
-    yaw_rate = c["init_yaw_rate"] * (2 * u[..., 4] - 1)
-    leg = _lerp(c["leg_range"][0], c["leg_range"][1], u[..., 5])
-    latency = xp.floor(u[..., 6] * (c["latency_substeps_max"] + 1 - 1e-6))
+    pitch = xp.deg2rad(c.init_pitch_deg) * (2 * u[..., 0] - 1) + terrain.upright_pitch(xp, down, yaw)
+    pitch_rate = c.init_pitch_rate * (2 * u[..., 1] - 1)
+    speed = c.init_speed * (2 * u[..., 2] - 1)
+    yaw_rate = c.init_yaw_rate * (2 * u[..., 4] - 1)
+    leg = _lerp(c.leg_range[0], c.leg_range[1], u[..., 5])
+    latency = xp.floor(u[..., 6] * (c.latency_substeps_max + 1 - 1e-6))
 
     h = spec.base_height0 + leg  # axle to base origin
     cy, sy, cp, sp_ = xp.cos(yaw), xp.sin(yaw), xp.cos(pitch), xp.sin(pitch)
@@ -188,16 +187,16 @@ def reset_state(xp, spec: TaskSpec, nq: int, nv: int, qpos0: Array, u: Array, do
 def sample_command(xp, spec: TaskSpec, u: Array) -> Array:
     """[..., 3] command (speed, yaw rate, leg height in m); a share of commands is 'stand still'."""
     c = spec.cfg
-    moving = u[..., 0] >= c["command_still_prob"]
-    speed = xp.where(moving, c["command_speed"] * (2 * u[..., 1] - 1), 0.0)
-    yaw_rate = xp.where(moving, c["command_yaw_rate"] * (2 * u[..., 2] - 1), 0.0)
-    height = _lerp(c["leg_range"][0], c["leg_range"][1], u[..., 3])
+    moving = u[..., 0] >= c.command_still_prob
+    speed = xp.where(moving, c.command_speed * (2 * u[..., 1] - 1), 0.0)
+    yaw_rate = xp.where(moving, c.command_yaw_rate * (2 * u[..., 2] - 1), 0.0)
+    height = _lerp(c.leg_range[0], c.leg_range[1], u[..., 3])
     return xp.stack([speed, yaw_rate, height], axis=-1)
 
 
 def first_command(xp, spec: TaskSpec, command: Array, leg: Array) -> Array:
     """The episode's first command: a task without motion commands (balance) holds its start height."""
-    if spec.cfg["command_speed"] == 0 and spec.cfg["command_yaw_rate"] == 0:
+    if spec.cfg.command_speed == 0 and spec.cfg.command_yaw_rate == 0:
         return xp.stack([command[..., 0], command[..., 1], leg], axis=-1)
     return command
 
@@ -210,8 +209,8 @@ def references(xp, spec: TaskSpec, s: sensors.Reading, pos_ref: Array, yaw_ref: 
     it back. Kept within `reference_leash` of the odometry and heading, the error says "catch up",
     never "catch up by 2 m".
     """
-    dt = spec.cfg["ctrl_dt"]
-    pos_leash, yaw_leash = spec.cfg["reference_leash"]
+    dt = spec.cfg.ctrl_dt
+    pos_leash, yaw_leash = spec.cfg.reference_leash
     pos = xp.clip(pos_ref + command[..., 0] * dt, s.odometry - pos_leash, s.odometry + pos_leash)
     yaw_err = xp.clip(sensors.wrap_angle(xp, yaw_ref + command[..., 1] * dt - s.yaw), -yaw_leash, yaw_leash)
     return pos, sensors.wrap_angle(xp, s.yaw + yaw_err)
@@ -268,8 +267,8 @@ def travel_error(xp, spec: TaskSpec, s: sensors.Reading, qpos, axle_prev, error,
     """
     axle = axle_xy(spec, s, qpos)
     moved = _along_heading(xp, axle - axle_prev, s.yaw)
-    leash = spec.cfg["reference_leash"][0]
-    return axle, xp.clip(error + moved - command[..., 0] * spec.cfg["ctrl_dt"], -leash, leash)
+    leash = spec.cfg.reference_leash[0]
+    return axle, xp.clip(error + moved - command[..., 0] * spec.cfg.ctrl_dt, -leash, leash)
 
 
 def observe(
@@ -306,7 +305,7 @@ def action_to_ctrl(xp, spec: TaskSpec, action: Array) -> Array:
 
 def fallen(xp, spec: TaskSpec, s: sensors.Reading) -> Array:
     """True once the body tips past the fall angle (or rolls over)."""
-    limit = xp.deg2rad(spec.cfg["fall_deg"])
+    limit = xp.deg2rad(spec.cfg.fall_deg)
     return (xp.abs(s.pitch) > limit) | (xp.abs(s.roll) > limit)
 
 
@@ -322,13 +321,13 @@ def reward_terms(
     yaw_err = sensors.wrap_angle(xp, s.yaw - yaw_ref)
     left, right = spec.layout.leg_qpos  # two reads: .mean() costs numpy more than the sum
     leg = 0.5 * (qpos[..., left] + qpos[..., right])
-    speed_width, yaw_rate_width = spec.cfg["tracking_width"]
+    speed_width, yaw_rate_width = spec.cfg.tracking_width
     true_speed = ground_speed(xp, spec, s, qpos, qvel)
     return {
         "alive": xp.ones_like(pitch),
         "speed": xp.exp(-(((true_speed - command[..., 0]) / speed_width) ** 2)),
         "yaw_rate": xp.exp(-(((qvel[..., 5] - command[..., 1]) / yaw_rate_width) ** 2)),
-        "position": xp.exp(-((travel_err / spec.cfg["position_width"]) ** 2)),
+        "position": xp.exp(-((travel_err / spec.cfg.position_width) ** 2)),
         "heading": xp.exp(-((yaw_err / 0.2) ** 2)),
         "height": xp.exp(-(((leg - command[..., 2]) / 0.02) ** 2)),
         "pitch": -(pitch**2),

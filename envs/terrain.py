@@ -17,6 +17,7 @@ import mujoco
 import numpy as np
 
 from twowheel.envs.arrays import written
+from twowheel.envs.config import EnvConfig
 from twowheel.envs.robot import MJCF_PATH, WHEEL_JOINTS, load_model
 
 Array = Any
@@ -25,9 +26,9 @@ BUMP_LENGTH = 6.0  # m: longer than any episode's path across them
 HIDDEN_Z = -1.0  # a bump of (near) zero height sits here, clear of the wheels
 
 
-def model_for(cfg: dict) -> mujoco.MjModel:
+def model_for(cfg: EnvConfig) -> mujoco.MjModel:
     """The compiled model an env config asks for: its terrain and solver caps (cached; copy to edit)."""
-    return model(cfg["bumps"], cfg["bump_height"], cfg["solver_iterations"], cfg["solver_ls_iterations"])
+    return model(cfg.bumps, cfg.bump_height, cfg.solver_iterations, cfg.solver_ls_iterations)
 
 
 @functools.cache
@@ -66,22 +67,22 @@ def bump_geoms(m: mujoco.MjModel) -> np.ndarray:
     return np.array(ids, dtype=int)
 
 
-def down(xp, cfg: dict, u: Array) -> Array:
+def down(xp, cfg: EnvConfig, u: Array) -> Array:
     """[..., 3] unit gravity direction: tilted by U(0, slope_deg) towards a uniform random heading."""
-    tilt = xp.deg2rad(cfg["slope_deg"]) * u[..., 0]
+    tilt = xp.deg2rad(cfg.slope_deg) * u[..., 0]
     heading = 2 * xp.pi * u[..., 1]
     return xp.stack([xp.sin(tilt) * xp.cos(heading), xp.sin(tilt) * xp.sin(heading), -xp.cos(tilt)], axis=-1)
 
 
-def bump_fields(xp, m: mujoco.MjModel, nominal: dict[str, Array], cfg: dict, u: Array) -> dict:
+def bump_fields(xp, m: mujoco.MjModel, nominal: dict[str, Array], cfg: EnvConfig, u: Array) -> dict:
     """geom_pos and geom_quat [..., ngeom, k] with the bumps laid out (u [..., UNIFORMS]: this module's)."""
     ids = bump_geoms(m)
     n = len(ids)
     heading = 2 * xp.pi * u[..., 2]  # the direction the bumps follow each other in
     along = xp.stack([xp.cos(heading), xp.sin(heading)], axis=-1)
-    offsets = (np.arange(n) - (n - 1) / 2 + u[..., 3, None] - 0.5) * cfg["bump_spacing"]  # start among them
-    height = cfg["bump_height"] * u[..., 4]
-    z = xp.where(height > 1e-3, height - cfg["bump_height"], HIDDEN_Z)
+    offsets = (np.arange(n) - (n - 1) / 2 + u[..., 3, None] - 0.5) * cfg.bump_spacing  # start among them
+    height = cfg.bump_height * u[..., 4]
+    z = xp.where(height > 1e-3, height - cfg.bump_height, HIDDEN_Z)
     batch = heading.shape
     z = xp.broadcast_to(z[..., None, None], batch + (n, 1))
     pos = xp.concatenate([offsets[..., None] * along[..., None, :], z], axis=-1)

@@ -77,7 +77,7 @@ def step(xp, spec: task.TaskSpec, carry: Carry, qpos, qvel, down, action, ctrl, 
     terms = task.reward_terms(
         xp, spec, reading, qpos, qvel, carry.command, travel_err, yaw_ref, action, carry.last_action, fell
     )
-    scales = spec.cfg["reward_scales"]
+    scales = spec.cfg.reward_scales
     scaled = {f"reward/{k}": scales[k] * v for k, v in terms.items()}
     reward = xp.where(finite, sum(scaled.values()), -scales["fall"])
     carry = carry._replace(

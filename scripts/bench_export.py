@@ -22,9 +22,9 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from twowheel.envs import default_config  # noqa: E402
 from twowheel.envs.robot import load_model  # noqa: E402
 from twowheel.envs.task import ACTIONS, OBS_SIZE, TaskSpec  # noqa: E402
-from twowheel.envs.tasks.common import base_config  # noqa: E402
 from twowheel.train import policy_file  # noqa: E402
 from twowheel.train.controllers.lqr import LQR  # noqa: E402
 from twowheel.train.controllers.sb3_policy import SB3Policy  # noqa: E402
@@ -74,7 +74,7 @@ def main(argv: list[str] | None = None) -> None:
     torch.set_num_threads(1)
     torch.set_num_interop_threads(1)
 
-    cfg = base_config()
+    cfg = default_config("balance")
     model = load_model()
     spec = TaskSpec.build(cfg, model)
     hidden = tuple(int(h) for h in args.hidden.split(","))
@@ -82,7 +82,7 @@ def main(argv: list[str] | None = None) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         paths = {}
         paths["policy"] = Path(tmp) / "brax.pt"
-        meta = policy_file.make_meta(spec, ctrl_dt=cfg["ctrl_dt"], kind="brax_ppo")
+        meta = policy_file.make_meta(spec, ctrl_dt=cfg.ctrl_dt, kind="brax_ppo")
         policy_file.save(BraxMLP(brax_params(hidden), normalize=True), meta, paths["policy"])
 
         import gymnasium
@@ -95,7 +95,7 @@ def main(argv: list[str] | None = None) -> None:
         paths["sb3"] = Path(tmp) / "sb3.pt"
         export(SB3Policy("sb3", sb3, cfg), paths["sb3"])
         paths["lqr"] = Path(tmp) / "lqr.pt"
-        export(LQR(LQRPolicy.build(model, cfg["ctrl_dt"])), paths["lqr"])
+        export(LQR(LQRPolicy.build(model, cfg.ctrl_dt)), paths["lqr"])
 
         obs = torch.zeros(1, OBS_SIZE)
         obs[0, 2] = -1.0  # upright gravity

@@ -56,7 +56,7 @@ def _run(batch: CpuBatch, step, obs: np.ndarray, steps: int, lqr: LQRPolicy) -> 
 
 
 def _bare(n: int, steps: int, lqr: LQRPolicy) -> tuple[float, float]:
-    batch = CpuBatch(envs.resolve_config("balance", {}), n)
+    batch = CpuBatch(envs.default_config("balance"), n)
     batch.rngs = [np.random.default_rng(i) for i in range(n)]
 
     def step(action: np.ndarray) -> np.ndarray:

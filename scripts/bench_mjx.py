@@ -87,7 +87,7 @@ def ppo(config: str, overrides: list[str]) -> None:
     except ConfigError as e:
         raise SystemExit(f"bench_mjx: {e}") from None
     hp = cfg.train
-    env = envs.make(cfg.task, **cfg.env)
+    env = envs.make(cfg.env)
     print(f"backend {jax.default_backend()} {jax.devices()[0].device_kind}, jax {jax.__version__}; {config}")
     t0 = time.perf_counter()
     result = brax_ppo.train(
@@ -118,7 +118,7 @@ def main() -> None:
     args.batches = [int(b) for b in args.batches]
     gpu = jax.default_backend() == "gpu"
     batches = args.batches or ([4096, 32768] if gpu else [256])
-    cfg = envs.resolve_config("balance", {})
+    cfg = envs.default_config("balance")
     env = TwoWheelEnv(cfg, with_options(terrain.model_for(cfg), args.opt))
     shown = ", ".join(args.opt) or "the model's own options"
     print(f"backend {jax.default_backend()} {jax.devices()[0].device_kind}, jax {jax.__version__}; {shown}")

@@ -26,7 +26,7 @@ CLEAN = {"randomize": False, "push_interval_s": 0.0, "latency_substeps_max": 0, 
 
 def mjx_vs_c(caps: dict) -> np.ndarray:
     """[heading, wheel, leg, height] worst |MJX - C| over the open-loop scenario."""
-    cfg = {**CLEAN, **caps, "obs_noise": {k: 0.0 for k in envs.default_config("balance")["obs_noise"]}}
+    cfg = {**CLEAN, **caps, "obs_noise": {k: 0.0 for k in envs.default_config("balance").obs_noise}}
     env, c_env = envs.make("balance", **cfg), TwoWheelGymEnv("balance", **cfg)
     c_env.reset(seed=0, options={"start": UPRIGHT_START, "model": np.full(11, 0.5), "command": np.zeros(3)})
     state = jax.jit(env.reset_with)(

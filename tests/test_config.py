@@ -7,37 +7,14 @@ from pathlib import Path
 
 import pytest
 
+from twowheel import envs
 from twowheel.train import config as C
 from twowheel.train.config import SB3PPO, BraxPPO, Config, ConfigError, load_config, save_config
 
-REAL = {"_env_defaults": C._env_defaults, "_env_problem": C._env_problem}
 CONFIGS = sorted((Path(__file__).parent.parent / "configs").glob("*.yaml"))
-FAKE_ENV = {
-    "ctrl_dt": 0.02,
-    "push_interval_s": 3.0,
-    "latency_substeps_max": 1,
-    "randomize": True,
-    "terrain": "flat",
-    "friction": [0.5, 1.2],
-    "obs_noise": {"gyro": 0.05, "gravity": 0.02},
-}
+BALANCE = envs.default_config("balance")
 BRAX = "task: balance\nalgo: brax_ppo\n"
 SB3 = "task: balance\nalgo: sb3_ppo\n"
-
-
-@pytest.fixture(autouse=True)
-def fake_env_defaults(monkeypatch):
-    """The env's defaults as the env contract describes them (no envs import needed)."""
-    fresh = {**FAKE_ENV, "obs_noise": dict(FAKE_ENV["obs_noise"])}
-    monkeypatch.setattr(C, "_env_defaults", lambda task: fresh)
-    monkeypatch.setattr(C, "_env_problem", lambda env: None)  # the fake contract has no ranges
-
-
-@pytest.fixture
-def real_env(monkeypatch):
-    """The real envs' defaults and range checks (the shipped configs use real env keys)."""
-    for name, fn in REAL.items():
-        monkeypatch.setattr(C, name, fn)
 
 
 @pytest.fixture
@@ -104,11 +81,11 @@ BAD_FILES = [
     (BRAX + "env: {push_interval_s: soon}", ["env.push_interval_s", "number", "default 3.0"]),
     (BRAX + "env: {latency_substeps_max: 1.5}", ["env.latency_substeps_max", "an int"]),
     (BRAX + "env: {randomize: 0}", ["env.randomize", "true or false"]),
-    (BRAX + "env: {terrain: 3}", ["env.terrain", "a string"]),
     (BRAX + "env: {friction: 0.5}", ["env.friction", "list"]),
     (BRAX + "env: {friction: [0.5, high]}", ["env.friction[1]", "number"]),
     (BRAX + "env: {obs_noise: 0.1}", ["env.obs_noise", "mapping"]),
     (BRAX + "env: [1]", ["env: must be a mapping"]),
+    (BRAX + "env: {push_speed: -1}", ["env.push_speed: must be >= 0"]),  # the envs' range check
 ]
 
 
@@ -163,7 +140,7 @@ def test_defaults_and_types(write):
     cfg = load_config(write(BRAX))
     assert isinstance(cfg.train, BraxPPO) and cfg.train == BraxPPO()
     assert cfg.seed == 0 and cfg.eval.suite == "balance" and cfg.eval.episodes == 16
-    assert cfg.env == FAKE_ENV  # the full resolved env: defaults when nothing is overridden
+    assert cfg.env == BALANCE  # the full resolved env: defaults when nothing is overridden
     assert cfg.timesteps == 50_000_000
     sb3 = load_config(write(SB3))
     assert isinstance(sb3.train, SB3PPO) and sb3.train == SB3PPO() and sb3.timesteps == 1_000_000
@@ -180,8 +157,8 @@ def test_file_values_ints_as_floats_and_yaml12_floats(write):
     assert cfg.train.learning_rate == 1e-3 and isinstance(cfg.train.learning_rate, float)
     assert cfg.train.reward_scaling == 2.0 and isinstance(cfg.train.reward_scaling, float)
     assert cfg.train.policy_hidden == (32, 32)
-    assert cfg.env["push_interval_s"] == 2.0 and isinstance(cfg.env["push_interval_s"], float)
-    assert cfg.env["friction"] == [1.0, 2.0] and all(isinstance(v, float) for v in cfg.env["friction"])
+    assert cfg.env.push_interval_s == 2.0 and isinstance(cfg.env.push_interval_s, float)
+    assert cfg.env.friction == (1.0, 2.0) and all(isinstance(v, float) for v in cfg.env.friction)
 
 
 def test_overrides_are_applied_in_order(write):
@@ -199,7 +176,7 @@ def test_overrides_are_applied_in_order(write):
     cfg = load_config(path, overrides)
     assert cfg.seed == 4 and cfg.train.num_envs == 512 and cfg.train.batch_size == 256
     assert cfg.train.learning_rate == 1e-4 and cfg.train.policy_hidden == (16, 16)
-    assert cfg.env["push_interval_s"] == 2.0 and cfg.env["obs_noise"] == {"gyro": 0.1, "gravity": 0.02}
+    assert cfg.env.push_interval_s == 2.0 and cfg.env.obs_noise == {**BALANCE.obs_noise, "gyro": 0.1}
     assert cfg.eval.suite == "all"
     assert load_config(path, ["train.num_envs = 512"]).train.num_envs == 512  # spaces around the key
     assert load_config(path, ["algo=sb3_ppo", "train={}"]).train == SB3PPO()
@@ -241,12 +218,12 @@ def test_round_trip(write, tmp_path):
 
 
 @pytest.mark.parametrize("path", CONFIGS, ids=[p.name for p in CONFIGS])
-def test_shipped_configs_load(path, real_env):
+def test_shipped_configs_load(path):
     cfg = load_config(path)
     assert cfg.task in C.TASKS and cfg.algo in C.ALGOS
 
 
-def test_shipped_configs_expected(real_env):
+def test_shipped_configs_expected():
     names = {p.stem for p in CONFIGS}
     assert {"balance", "drive", "balance_sb3", "drive_sb3", "balance_quick"} <= names
     quick = load_config(CONFIGS[0].parent / "balance_quick.yaml").train

@@ -9,7 +9,6 @@ from torch_only import run_torch_only
 
 from twowheel import envs  # noqa: F401  (registers the envs)
 from twowheel.envs import robot, task
-from twowheel.envs.tasks.common import base_config
 from twowheel.train import estimator, policy_file
 from twowheel.train.controllers.lqr import LQR
 from twowheel.train.estimator import FilteredLQR, StatefulController
@@ -42,7 +41,7 @@ def rollout(ctrl, steps: int, seed: int, cmd=(0.0, 0.0, 0.08), **overrides):
 
 @pytest.mark.parametrize("leg", list(POLICY.legs))
 def test_estimator_is_stable_at_every_scheduled_leg(leg):
-    d = estimator.design_at(MODEL, leg, robot.CONTROL_DT, base_config())
+    d = estimator.design_at(MODEL, leg, robot.CONTROL_DT, envs.default_config("balance"))
     assert np.abs(estimator.estimator_poles(d["ad"], d["c"], d["gain"])).max() < 1
     i = list(POLICY.legs).index(leg)
     np.testing.assert_allclose(POLICY.table[i, 60:].reshape(-1, 6, 7)[-1], d["gain"])

@@ -11,9 +11,9 @@ import pytest
 import torch
 from torch_only import run_torch_only
 
+from twowheel.envs import default_config
 from twowheel.envs.robot import load_model
 from twowheel.envs.task import ACTIONS, OBS_FIELDS, OBS_SIZE, TaskSpec, action_to_ctrl, obs_slices
-from twowheel.envs.tasks.common import base_config
 from twowheel.train import policy_file as export
 from twowheel.train.controllers import ControllerError
 from twowheel.train.controllers.lqr import LQR
@@ -25,12 +25,12 @@ ATOL = 1e-5  # in action units ([-1, 1])
 
 @pytest.fixture(scope="module")
 def spec() -> TaskSpec:
-    return TaskSpec.build(base_config(), load_model())
+    return TaskSpec.build(default_config("balance"), load_model())
 
 
 @pytest.fixture(scope="module")
 def meta(spec) -> dict:
-    return export.make_meta(spec, ctrl_dt=base_config()["ctrl_dt"], kind="brax_ppo")
+    return export.make_meta(spec, ctrl_dt=default_config("balance").ctrl_dt, kind="brax_ppo")
 
 
 def to_ctrl(spec: TaskSpec, actions: np.ndarray) -> np.ndarray:
@@ -105,7 +105,7 @@ def brax_case(tmp_path_factory):
         "policy": policy,
         "value": jax.tree.map(np.asarray, nets.value_network.init(k_val)),
     }
-    ctrl = BraxPolicy("brax", params, hp, base_config(), step=1234)
+    ctrl = BraxPolicy("brax", params, hp, default_config("balance"), step=1234)
     path = tmp_path_factory.mktemp("brax") / "policy.pt"
     write(ctrl, path)
     return path, ctrl
@@ -131,7 +131,7 @@ def sb3_case(sb3_model, tmp_path_factory):
     from twowheel.train.controllers.sb3_policy import SB3Policy
 
     path = tmp_path_factory.mktemp("sb3") / "policy.pt"
-    write(SB3Policy("sb3", sb3_model, base_config()), path)
+    write(SB3Policy("sb3", sb3_model, default_config("balance")), path)
     return path, sb3_model
 
 
@@ -139,7 +139,7 @@ def sb3_case(sb3_model, tmp_path_factory):
 def lqr_case(tmp_path_factory):
     from twowheel.train.lqr import LQRPolicy
 
-    policy = LQRPolicy.build(load_model(), base_config()["ctrl_dt"])
+    policy = LQRPolicy.build(load_model(), default_config("balance").ctrl_dt)
     path = tmp_path_factory.mktemp("lqr") / "lqr.pt"
     write(LQR(policy), path)
     return path, policy

@@ -89,9 +89,9 @@ def test_travel_is_the_axles_displacement_along_the_heading():
     assert err == pytest.approx(0.12) and np.allclose(axle - axle0, carried[:2] - qpos[:2])
     # A command moves the reference: 0.5 m/s over one control period is 1 cm more to go.
     _, err = task.travel_error(np, SPEC, reading, qpos, axle0, 0.0, np.array([0.5, 0.0, 0.08]))
-    assert err == pytest.approx(-0.5 * SPEC.cfg["ctrl_dt"])
+    assert err == pytest.approx(-0.5 * SPEC.cfg.ctrl_dt)
     _, err = task.travel_error(np, SPEC, reading, carried, axle0, 0.2, cmd)  # past the leash: held there
-    assert err == pytest.approx(SPEC.cfg["reference_leash"][0])
+    assert err == pytest.approx(SPEC.cfg.reference_leash[0])
 
 
 def test_travel_error_is_the_odometrys_while_the_wheels_grip():
@@ -104,7 +104,7 @@ def test_travel_error_is_the_odometrys_while_the_wheels_grip():
         reference_leash=[10.0, 3.2],
         init_pitch_deg=15.0,  # the start below: 13.5 deg
     ).unwrapped
-    lqr = LQRPolicy.build(MODEL, env.cfg["ctrl_dt"])
+    lqr = LQRPolicy.build(MODEL, env.cfg.ctrl_dt)
     obs, _ = env.reset(seed=3, options={"start": np.array([0.95, 0.9, 0.9, 0.3, 0.5, 0.5, 0.0])})
     gaps, moved = [], 0.0
     for _ in range(150):

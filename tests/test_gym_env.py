@@ -46,7 +46,7 @@ def test_long_random_rollout_stays_finite(env_id):
         obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
         assert np.isfinite(obs).all() and np.isfinite(reward) and not info["nonfinite"]
         assert set(k for k in info if k.startswith("reward/")) == {
-            f"reward/{k}" for k in env.unwrapped.cfg["reward_scales"]
+            f"reward/{k}" for k in env.unwrapped.cfg.reward_scales
         }
         if terminated or truncated:
             episodes += 1

@@ -14,13 +14,13 @@ CLEAN = {  # no randomization, pushes, latency or noise: the two sims must then 
     "randomize": False,
     "push_interval_s": 0.0,
     "latency_substeps_max": 0,
-    "obs_noise": {k: 0.0 for k in envs.default_config("balance")["obs_noise"]},
+    "obs_noise": {k: 0.0 for k in envs.default_config("balance").obs_noise},
 }
 
 
 @pytest.fixture(scope="module")
 def lqr():
-    return LQRPolicy.build(envs.robot.load_model(), envs.default_config("balance")["ctrl_dt"])
+    return LQRPolicy.build(envs.robot.load_model(), envs.default_config("balance").ctrl_dt)
 
 
 @pytest.fixture(scope="module")
@@ -91,7 +91,7 @@ def test_mjx_agrees_with_c_mujoco_under_the_same_actions(clean_env):
 def batch_rollout():
     """Jitted: 16 envs with every robustness feature on, 500 steps (a full 10 s episode)."""
     env = envs.make("balance", init_pitch_deg=10.0)
-    pol = LQRPolicy.build(env.mj_model, env.cfg["ctrl_dt"])
+    pol = LQRPolicy.build(env.mj_model, env.cfg.ctrl_dt)
 
     @jax.jit
     def run(rng, random_actions):

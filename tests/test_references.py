@@ -22,7 +22,7 @@ def _reading(odometry, yaw):
 
 def test_a_robot_on_its_reference_sees_the_command_integrated():
     spec = _spec([0.25, 0.5])
-    dt = spec.cfg["ctrl_dt"]
+    dt = spec.cfg.ctrl_dt
     pos, yaw = task.references(np, spec, _reading(0.1, 0.2), 0.1, 0.2, np.array([0.5, -1.0, 0.08]))
     assert pos == pytest.approx(0.1 + 0.5 * dt) and yaw == pytest.approx(0.2 - 1.0 * dt)
 

@@ -6,7 +6,6 @@ from datetime import datetime
 
 import pytest
 
-from twowheel.train import config as C
 from twowheel.train.config import load_config
 from twowheel.train.metrics import MetricsLog, plot_curves, read_metrics
 from twowheel.train.runs import (
@@ -19,12 +18,6 @@ from twowheel.train.runs import (
 )
 
 META = {"obs_size": 4, "obs_layout": [["gravity", 3], ["gyro", 1]], "action_size": 2, "model_sha256": "abc"}
-
-
-@pytest.fixture(autouse=True)
-def fake_env_defaults(monkeypatch):
-    monkeypatch.setattr(C, "_env_defaults", lambda task: {"push_interval_s": 3.0, "friction": [0.5, 1.2]})
-    monkeypatch.setattr(C, "_env_problem", lambda env: None)  # a fake env has no ranges to check
 
 
 @pytest.fixture
@@ -178,7 +171,7 @@ def test_resume_config_must_match_except_length(run, cfg):
     with pytest.raises(RunDirError) as e:
         RunDir.create(run.path, changed, resume=True)
     assert "train.learning_rate" in one_line(e) and "0.0003" in str(e.value) and "0.001" in str(e.value)
-    env_changed = dataclasses.replace(cfg, env={**cfg.env, "friction": [0.1, 0.2]})
+    env_changed = dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, friction=(0.1, 0.2)))
     with pytest.raises(RunDirError) as e:
         RunDir.create(run.path, env_changed, resume=True)
     assert "env.friction" in one_line(e)

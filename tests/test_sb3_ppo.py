@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 
+from twowheel import envs
 from twowheel.train import sb3_ppo
 from twowheel.train.config import SB3PPO
 
@@ -26,8 +27,7 @@ KEYS = {"step", "wall_s", "compile_s", "train_s", "steps_per_s", "eta_s", "eval/
 def _train(hp, restore=None, checkpoint_every=512, seed=0):
     ckpts, progress = [], []
     result = sb3_ppo.train(
-        "balance",
-        {},
+        envs.default_config("balance"),
         hp,
         seed=seed,
         checkpoint_every=checkpoint_every,
@@ -117,13 +117,12 @@ def test_torch_form_matches_predict(tiny_run):
 
 
 def test_bad_arguments_fail_before_training():
-    with pytest.raises(KeyError, match="no_such_key"):
+    with pytest.raises(ValueError, match="checkpoint_every must be positive"):
         sb3_ppo.train(
-            "balance",
-            {"no_such_key": 1},
+            envs.default_config("balance"),
             TINY,
             seed=0,
-            checkpoint_every=512,
+            checkpoint_every=0,
             checkpoint_cb=None,
             progress_cb=None,
         )
@@ -131,7 +130,7 @@ def test_bad_arguments_fail_before_training():
 
 def _random_policy_reward(episodes: int = 64) -> tuple[float, float]:
     """Mean episode reward and length of uniform random actions on the same env."""
-    venv = sb3_ppo.make_vec_env("balance", {}, 4)
+    venv = sb3_ppo.make_vec_env(envs.default_config("balance"), 4)
     venv.seed(123)
     venv.reset()
     rng = np.random.default_rng(0)

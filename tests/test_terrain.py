@@ -17,7 +17,7 @@ CLEAN = {
     "randomize": False,
     "push_interval_s": 0.0,
     "latency_substeps_max": 0,
-    "obs_noise": {k: 0.0 for k in envs.default_config("drive")["obs_noise"]},
+    "obs_noise": {k: 0.0 for k in envs.default_config("drive").obs_noise},
     "command_resample_s": 0.0,
     "slope_deg": 10.0,
     "bumps": 4,

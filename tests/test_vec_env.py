@@ -17,7 +17,7 @@ SHORT = {"episode_s": 0.4, "push_interval_s": 0.2}  # 20-step episodes, pushes w
 def _dummy(cfg: dict) -> DummyVecEnv:
     """The reference: SB3's DummyVecEnv over time-limited N = 1 envs."""
     full = envs.resolve_config("balance", cfg)
-    steps = round(full["episode_s"] / full["ctrl_dt"])
+    steps = round(full.episode_s / full.ctrl_dt)
     return DummyVecEnv(
         [lambda: gymnasium.wrappers.TimeLimit(TwoWheelGymEnv("balance", **cfg), steps) for _ in range(N)]
     )
@@ -25,7 +25,7 @@ def _dummy(cfg: dict) -> DummyVecEnv:
 
 def test_steps_as_dummy_vec_env_over_gym_envs():
     """Same seed, same actions: the same observations, rewards, dones and infos, resets included."""
-    ours, ref = BatchVecEnv("balance", SHORT, N), _dummy(SHORT)
+    ours, ref = BatchVecEnv(envs.resolve_config("balance", SHORT), N), _dummy(SHORT)
     ours.seed(5)
     ref.seed(5)
     np.testing.assert_allclose(ours.reset(), ref.reset(), atol=1e-6)
@@ -50,7 +50,7 @@ def test_steps_as_dummy_vec_env_over_gym_envs():
 
 
 def test_auto_reset_keeps_the_terminal_observation():
-    venv = BatchVecEnv("balance", {}, N)
+    venv = BatchVecEnv(envs.default_config("balance"), N)
     venv.seed(0)
     obs = venv.reset()
     actions = np.tile([1.0, 1.0, 0.0, 0.0], (N, 1)).astype(np.float32)  # full torque: it falls
@@ -69,7 +69,9 @@ def test_auto_reset_keeps_the_terminal_observation():
 
 
 def test_truncation_at_the_episode_length():
-    venv = BatchVecEnv("balance", {"episode_s": 0.1, "init_pitch_deg": 0.0, "push_interval_s": 0.0}, N)
+    venv = BatchVecEnv(
+        envs.resolve_config("balance", {"episode_s": 0.1, "init_pitch_deg": 0.0, "push_interval_s": 0.0}), N
+    )
     venv.seed(1)
     venv.reset()
     for t in range(1, 6):  # 5 steps of 20 ms, nobody falls from upright that fast
@@ -79,7 +81,7 @@ def test_truncation_at_the_episode_length():
 
 
 def test_seeds_attributes_and_methods():
-    a, b = BatchVecEnv("drive", {}, N), BatchVecEnv("drive", {}, N)
+    a, b = BatchVecEnv(envs.default_config("drive"), N), BatchVecEnv(envs.default_config("drive"), N)
     a.seed(3)
     b.seed(3)
     np.testing.assert_array_equal(a.reset(), b.reset())

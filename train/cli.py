@@ -29,8 +29,7 @@ class UsageError(Exception):
 
 def _model(args: argparse.Namespace) -> None:
     # lazy: sympy's derivation and scipy's Riccati solvers load for `model` only
-    from twowheel.envs import dynamics, robot
-    from twowheel.envs.tasks.common import base_config
+    from twowheel.envs import default_config, dynamics, robot
     from twowheel.train import estimator, lqr
 
     model = robot.load_model()
@@ -43,7 +42,7 @@ def _model(args: argparse.Namespace) -> None:
     dt = robot.CONTROL_DT
     k = lqr.lqr_gain(a, b, dt)
     poles = lqr.closed_loop_poles(a, b, k, dt)
-    est = estimator.design_at(model, leg, dt, base_config())
+    est = estimator.design_at(model, leg, dt, default_config("balance"))
     est_poles = estimator.estimator_poles(est["ad"], est["c"], est["gain"])
     out = {
         "mjcf": str(robot.MJCF_PATH),

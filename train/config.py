@@ -6,8 +6,8 @@ Every key, from the file or from a KEY=VALUE override, is checked before anythin
 (no jax, brax or MJX here): unknown keys (with the closest known key), wrong types, impossible values
 and batch sizes the trainers would reject. A problem raises `ConfigError` with one line that names
 the file (or the override) and the key. The `env` section is checked against the task's defaults
-(`envs.default_config(task)`) and stored fully resolved, so `save_config` writes a file that reruns
-the run: `load_config(saved) == cfg`.
+(`envs.default_config(task)`) and resolved here, once, into the `EnvConfig` the envs take
+(`Config.env`); `save_config` writes it out in full, so the file reruns the run: `load_config(saved) == cfg`.
 """
 
 from __future__ import annotations
@@ -130,7 +130,7 @@ class Config:
     task: str = required_one_of(*TASKS)  # env task name
     algo: str = required_one_of(*ALGOS)  # which trainer; picks the `train` schema
     seed: int = nonneg(0)
-    env: dict = field(default_factory=dict)  # the task's env config, defaults merged with overrides
+    env: envs.EnvConfig  # the task's env config, resolved: defaults merged with the file's overrides
     train: BraxPPO | SB3PPO
     eval: Eval = field(default_factory=Eval)
     checkpoint_every: int = positive(1_000_000)  # env steps between checkpoints
@@ -142,8 +142,8 @@ class Config:
         return self.train.num_timesteps if isinstance(self.train, BraxPPO) else self.train.total_timesteps
 
     def to_dict(self) -> dict:
-        """Plain YAML-able dict (tuples as lists), keys in schema order."""
-        return plain(dataclasses.asdict(self))
+        """Plain YAML-able dict (tuples as lists), keys in schema order; env without its task (the run's)."""
+        return {**plain(dataclasses.asdict(self)), "env": self.env.to_dict()}
 
 
 def load_config(path: str | Path, overrides: Sequence[str] = ()) -> Config:
@@ -163,16 +163,6 @@ def save_config(cfg: Config, path: str | Path) -> None:
         + yaml.dump(cfg.to_dict(), Dumper=yaml_io.Dumper, sort_keys=False, width=100)
     )
     atomic.write(path, text)
-
-
-def _env_defaults(task: str) -> dict:
-    """The task's default env config."""
-    return envs.default_config(task)
-
-
-def _env_problem(env: dict) -> tuple[str, str] | None:
-    """The env's own range and consistency check of a resolved env config (envs.config_problem)."""
-    return envs.config_problem(env)
 
 
 # --- reading -------------------------------------------------------------------------------------
@@ -296,12 +286,11 @@ def _check_batches(train: BraxPPO | SB3PPO, ctx: Context) -> None:
         ctx.fail(path, msg)
 
 
-def _resolve_env(task: str, raw: Any, ctx: Context) -> dict:
-    defaults = plain(_env_defaults(task))
-    if not isinstance(defaults, dict):
-        raise TypeError(f"envs.default_config({task!r}) returned {type(defaults).__name__}, not a dict")
-    env = _merge_like(defaults, {} if raw is None else raw, ("env",), ctx)
-    problem = _env_problem(env)
+def _resolve_env(task: str, raw: Any, ctx: Context) -> envs.EnvConfig:
+    """The env section, type-checked against the task's defaults, resolved and range-checked."""
+    checked = _merge_like(envs.default_config(task).to_dict(), {} if raw is None else raw, ("env",), ctx)
+    env = envs.resolve_config(task, checked)
+    problem = envs.config_problem(env)
     if problem is not None:
         ctx.fail(("env", *problem[0].split(".")), problem[1])
     return env

@@ -38,10 +38,10 @@ import mujoco
 import numpy as np
 import scipy.linalg
 
-from twowheel.envs import dynamics, sensors
+from twowheel.envs import default_config, dynamics, sensors
+from twowheel.envs.config import EnvConfig
 from twowheel.envs.robot import Params, leg_sag, params_at
 from twowheel.envs.task import obs_slices
-from twowheel.envs.tasks.common import base_config
 from twowheel.train.lqr import MAX_TORQUE, LQRPolicy, discretize, measured_state, weights
 
 MEASUREMENTS = ("pitch", "gyro_pitch", "gyro_yaw", "wheel_L", "wheel_R", "pos_error", "heading_error")
@@ -79,9 +79,9 @@ def measurement_matrix(p: Params) -> np.ndarray:
     return c
 
 
-def measurement_noise(cfg: dict) -> np.ndarray:
+def measurement_noise(cfg: EnvConfig) -> np.ndarray:
     """R [7, 7]: the env's obs_noise, per measurement, in physical units (pitch: asin at 0 of gravity_x)."""
-    n = cfg["obs_noise"]
+    n = cfg.obs_noise
     std = [n["gravity"], n["gyro"], n["gyro"], n["wheel_speed"], n["wheel_speed"], n["pos_error"]]
     return np.diag(np.square([*std, n["heading_error"]]))
 
@@ -92,7 +92,7 @@ def measurement_noise(cfg: dict) -> np.ndarray:
 MODEL_ERROR = (1e-4, 2e-4, 1e-4, 7e-4, 6e-4, 2e-4)
 
 
-def process_noise(cfg: dict, p: Params, b_d: np.ndarray, dt: float) -> np.ndarray:
+def process_noise(cfg: EnvConfig, p: Params, b_d: np.ndarray, dt: float) -> np.ndarray:
     """Q [6, 6] per control period: what moves the robot that the model does not know.
 
     - MODEL_ERROR, the model's own one-step error, white.
@@ -107,11 +107,11 @@ def process_noise(cfg: dict, p: Params, b_d: np.ndarray, dt: float) -> np.ndarra
       scenarios of the eval suite measure it).
     Accelerations change velocities and, over half a period, positions (G = [dt/2; 1]).
     """
-    mass, share = p.body_mass, dt / cfg["episode_s"]
+    mass, share = p.body_mass, dt / cfg.episode_s
     inertia = p.body_inertia[1] + mass * p.com_height**2
-    com = (mass * p.g * cfg["com_shift"] / np.sqrt(3) / inertia * dt) ** 2 * share
+    com = (mass * p.g * cfg.com_shift / np.sqrt(3) / inertia * dt) ** 2 * share
     g = np.vstack([dt / 2 * np.eye(3), np.eye(3)])
-    lo, hi = cfg["motor_strength"]
+    lo, hi = cfg.motor_strength
     strength = ((hi - lo) ** 2 / 12 + ((lo + hi) / 2 - 1) ** 2) * MAX_TORQUE**2 * share
     return np.diag(np.square(MODEL_ERROR)) + com * np.outer(g[:, 1], g[:, 1]) + strength * b_d @ b_d.T
 
@@ -135,11 +135,11 @@ def estimator_poles(ad: np.ndarray, c: np.ndarray, gain: np.ndarray) -> np.ndarr
     return np.linalg.eigvals((np.eye(len(ad)) - gain @ c) @ ad)
 
 
-def design_at(model: mujoco.MjModel, leg: float, dt: float, cfg: dict) -> dict[str, np.ndarray]:
+def design_at(model: mujoco.MjModel, leg: float, dt: float, cfg: EnvConfig) -> dict[str, np.ndarray]:
     """The estimator at one leg extension: Ad, B_now, B_held, C, L."""
     p = params_at(model, leg)
     a, b = dynamics.linearize(p)
-    delay = cfg["latency_substeps_max"] / 2 * model.opt.timestep  # the mean of the env's latency
+    delay = cfg.latency_substeps_max / 2 * model.opt.timestep  # the mean of the env's latency
     ad, b_now, b_held = delayed_input(a, b, dt, delay)
     c = measurement_matrix(p)
     q, r = process_noise(cfg, p, b_now + b_held, dt), measurement_noise(cfg)
@@ -187,10 +187,10 @@ class FilteredLQR:
     feedforward: np.ndarray  # [2, 2] wheel torques per (speed, yaw rate) command: damping_feedforward
 
     @classmethod
-    def build(cls, model: mujoco.MjModel, ctrl_dt: float, cfg: dict | None = None) -> FilteredLQR:
-        """For env config `cfg` (default: the base config): its noise, pushes, randomization,
+    def build(cls, model: mujoco.MjModel, ctrl_dt: float, cfg: EnvConfig | None = None) -> FilteredLQR:
+        """For env config `cfg` (default: balance's): its noise, pushes, randomization,
         latency and leash."""
-        cfg = cfg or base_config()
+        cfg = cfg or default_config("balance")
         lqr = LQRPolicy.build(
             model, ctrl_dt, FILTERED_TRACTION_MU, weights(FILTERED_DEVIATION, FILTERED_MAX_TORQUE)
         )
@@ -202,7 +202,7 @@ class FilteredLQR:
         c, r_inv = parts[0]["c"], np.linalg.inv(measurement_noise(cfg))
         first = np.linalg.solve(c.T @ r_inv @ c, c.T @ r_inv)
         s_inv = np.linalg.inv(parts[len(parts) // 2]["innovation_covs"])
-        pos, yaw = cfg["reference_leash"]
+        pos, yaw = cfg.reference_leash
         ff = damping_feedforward(params_at(model, legs[0]))
         return cls(lqr, legs, table, c, s_inv, first, (pos, yaw), leg_sag(model) / lqr.leg_half, ctrl_dt, ff)
 

@@ -12,7 +12,7 @@ import numpy as np
 from twowheel.train import report
 from twowheel.train.controllers.base import Controller
 from twowheel.train.rollout import run_suite
-from twowheel.train.scenarios import SUITE_ENV, Scenario, suite
+from twowheel.train.scenarios import SUITE_OVERRIDES, Scenario, suite
 
 SETTLE_DEG = 2.0  # settled once |pitch| stays below this
 
@@ -118,7 +118,7 @@ def evaluate(
         "device": _device(sim),
         "episodes": episodes,
         "seed": seed,
-        "env": SUITE_ENV,
+        "env": SUITE_OVERRIDES,
         "controllers": {c.name: c.kind for c in controllers},
         "seconds": seconds,  # per controller, compiles included
     }

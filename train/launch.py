@@ -153,7 +153,7 @@ def _train_brax(cfg, run, meta, restore, progress):
     from twowheel.envs.wrappers import wrap_for_training  # lazy, as jax: brax's wrappers
     from twowheel.train import brax_ppo  # lazy, as jax
 
-    env = envs.make(cfg.task, **cfg.env)
+    env = envs.make(cfg.env)
 
     def save(step: int, params) -> None:
         stop.check_finite(jax.tree.leaves(params), step)
@@ -183,7 +183,6 @@ def _train_sb3(cfg, run, meta, restore, progress):
         run.save_checkpoint(step, payload, meta)
 
     result = sb3_ppo.train(
-        cfg.task,
         cfg.env,
         cfg.train,
         seed=cfg.seed,

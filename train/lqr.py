@@ -30,10 +30,9 @@ import mujoco
 import numpy as np
 import scipy.linalg
 
-from twowheel.envs import dynamics
+from twowheel.envs import default_config, dynamics
 from twowheel.envs.robot import leg_range, params_at
 from twowheel.envs.task import TaskSpec, obs_slices
-from twowheel.envs.tasks.common import base_config
 
 MAX_DEVIATION = {"x": 0.30, "pitch": 0.05, "yaw": 0.10, "v": 1.0, "pitch_rate": 0.5, "yaw_rate": 0.5}
 MAX_TORQUE = 1.5  # N m, Bryson scale of each wheel torque
@@ -158,7 +157,7 @@ class LQRPolicy:
         assumes rolling, then loses the robot. Capping at the traction of a cautious mu keeps it
         rolling on the floors the envs randomize over (tests/test_mjx_env.py).
         """
-        spec = TaskSpec.build(base_config(), model)
+        spec = TaskSpec.build(default_config("balance"), model)
         sched = GainSchedule.design(model, ctrl_dt, q_r=q_r)
         p = params_at(model, spec.leg_lo)
         traction = traction_mu * (p.body_mass + 2 * p.wheel_mass) * p.g / 2 * p.wheel_radius

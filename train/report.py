@@ -139,12 +139,12 @@ def video(path: Path, controller, episode, seconds: float = 5.0) -> None:
     """An MP4 of one episode in C MuJoCo, rendered headless (MUJOCO_GL=egl by default)."""
     import imageio  # lazy: the video writer and renderer load for --video only
 
-    env = TwoWheelGymEnv("balance", render_mode="rgb_array", **SUITE_ENV)
+    env = TwoWheelGymEnv(SUITE_ENV, render_mode="rgb_array")
     obs, _ = env.reset(
         seed=0, options={"start": episode.start, "model": episode.model_u, "command": episode.commands[0]}
     )
     frames = []
-    for t in range(round(seconds / env.cfg["ctrl_dt"])):
+    for t in range(round(seconds / env.cfg.ctrl_dt)):
         if episode.push_step == t:
             env.data.qvel[:2] += episode.push
         obs, _, done, _, _ = env.step(controller(obs[None])[0])
@@ -152,4 +152,4 @@ def video(path: Path, controller, episode, seconds: float = 5.0) -> None:
         if done:
             break
     env.close()
-    imageio.mimwrite(path, frames, fps=round(1 / env.cfg["ctrl_dt"]), macro_block_size=None)
+    imageio.mimwrite(path, frames, fps=round(1 / env.cfg.ctrl_dt), macro_block_size=None)

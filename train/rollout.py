@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import time
@@ -11,6 +12,7 @@ import numpy as np
 
 from twowheel import envs
 from twowheel.envs import randomize, task
+from twowheel.envs.config import EnvConfig
 from twowheel.envs.cpu_batch import CpuBatch
 from twowheel.train.scenarios import SUITE_ENV, Episode, Scenario
 
@@ -21,14 +23,14 @@ HEARTBEAT_S = 20.0
 
 @functools.cache
 def _mjx_fns(env_json: str):
-    """(env, jit(vmap(reset_with)), jit(vmap(step))) for one env config, built once per process.
+    """(env, jit(vmap(reset_with)), jit(vmap(step))) for one env config (as JSON), built once per process.
 
     Cached so that every controller of an eval, and every checkpoint of a parity benchmark, reuses
     one compiled step (jit caches by function identity: a fresh closure per batch would re-trace).
     """
     import jax  # lazy, as in MJXSim: a C MuJoCo eval runs without jax
 
-    env = envs.make("balance", **json.loads(env_json))
+    env = envs.make(EnvConfig(**json.loads(env_json)))
 
     def one(state, action, command, kick):
         """One env step with the scenario's command and push applied first."""
@@ -42,12 +44,12 @@ def _mjx_fns(env_json: str):
 class MJXSim:
     """A batch of episodes on the MJX env; one jitted vmapped step per control step."""
 
-    def __init__(self, env_cfg: dict, episodes: list[Episode], seed: int):
+    def __init__(self, env_cfg: EnvConfig, episodes: list[Episode], seed: int):
         import jax  # lazy: a C MuJoCo eval runs without jax
         import jax.numpy as jnp
 
         self.jnp = jnp
-        _, reset, self._step = _mjx_fns(json.dumps(env_cfg, sort_keys=True))
+        _, reset, self._step = _mjx_fns(json.dumps(dataclasses.asdict(env_cfg), sort_keys=True))
         keys = jax.random.split(jax.random.PRNGKey(seed), len(episodes))
         self.state = reset(
             keys,
@@ -74,7 +76,7 @@ class MJXSim:
 class MujocoSim:
     """The same batch on C MuJoCo: one envs.cpu_batch.CpuBatch, episode i seeded with seed + i."""
 
-    def __init__(self, env_cfg: dict, episodes: list[Episode], seed: int):
+    def __init__(self, env_cfg: EnvConfig, episodes: list[Episode], seed: int):
         self.batch = CpuBatch(env_cfg, len(episodes))
         self.batch.rngs = [np.random.default_rng(seed + i) for i in range(len(episodes))]
         options = [{"start": e.start, "model": e.model_u, "command": e.commands[0]} for e in episodes]
@@ -116,19 +118,18 @@ def run_suite(
     `heartbeat(t, T)` is called every HEARTBEAT_S seconds of the rollout (a CPU rollout of the
     balance suite takes a minute or more).
     """
-    env_cfg = envs.resolve_config("balance", SUITE_ENV)
     eps = [e for sc in scenarios for e in sc.episodes]
     if reset is not None:
         reset(len(eps))
-    batch = (MJXSim if sim == "mjx" else MujocoSim)(env_cfg, eps, seed)
-    spec = task.TaskSpec.build(env_cfg, envs.robot.load_model())
+    batch = (MJXSim if sim == "mjx" else MujocoSim)(SUITE_ENV, eps, seed)
+    spec = task.TaskSpec.build(SUITE_ENV, envs.robot.load_model())
     steps = max(len(e.commands) for e in eps)
     commands = np.stack(
         [np.concatenate([e.commands, np.repeat(e.commands[-1:], steps - len(e.commands), 0)]) for e in eps],
         axis=1,
     )  # [T, B, 3]
     fallen = np.zeros((steps, len(eps)), bool)
-    down = np.stack([randomize.down(np, env_cfg, e.model_u) for e in eps])  # [B, 3]
+    down = np.stack([randomize.down(np, SUITE_ENV, e.model_u) for e in eps])  # [B, 3]
     trace = {k: [] for k in ("pitch", "roll", "speed", "yaw_rate", "xy", "leg", "torque")}
     beat = time.time()
     for t in range(steps):
@@ -157,7 +158,7 @@ def run_suite(
             labels=np.array([e.label for e in sc.episodes]),
             commands=commands[:length, i : i + n],
             torque_limit=spec.torque_limit,
-            dt=env_cfg["ctrl_dt"],
+            dt=SUITE_ENV.ctrl_dt,
         )
         out[sc.name] = cut
         i += n

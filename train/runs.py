@@ -389,6 +389,6 @@ def checkpoint_meta(cfg: Config) -> dict:
         "obs_layout": [list(f) for f in task.OBS_FIELDS],
         "obs_size": task.OBS_SIZE,
         "action_size": len(task.ACTIONS),
-        "ctrl_dt": cfg.env["ctrl_dt"],
+        "ctrl_dt": cfg.env.ctrl_dt,
         "model_sha256": robot.physics_sha256(),
     }

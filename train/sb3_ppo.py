@@ -46,6 +46,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecMonitor
 
+from twowheel.envs.config import EnvConfig
 from twowheel.train import stop
 from twowheel.train.vec_env import BatchVecEnv
 
@@ -66,11 +67,9 @@ class TrainResult:
     wall_s: float  # seconds of the whole call, env start-up included
 
 
-def make_vec_env(task: str, env_cfg: dict[str, Any], n_envs: int) -> VecMonitor:
-    """`n_envs` envs of `task` (env_cfg: overrides or the full resolved config) in a VecMonitor.
-
-    One train.vec_env.BatchVecEnv (see the module docstring); unknown env keys raise KeyError."""
-    return VecMonitor(BatchVecEnv(task, env_cfg, n_envs))
+def make_vec_env(env_cfg: EnvConfig, n_envs: int) -> VecMonitor:
+    """`n_envs` envs of a resolved env config in a VecMonitor: one train.vec_env.BatchVecEnv (see above)."""
+    return VecMonitor(BatchVecEnv(env_cfg, n_envs))
 
 
 class _Callback(BaseCallback):
@@ -194,8 +193,7 @@ def _policy_kwargs(hp: Any) -> dict[str, Any]:
 
 
 def train(
-    task: str,
-    env_cfg: dict[str, Any],
+    env_cfg: EnvConfig,
     hp: Any,
     *,
     seed: int,
@@ -204,7 +202,7 @@ def train(
     progress_cb: ProgressCb | None,
     restore: bytes | None = None,
 ) -> TrainResult:
-    """Train PPO on `task` until hp.total_timesteps env steps; see the module docstring.
+    """Train PPO on the env of `env_cfg` until hp.total_timesteps env steps; see the module docstring.
 
     hp: `train.config.SB3PPO` or any object with its attributes. progress_cb(dict) every
     hp.log_every env steps and once at the end, with `step`, `wall_s`, `compile_s` (0.0), `train_s`,
@@ -220,7 +218,7 @@ def train(
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # a 64x64 MLP gains nothing from a pool that fights the env for cores
     t0 = time.time()
-    venv = make_vec_env(task, env_cfg, int(hp.n_envs))
+    venv = make_vec_env(env_cfg, int(hp.n_envs))
     try:
         if restore is None:
             model = PPO(

@@ -19,7 +19,9 @@ from twowheel import envs
 # One env config for the whole suite, so it compiles once: default sensor noise; no random pushes
 # (scenarios push on purpose); randomization ranges wide enough for every robustness variant, each
 # episode picking its point in them (NEUTRAL = the nominal robot); commands as given (tracking).
-SUITE_ENV = {
+# SUITE_OVERRIDES is what the suite changes in balance's defaults (reports show it), SUITE_ENV the
+# config every rollout of the suite runs.
+SUITE_OVERRIDES = {
     "push_interval_s": 0.0,
     "randomize": True,
     "mass_scale": 0.3,
@@ -39,6 +41,7 @@ SUITE_ENV = {
     "bump_height": 0.04,
     "bump_spacing": 1.5,
 }
+SUITE_ENV = envs.resolve_config("balance", SUITE_OVERRIDES)
 # nominal mass, COM, friction 1.0; flat (slope 0) and no bumps (height 0)
 NEUTRAL = np.array([0.5, 0.5, 0.5, (1.0 - 0.3) / 0.9, 0.5, 0.5, 0.0, 0.0, 0.0, 0.5, 0.0])
 
@@ -62,7 +65,7 @@ class Scenario:
 
 def _start(pitch_deg=0.0, pitch_rate=0.0, leg=0.08, seed_u=0.5) -> np.ndarray:
     """Uniforms of task.reset_state for a start at this pitch (init_pitch_deg = 45) and leg."""
-    lo, hi = envs.default_config("balance")["leg_range"]
+    lo, hi = envs.default_config("balance").leg_range
     return np.array(
         [(pitch_deg / 45 + 1) / 2, (pitch_rate / 2 + 1) / 2, 0.5, seed_u, 0.5, (leg - lo) / (hi - lo), 0.0]
     )
@@ -161,10 +164,10 @@ def _terrain(episodes: int, rng, leg: float, neutral: np.ndarray) -> list[Scenar
             start = _start(0.0, 0.0, leg, rng.uniform())
             heading = np.pi * (2 * start[3] - 1)  # task.reset_state's yaw
             model_u = neutral.copy()
-            model_u[6] = slope / SUITE_ENV["slope_deg"]
+            model_u[6] = slope / SUITE_ENV.slope_deg
             model_u[7] = ((heading + np.pi * downhill) / (2 * np.pi)) % 1.0
             model_u[8] = (heading / (2 * np.pi)) % 1.0  # the bumps follow each other along the heading
-            model_u[10] = bump / SUITE_ENV["bump_height"]
+            model_u[10] = bump / SUITE_ENV.bump_height
             eps.append(Episode(slope or bump * 100, start, model_u, cmd))
         out.append(Scenario(f"terrain_{name}", "terrain", eps))
     return out
@@ -172,7 +175,7 @@ def _terrain(episodes: int, rng, leg: float, neutral: np.ndarray) -> list[Scenar
 
 def _tracking(episodes: int, rng, leg: float, neutral: np.ndarray) -> list[Scenario]:
     t = np.arange(round(10 / 0.02)) * 0.02
-    lo, hi = envs.default_config("drive")["leg_range"]
+    lo, hi = envs.default_config("drive").leg_range
     profiles = {
         "speed_step": np.stack([np.where(t > 1, 0.5, 0.0), 0 * t, leg + 0 * t], 1),
         "speed_ramp": np.stack([np.clip((t - 1) / 4, 0, 1) * 1.0, 0 * t, leg + 0 * t], 1),

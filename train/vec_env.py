@@ -14,19 +14,19 @@ import gymnasium
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
-from twowheel import envs
+from twowheel.envs.config import EnvConfig
 from twowheel.envs.cpu_batch import PER_ENV, CpuBatch, spaces, split_info
 
 
 class BatchVecEnv(VecEnv):
-    """`n_envs` envs of `task` (env_cfg: overrides or the resolved config; unknown keys raise KeyError)."""
+    """`n_envs` envs of one resolved env config."""
 
     actions: np.ndarray  # of the pending step (step_async)
 
-    def __init__(self, task: str, env_cfg: dict[str, Any], n_envs: int):
-        self.cfg = envs.resolve_config(task, dict(env_cfg))
+    def __init__(self, env_cfg: EnvConfig, n_envs: int):
+        self.cfg = env_cfg
         self.batch = CpuBatch(self.cfg, n_envs)
-        self.max_steps = round(self.cfg["episode_s"] / self.cfg["ctrl_dt"])
+        self.max_steps = round(self.cfg.episode_s / self.cfg.ctrl_dt)
         self.render_mode = None  # what VecEnv.__init__ reads back through get_attr
         self._steps = np.zeros(n_envs, int)  # of each env's episode so far
         super().__init__(n_envs, *spaces())

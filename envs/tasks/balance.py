@@ -4,12 +4,11 @@
 further drags its post along, so it comes back at most that far instead of driving metres back.
 """
 
-from twowheel.envs.tasks.common import base_config
+from twowheel.envs.config import REWARD_SCALES, EnvConfig
 
 
-def default_config() -> dict:
+def default_config() -> EnvConfig:
     """Stand still at a random height per episode; the commands stay zero."""
-    cfg = base_config()
     # Speed and position read the axle's true motion (task.ground_speed, task.travel_error):
     # encoder odometry pays for wheel spin, and a policy rewarded on it rides one wheel and spins
     # the other backwards while it rolls away. The position term is what holds the robot in place;
@@ -18,6 +17,8 @@ def default_config() -> dict:
     # traction limit. Episodes start tilted up to 40 deg, the whole of the eval's tilt sweep, so
     # training meets the starts it is judged on. The runs behind each choice are in
     # docs/experiments.md (odometry reward, slip, initial tilt).
-    cfg["reward_scales"].update(speed=1.0, slip=0.3)
-    cfg["init_pitch_deg"] = 40.0
-    return cfg
+    return EnvConfig(
+        task="balance",
+        reward_scales={**REWARD_SCALES, "speed": 1.0, "slip": 0.3},
+        init_pitch_deg=40.0,
+    )

@@ -12,6 +12,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from twowheel.envs.config import EnvConfig
+
 if TYPE_CHECKING:
     from torch import nn
 
@@ -45,13 +47,13 @@ class Controller(abc.ABC):
         state_size > 0), (obs, state [B, state_size]) -> (actions, next state), zeros starting afresh."""
 
     def _description(
-        self, env: dict[str, Any], network: dict[str, Any], state_size: int = 0, step: int | None = None
+        self, env: EnvConfig, network: dict[str, Any], state_size: int = 0, step: int | None = None
     ) -> dict[str, Any]:
         """describe()'s dict for a controller made for env config `env` (from a checkpoint at `step`)."""
         out = {
             "name": self.name,
             "kind": self.kind,
-            "ctrl_dt": float(env["ctrl_dt"]),
+            "ctrl_dt": float(env.ctrl_dt),
             "env": env,
             "network": network,
             "state_size": state_size,

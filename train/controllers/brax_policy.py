@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING, Any
 import jax.numpy as jnp
 import numpy as np
 
+from twowheel.envs.config import EnvConfig
 from twowheel.envs.task import ACTIONS, OBS_SIZE
 from twowheel.train import brax_ppo
 from twowheel.train.controllers.base import Controller
@@ -19,7 +20,7 @@ class BraxPolicy(Controller):
     """tanh(loc) of brax's policy network on numpy params (train.brax_ppo.Params)."""
 
     def __init__(
-        self, name: str, params: brax_ppo.Params, hp: Any, env: dict[str, Any], step: int | None = None
+        self, name: str, params: brax_ppo.Params, hp: Any, env: EnvConfig, step: int | None = None
     ) -> None:
         super().__init__(name, "brax_ppo")
         self.params, self.hp, self.env, self.step = params, hp, env, step

@@ -8,6 +8,7 @@ import numpy as np
 from stable_baselines3 import PPO
 from torch import nn
 
+from twowheel.envs.config import EnvConfig
 from twowheel.train import sb3_ppo
 from twowheel.train.controllers.base import Controller
 from twowheel.train.mlp_torch import SB3Actor
@@ -16,7 +17,7 @@ from twowheel.train.mlp_torch import SB3Actor
 class SB3Policy(Controller):
     """An SB3 PPO model's deterministic action (predict clips it to [-1, 1])."""
 
-    def __init__(self, name: str, model: PPO, env: dict[str, Any], step: int | None = None) -> None:
+    def __init__(self, name: str, model: PPO, env: EnvConfig, step: int | None = None) -> None:
         super().__init__(name, "sb3_ppo")
         self.model, self.env, self.step = model, env, step
 
