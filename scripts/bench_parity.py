@@ -13,49 +13,17 @@ Prints one table and the `ppo_<task>_seconds_to_lqr_parity` row for BENCHMARKS.m
 from __future__ import annotations
 
 import argparse
-import pickle
-from collections.abc import Callable
 
-import jax.numpy as jnp
-import numpy as np
-
-from twowheel.envs import task
-from twowheel.train import brax_ppo, controllers
-from twowheel.train.evaluate import metrics
+from twowheel.train import controllers
 from twowheel.train.metrics import read_metrics
+from twowheel.train.parity import checkpoint_policy, parity_scenarios, summarize
 from twowheel.train.rollout import run_suite
-from twowheel.train.runs import RunDir, checkpoint_meta
-from twowheel.train.scenarios import suite
-
-
-def parity_scenarios(task_name: str, episodes: int) -> list:
-    """Balance: the tilt-recovery sweep; drive: the four tracking scenarios."""
-    scenarios = suite(task_name, episodes)
-    return scenarios[:1] if task_name == "balance" else [s for s in scenarios if s.kind == "tracking"]
-
-
-def policy_act(run: RunDir, ck) -> Callable[[np.ndarray], np.ndarray]:
-    """The deterministic policy of one checkpoint of a brax_ppo run."""
-    cfg = run.config
-    _, payload = run.load_checkpoint(ck, expected=checkpoint_meta(cfg))
-    fn = brax_ppo.make_inference_fn(task.OBS_SIZE, len(task.ACTIONS), cfg.train, pickle.loads(payload))
-    return lambda obs: np.asarray(fn(jnp.asarray(obs, jnp.float32)))
+from twowheel.train.runs import RunDir
 
 
 def score(task_name: str, scenarios, act, sim: str) -> tuple[float, float, list[tuple[float, float]]]:
     """(success rate, tracking error or nan, [(speed, yaw-rate RMSE)] per scenario) of one controller."""
     return summarize(task_name, scenarios, run_suite(scenarios, act, sim, seed=0))
-
-
-def summarize(task_name: str, scenarios, traces: dict) -> tuple[float, float, list[tuple[float, float]]]:
-    """score's figures from run_suite's traces (which may hold more scenarios than these)."""
-    rows = [metrics(sc, traces[sc.name]) for sc in scenarios]
-    success = float(np.mean([r["success_rate"] for r in rows]))
-    pairs = [(r.get("speed_rmse_m_s", np.nan), r.get("yaw_rate_rmse_rad_s", np.nan)) for r in rows]
-    if task_name == "balance":
-        return success, float("nan"), pairs
-    err = [v + w if np.isfinite(v + w) else np.inf for v, w in pairs]  # a scenario lost to falls: inf
-    return success, float(np.mean(err)), pairs
 
 
 def main() -> None:
@@ -77,7 +45,7 @@ def main() -> None:
     print("| --- | --- | --- | --- | --- |")
     metric, first = f"ppo_{cfg.task}_seconds_to_lqr_parity", None
     for ck in run.checkpoints():
-        ok, err, _ = score(cfg.task, scenarios, policy_act(run, ck), args.sim)
+        ok, err, _ = score(cfg.task, scenarios, checkpoint_policy(run, ck).act, args.sim)
         parity = ok >= base_ok and (cfg.task == "balance" or err <= base_err)
         t = wall.get(ck.step)
         shown = "?" if t is None else f"{t:.1f}"

@@ -5,7 +5,7 @@
 For reward and hyperparameter experiments on the GPU, where one device call fits several short
 trainings: each variant trains into DIR/NAME (its overrides after the config's; `NAME=` alone is the
 config as it is), cut to what is left of the deadline, then meets the parity scenarios of
-scripts/bench_parity.py on MJX (balance runs also the 30 s standing scenario, in the same batch: the
+train/parity.py on MJX (balance runs also the 30 s standing scenario, in the same batch: the
 base's true drift and sway, which the tilt sweep cannot see). Prints one table (and writes DIR/sweep.md) as
 variants finish, so a cut keeps the rows before it. A training past its share of the deadline is
 stopped as Ctrl-C stops it (it checkpoints first) and scored on what it has. With --parallel every
@@ -26,15 +26,12 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).parent))  # bench_parity sits beside this script
-
-from bench_parity import parity_scenarios, policy_act, summarize  # noqa: E402
-
-from twowheel.train import controllers  # noqa: E402
-from twowheel.train.evaluate import metrics  # noqa: E402
-from twowheel.train.rollout import run_suite  # noqa: E402
-from twowheel.train.runs import RunDir, is_run_dir  # noqa: E402
-from twowheel.train.scenarios import suite  # noqa: E402
+from twowheel.train import controllers
+from twowheel.train.evaluate import metrics
+from twowheel.train.parity import checkpoint_policy, parity_scenarios, summarize
+from twowheel.train.rollout import run_suite
+from twowheel.train.runs import RunDir, is_run_dir
+from twowheel.train.scenarios import suite
 
 SCORE_RESERVE_S = 90.0  # kept back from each training for its scoring (an MJX compile, rollouts)
 STOP_GRACE_S = 60.0  # after SIGTERM, the time train gets to checkpoint and leave
@@ -70,9 +67,10 @@ def wait_all(procs: list[subprocess.Popen], stop_at: float) -> list[tuple[int | 
 
 
 def scored(task_name: str, act, episodes: int) -> tuple[float, float, list[tuple[float, float]], str]:
-    """bench_parity's score on MJX, and "drift / sway" [m] over the suite's 30 s standing scenario (the
-    base's true drift, and its rms distance about its mean place, which tells a rocking from a creep;
-    balance's; blank for drive, which has none), from one batch of rollouts: one MJX compile, not two."""
+    """The parity figures (train/parity.py) on MJX, and "drift / sway" [m] over the suite's 30 s
+    standing scenario (the base's true drift, and its rms distance about its mean place, which tells
+    a rocking from a creep; balance's; blank for drive, which has none), from one batch of rollouts:
+    one MJX compile, not two."""
     scenarios = parity_scenarios(task_name, episodes)
     standing = [sc for sc in suite(task_name, episodes) if sc.kind == "standing"]
     traces = run_suite(scenarios + standing, act, "mjx", seed=0)
@@ -95,7 +93,7 @@ def variant_row(
         return f"| {name} | `{overrides}` | failed ({status}), no checkpoint | | | | | |", None
     scenarios = parity_scenarios(run.config.task, episodes)
     ck = run.checkpoints()[-1]
-    ok, err, per, drift = scored(run.config.task, policy_act(run, ck), episodes)
+    ok, err, per, drift = scored(run.config.task, checkpoint_policy(run, ck).act, episodes)
     cells = " ".join(f"{sc.name}: {v:.2f}/{w:.2f}" for sc, (v, w) in zip(scenarios, per))
     row = f"| {name} | `{overrides}` | {ck.step:,d} | {wall} | {ok:.3f} | {err:.3f} | {drift} | {cells} |"
     return row, run.config.task

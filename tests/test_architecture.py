@@ -27,11 +27,11 @@ TRAIN_LAYERS = {  # 0 config and run directory; 1 training backends and control 
     1: ("brax_ppo", "brax_hooks", "jax_compat", "sb3_ppo", "vec_env", "lqr", "estimator", "lqr_torch")
     + ("mlp_torch", "policy_file"),
     2: ("controllers",),
-    3: ("scenarios", "rollout", "evaluate", "report", "export"),
+    3: ("scenarios", "rollout", "evaluate", "report", "parity", "export"),
     4: ("launch",),
     5: ("cli",),
 }
-EVAL = ("scenarios", "rollout", "evaluate", "report")
+EVAL = ("scenarios", "rollout", "evaluate", "report", "parity")
 
 
 @dataclass
