@@ -101,6 +101,7 @@ class EnvConfig:
     reward_scales: Mapping[str, float] = dataclasses.field(default_factory=lambda: REWARD_SCALES)
 
     def __post_init__(self) -> None:
+        """Pairs as tuples, groups as fresh dicts, whatever the input (YAML and JSON give lists)."""
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
             if isinstance(value, list | tuple):
