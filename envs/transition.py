@@ -77,7 +77,7 @@ def step(xp, spec: task.TaskSpec, carry: Carry, qpos, qvel, down, action, ctrl, 
     terms = task.reward_terms(
         xp, spec, reading, qpos, qvel, carry.command, travel_err, yaw_ref, action, carry.last_action, fell
     )
-    scales = spec.cfg["reward_scales"]
+    scales = spec.cfg.reward_scales
     scaled = {f"reward/{k}": scales[k] * v for k, v in terms.items()}
     reward = xp.where(finite, sum(scaled.values()), -scales["fall"])
     carry = carry._replace(
@@ -105,7 +105,7 @@ def privileged(xp, spec: task.TaskSpec, carry: Carry, qpos, qvel, down, model_u,
         [reading.pitch, reading.roll, task.ground_speed(xp, spec, reading, qpos, qvel), carry.travel_error],
         axis=-1,
     )
-    late = (latency / max(spec.cfg["latency_substeps_max"], 1))[..., None]
+    late = (latency / max(spec.cfg.latency_substeps_max, 1))[..., None]
     return xp.concatenate([clean, truth, model_u, late, down], axis=-1)
 
 

@@ -155,9 +155,10 @@ def test_progress_from_training_rollouts_without_evals() -> None:
     finally:
         jax.monitoring.unregister_event_duration_listener(listen)
     assert result.step >= HP.num_timesteps
-    assert [p["step"] for p in progress] == [64, 128]  # no eval at step 0
+    reports = [p for p in progress if not p.get("heartbeat")]  # a slow machine adds 20 s heartbeats
+    assert [p["step"] for p in reports] == [64, 128]  # no eval at step 0
     assert not any("eval" in name for name in compiled), compiled
-    last = progress[-1]
+    last = reports[-1]
     # every env finishes a 4-step episode every 4 steps: 64 steps = 16 episodes per epoch
     assert last["eval/episodes"] == 16 and last["eval/episode_length"] == pytest.approx(4.0)
     terms = last["eval/episode_reward/upright"] + last["eval/episode_reward/effort"]

@@ -28,7 +28,7 @@ def test_finished_episode_sums_survive_the_redraw_for_one_step():
 
 
 def test_privileged_obs_is_the_noiseless_obs_plus_what_the_sensors_miss():
-    quiet = {k: 0.0 for k in envs.default_config("balance")["obs_noise"]}
+    quiet = {k: 0.0 for k in envs.default_config("balance").obs_noise}
     env = wrap_for_training(PrivilegedObs(envs.make("balance", obs_noise=quiet)), episode_length=1)
     state = jax.jit(env.reset)(jax.random.split(jax.random.PRNGKey(0), 2))
     state = jax.jit(env.step)(state, jnp.zeros((2, env.action_size)))  # ends the episodes: redrawn
