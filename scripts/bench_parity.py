@@ -2,9 +2,9 @@
 
     python scripts/bench_parity.py RUN_DIR [--episodes N] [--sim mjx|mujoco]
 
-Balance runs meet the tilt-recovery sweep (5-40 deg): parity = success rate >= the LQR's. Drive runs
-meet the four tracking scenarios: parity = no more falls than the LQR and a tracking error (speed
-RMSE [m/s] + yaw-rate RMSE [rad/s], mean over the scenarios) at or below the LQR's. The clock is
+Parity as train/parity.py has it: balance, a success rate at least the LQR's on the tilt sweep and
+on each push sweep; drive, no more falls than the LQR and a tracking error (speed RMSE [m/s] +
+yaw-rate RMSE [rad/s], mean over the four tracking scenarios) at or below its. The clock is
 `wall_s` of the run's metrics.jsonl at the checkpoint's step (seconds since launch, compiles
 included), so train with `keep_checkpoints` large enough to keep every eval's checkpoint.
 Prints one table and the `ppo_<task>_seconds_to_lqr_parity` row for BENCHMARKS.md.
@@ -16,14 +16,19 @@ import argparse
 
 from twowheel.train import controllers
 from twowheel.train.metrics import read_metrics
-from twowheel.train.parity import checkpoint_policy, parity_scenarios, summarize
+from twowheel.train.parity import Figures, checkpoint_policy, parity_scenarios, summarize
 from twowheel.train.rollout import run_suite
 from twowheel.train.runs import RunDir
 
 
-def score(task_name: str, scenarios, act, sim: str) -> tuple[float, float, list[tuple[float, float]]]:
-    """(success rate, tracking error or nan, [(speed, yaw-rate RMSE)] per scenario) of one controller."""
+def score(task_name: str, scenarios, act, sim: str) -> Figures:
+    """The parity figures of one controller."""
     return summarize(task_name, scenarios, run_suite(scenarios, act, sim, seed=0))
+
+
+def shown(f: Figures) -> str:
+    """Success rates per scenario and the tracking error, as table cells."""
+    return f"{' / '.join(f'{v:.2f}' for v in f.success)} | {f.error:.3f}"
 
 
 def main() -> None:
@@ -39,20 +44,21 @@ def main() -> None:
     scenarios = parity_scenarios(cfg.task, args.episodes)
     wall = {int(r["step"]): r.get("wall_s") for r in read_metrics(run.path)}
     lqr = controllers.load("lqr")
-    base_ok, base_err, _ = score(cfg.task, scenarios, lqr.act, args.sim)
-    print(f"LQR: success {base_ok:.3f}, tracking error {base_err:.3f}")
-    print("| checkpoint step | wall_s | success | tracking error | parity |")
+    base = score(cfg.task, scenarios, lqr.act, args.sim)
+    names = " / ".join(sc.name for sc in scenarios)
+    print(f"| checkpoint step | wall_s | success ({names}) | tracking error | parity |")
     print("| --- | --- | --- | --- | --- |")
+    print(f"| lqr | | {shown(base)} | |")
     metric, first = f"ppo_{cfg.task}_seconds_to_lqr_parity", None
     for ck in run.checkpoints():
-        ok, err, _ = score(cfg.task, scenarios, checkpoint_policy(run, ck).act, args.sim)
-        parity = ok >= base_ok and (cfg.task == "balance" or err <= base_err)
+        mine = score(cfg.task, scenarios, checkpoint_policy(run, ck).act, args.sim)
+        parity = mine.at_parity_with(base)
         t = wall.get(ck.step)
-        shown = "?" if t is None else f"{t:.1f}"
-        print(f"| {ck.step:,d} | {shown} | {ok:.3f} | {err:.3f} | {'yes' if parity else 'no'} |", flush=True)
+        clock = "?" if t is None else f"{t:.1f}"
+        print(f"| {ck.step:,d} | {clock} | {shown(mine)} | {'yes' if parity else 'no'} |", flush=True)
         if parity and first is None:  # printed now: a timeout on the later checkpoints keeps it
             first = ck.step
-            print(f"| {metric} | {shown} | s (launch to the first checkpoint at parity, step {ck.step:,d}) |")
+            print(f"| {metric} | {clock} | s (launch to the first checkpoint at parity, step {ck.step:,d}) |")
     if first is None:
         print(f"| {metric} | not reached in {run.checkpoints()[-1].step:,d} env steps | s |")
 

@@ -28,7 +28,7 @@ from pathlib import Path
 
 from twowheel.train import controllers
 from twowheel.train.evaluate import metrics
-from twowheel.train.parity import checkpoint_policy, parity_scenarios, summarize
+from twowheel.train.parity import Figures, checkpoint_policy, parity_scenarios, summarize
 from twowheel.train.rollout import run_suite
 from twowheel.train.runs import RunDir, is_run_dir
 from twowheel.train.scenarios import suite
@@ -66,7 +66,7 @@ def wait_all(procs: list[subprocess.Popen], stop_at: float) -> list[tuple[int | 
     return [ended[i] for i in range(len(procs))]
 
 
-def scored(task_name: str, act, episodes: int) -> tuple[float, float, list[tuple[float, float]], str]:
+def scored(task_name: str, act, episodes: int) -> tuple[Figures, str]:
     """The parity figures (train/parity.py) on MJX, and "drift / sway" [m] over the suite's 30 s
     standing scenario (the base's true drift, and its rms distance about its mean place, which tells
     a rocking from a creep; balance's; blank for drive, which has none), from one batch of rollouts:
@@ -79,7 +79,7 @@ def scored(task_name: str, act, episodes: int) -> tuple[float, float, list[tuple
         row = metrics(standing[0], traces[standing[0].name])
         nan = float("nan")  # every episode fell
         drift = f"{row.get('drift_m', nan):.2f} / {row.get('sway_m', nan):.2f}"
-    return (*summarize(task_name, scenarios, traces), drift)
+    return summarize(task_name, scenarios, traces), drift
 
 
 def variant_row(
@@ -93,9 +93,12 @@ def variant_row(
         return f"| {name} | `{overrides}` | failed ({status}), no checkpoint | | | | | |", None
     scenarios = parity_scenarios(run.config.task, episodes)
     ck = run.checkpoints()[-1]
-    ok, err, per, drift = scored(run.config.task, checkpoint_policy(run, ck).act, episodes)
-    cells = " ".join(f"{sc.name}: {v:.2f}/{w:.2f}" for sc, (v, w) in zip(scenarios, per))
-    row = f"| {name} | `{overrides}` | {ck.step:,d} | {wall} | {ok:.3f} | {err:.3f} | {drift} | {cells} |"
+    f, drift = scored(run.config.task, checkpoint_policy(run, ck).act, episodes)
+    cells = " ".join(
+        f"{sc.name}: {s:.2f} {v:.2f}/{w:.2f}" for sc, s, (v, w) in zip(scenarios, f.success, f.rmse)
+    )
+    figures = f"{f.success_rate:.3f} | {f.error:.3f} | {drift}"
+    row = f"| {name} | `{overrides}` | {ck.step:,d} | {wall} | {figures} | {cells} |"
     return row, run.config.task
 
 
@@ -132,8 +135,8 @@ def main() -> None:
         lines.append(row)
         if task_name and not lqr_shown:  # the LQR on the same scenarios, once, above the variants
             lqr = controllers.load("lqr").act
-            ok, err, _, drift = scored(task_name, lqr, args.episodes)
-            lines.insert(2, f"| lqr | | | | {ok:.3f} | {err:.3f} | {drift} | |")
+            f, drift = scored(task_name, lqr, args.episodes)
+            lines.insert(2, f"| lqr | | | | {f.success_rate:.3f} | {f.error:.3f} | {drift} | |")
             lqr_shown = True
         table.write_text("\n".join(lines) + "\n")
         print("\n".join(lines), flush=True)

@@ -1,14 +1,16 @@
 """Parity with the LQR: the scenarios a trained policy meets the LQR on, and its figures there.
 
-Balance runs meet the tilt-recovery sweep (parity: a success rate at least the LQR's); drive runs the
-four tracking scenarios (parity: no more falls and a tracking error, speed RMSE [m/s] + yaw-rate
-RMSE [rad/s] averaged over them, at most the LQR's). scripts/bench_parity.py times a run to parity;
-scripts/sweep.py scores training variants with the same figures.
+Balance runs meet the tilt-recovery sweep and the two push sweeps (parity: on each, a success rate
+at least the LQR's); drive runs the four tracking scenarios (parity: no more falls and a tracking
+error, speed RMSE [m/s] + yaw-rate RMSE [rad/s] averaged over them, at most the LQR's).
+scripts/bench_parity.py times a run to parity; scripts/sweep.py scores training variants with the
+same figures.
 """
 
 from __future__ import annotations
 
 import pickle
+from typing import NamedTuple
 
 import numpy as np
 
@@ -18,10 +20,27 @@ from twowheel.train.runs import Checkpoint, RunDir, checkpoint_meta
 from twowheel.train.scenarios import Scenario, suite
 
 
+class Figures(NamedTuple):
+    """One controller's parity figures over the parity scenarios (in their order)."""
+
+    success: list[float]  # success rate per scenario
+    error: float  # drive: mean speed + yaw-rate RMSE over the scenarios (inf where all fell); balance: nan
+    rmse: list[tuple[float, float]]  # (speed, yaw-rate RMSE) per scenario (nan: none measured)
+
+    @property
+    def success_rate(self) -> float:
+        return float(np.mean(self.success))
+
+    def at_parity_with(self, lqr: Figures) -> bool:
+        """Every scenario's success rate at least the LQR's, and (drive) a tracking error at most its."""
+        ok = all(mine >= theirs for mine, theirs in zip(self.success, lqr.success))
+        return ok and not self.error > lqr.error  # nan (balance) compares false: no error figure
+
+
 def parity_scenarios(task_name: str, episodes: int) -> list[Scenario]:
-    """Balance: the tilt-recovery sweep; drive: the four tracking scenarios."""
-    scenarios = suite(task_name, episodes)
-    return scenarios[:1] if task_name == "balance" else [s for s in scenarios if s.kind == "tracking"]
+    """Balance: the tilt-recovery and push sweeps; drive: the four tracking scenarios."""
+    kinds = ("tilt", "push") if task_name == "balance" else ("tracking",)
+    return [s for s in suite(task_name, episodes) if s.kind in kinds]
 
 
 def checkpoint_policy(run: RunDir, ck: Checkpoint) -> Controller:
@@ -33,15 +52,12 @@ def checkpoint_policy(run: RunDir, ck: Checkpoint) -> Controller:
     return BraxPolicy(run.path.name, pickle.loads(payload), cfg.train, cfg.env, ck.step)
 
 
-def summarize(
-    task_name: str, scenarios: list[Scenario], traces: dict
-) -> tuple[float, float, list[tuple[float, float]]]:
-    """(success rate, tracking error or nan, [(speed, yaw-rate RMSE)] per scenario) from run_suite's
-    traces (which may hold more scenarios than these)."""
+def summarize(task_name: str, scenarios: list[Scenario], traces: dict) -> Figures:
+    """The parity figures from run_suite's traces (which may hold more scenarios than these)."""
     rows = [metrics(sc, traces[sc.name]) for sc in scenarios]
-    success = float(np.mean([r["success_rate"] for r in rows]))
+    success = [float(r["success_rate"]) for r in rows]
     pairs = [(r.get("speed_rmse_m_s", np.nan), r.get("yaw_rate_rmse_rad_s", np.nan)) for r in rows]
     if task_name == "balance":
-        return success, float("nan"), pairs
+        return Figures(success, float("nan"), pairs)
     err = [v + w if np.isfinite(v + w) else np.inf for v, w in pairs]  # a scenario lost to falls: inf
-    return success, float(np.mean(err)), pairs
+    return Figures(success, float(np.mean(err)), pairs)
