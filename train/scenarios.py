@@ -93,8 +93,8 @@ def suite(name: str, episodes: int, seed: int = 0) -> list[Scenario]:
 
     out: list[Scenario] = []
     if name in ("balance", "all"):
-        # Both sweeps run to where every controller fails, so their maxima tell controllers apart:
-        # tilts to 45 deg (the last step below the 50 deg fall limit), kicks to 2 m/s.
+        # The sweeps run to their ends so that their maxima tell controllers apart: tilts to 45 deg
+        # (the last step below the 50 deg fall limit), kicks to 2 m/s (where every controller falls).
         tilt = []
         for deg in range(5, 50, 5):
             for i in range(episodes):
