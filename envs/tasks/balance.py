@@ -14,9 +14,10 @@ def default_config() -> EnvConfig:
     # the other backwards while it rolls away. The position term is what holds the robot in place;
     # the slip term stops the torque chatter that slips the wheels and walks the robot off, at 0.3
     # rather than drive's 1.0 because recovering a big tilt means driving the wheels at their
-    # traction limit. Episodes start tilted up to 40 deg, the whole of the eval's tilt sweep, so
-    # training meets the starts it is judged on. The runs behind each choice are in
-    # docs/experiments.md (odometry reward, slip, initial tilt).
+    # traction limit. Episodes start tilted up to 40 deg, the eval's tilt sweep but for its last
+    # step (45 deg, kept past training to find where controllers fail), so training meets the
+    # starts it is judged on. The runs behind each choice are in docs/experiments.md (odometry
+    # reward, slip, initial tilt).
     return EnvConfig(
         task="balance",
         reward_scales={**REWARD_SCALES, "speed": 1.0, "slip": 0.3},
