@@ -20,6 +20,7 @@ from brax.training import acting
 from brax.training import logger as brax_logger
 
 from twowheel.train import jax_compat
+from twowheel.train.metrics import HEARTBEAT_S
 
 
 class CompileClock:
@@ -98,7 +99,9 @@ class RecentEpisodes:
     person sees progress between reports (a CPU epoch can take minutes).
     """
 
-    def __init__(self, size: int, heartbeat: Callable[[int], None] | None = None, beat_s: float = 20.0):
+    def __init__(
+        self, size: int, heartbeat: Callable[[int], None] | None = None, beat_s: float = HEARTBEAT_S
+    ):
         self._lock = threading.Lock()
         self._size = size
         self._window: dict[str, np.ndarray] = {}

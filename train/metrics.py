@@ -25,6 +25,9 @@ from twowheel.train import atomic
 
 METRICS = "metrics.jsonl"
 CURVE = "training_curve.png"
+# The longest a long job stays silent: training heartbeats and eval rollouts print a line at least
+# this often, so a user can tell slow from stuck.
+HEARTBEAT_S = 20.0
 
 
 @dataclass(frozen=True)
