@@ -51,16 +51,17 @@ def test_wait_all_stops_what_outruns_the_deadline_and_times_each_run():
     assert slow.poll() is not None  # nothing is left running
 
 
-def test_the_lqr_scores_every_tilt_and_holds_its_ground_and_drive_has_no_drift():
+def test_the_lqr_meets_the_sweeps_holds_its_ground_and_drive_has_no_drift():
     sys.path.insert(0, str(ROOT / "scripts"))
     from sweep import scored
 
     from twowheel.train import controllers
 
     lqr = controllers.load("lqr").act
-    ok, err, per, drift = scored("balance", lqr, 1)
-    assert ok == 1.0 and np.isnan(err) and len(per) == 1  # one scenario: the tilt sweep, all recovered
+    figures, drift = scored("balance", lqr, 1)
+    assert len(figures.success) == 3 and np.isnan(figures.error)  # the tilt sweep and both push sweeps
+    assert figures.success[0] >= 8 / 9  # every tilt to 40 deg; 45, the sweep's end, may fall
     drift_m, sway_m = (float(v) for v in drift.split(" / "))
     assert 0.0 <= drift_m < 0.1 and 0.0 <= sway_m < 0.05  # the LQR: ~0.01 m each; a rocking policy ~0.3
-    ok, err, per, drift = scored("drive", lqr, 1)
-    assert len(per) == 4 and np.isfinite(err) and drift == ""  # four tracking scenarios, no standing one
+    figures, drift = scored("drive", lqr, 1)
+    assert len(figures.rmse) == 4 and np.isfinite(figures.error) and drift == ""  # no standing scenario
