@@ -10,12 +10,7 @@ set -uo pipefail
 out=${OUT:-/tmp/out}; mkdir -p "$out"
 end=$((SECONDS + ${DEADLINE_S:-560}))
 config=$1; shift
-if [ -f .whl/install.sh ]; then
-  bash .whl/install.sh >> "$out/levers.log" 2>&1
-  python3 -m pip install -q --no-deps --no-build-isolation --target /tmp/site . >> "$out/levers.log" 2>&1
-  rm -rf build
-  export PYTHONPATH=/tmp/site
-fi
+source scripts/gpu_setup.sh "$out/levers.log"
 export XLA_PYTHON_CLIENT_PREALLOCATE=false MUJOCO_GL=disable PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name --format=csv,noheader > "$out/levers.md" 2>&1
 python3 -c "import jax, brax, mujoco; print('jax', jax.__version__, 'brax', brax.__version__, 'mujoco', mujoco.__version__)" \

@@ -13,13 +13,7 @@
 set -uo pipefail
 out=${OUT:-/tmp/out}; mkdir -p "$out"
 end=$((SECONDS + ${DEADLINE_S:-560}))
-if [ -f .whl/install.sh ]; then
-  bash .whl/install.sh >> "$out/train.log" 2>&1
-  # the project itself, as the package `twowheel` (offline: setuptools is on that machine)
-  python3 -m pip install -q --no-deps --no-build-isolation --target /tmp/site . >> "$out/train.log" 2>&1
-  rm -rf build
-  export PYTHONPATH=/tmp/site
-fi
+source scripts/gpu_setup.sh "$out/train.log"
 left() { local l=$((end - SECONDS)); echo $((l < $1 ? (l > 0 ? l : 1) : $1)); }
 export XLA_PYTHON_CLIENT_PREALLOCATE=false MUJOCO_GL=${MUJOCO_GL:-disable} PYTHONUNBUFFERED=1
 export JAX_COMPILATION_CACHE_DIR=/tmp/jax_cache JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS=1
