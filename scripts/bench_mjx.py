@@ -111,16 +111,15 @@ def ppo(config: str, overrides: list[str], ceiling: bool = True) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("batches", nargs="*")
+    ap.add_argument("values", nargs="*", metavar="BATCH | KEY=VALUE", help="batch sizes (--ppo: overrides)")
     ap.add_argument("--opt", action="append", default=[], metavar="NAME=VALUE")
-    ap.add_argument("--ppo", metavar="CONFIG", help="train CONFIG (the positionals: its KEY=VALUE overrides)")
+    ap.add_argument("--ppo", metavar="CONFIG", help="train CONFIG, then time the physics at its batch")
     ap.add_argument("--no-ceiling", action="store_true", help="with --ppo: skip the physics ceiling")
     args = ap.parse_args()
     if args.ppo:
-        return ppo(args.ppo, args.batches, ceiling=not args.no_ceiling)
-    args.batches = [int(b) for b in args.batches]
+        return ppo(args.ppo, args.values, ceiling=not args.no_ceiling)
     gpu = jax.default_backend() == "gpu"
-    batches = args.batches or ([4096, 32768] if gpu else [256])
+    batches = [int(b) for b in args.values] or ([4096, 32768] if gpu else [256])
     cfg = envs.default_config("balance")
     env = TwoWheelEnv(cfg, with_options(terrain.model_for(cfg), args.opt))
     shown = ", ".join(args.opt) or "the model's own options"
