@@ -55,8 +55,9 @@ def test_estimator_is_stable_at_every_scheduled_leg(leg):
             "speed",
             marks=pytest.mark.xfail(
                 strict=True,
-                reason="speed estimate 2.3x better than the raw reading here (2.0-2.8x over seeds 0-3, 0 and "
-                "0.5 m/s, latency 0 and 1): the steady filter's own floor is 2.9x (docs/lqr.md, Must show)",
+                reason="speed estimate 2.3x better than the raw reading here (2.0-3.2x over seeds 0-3, 0 and "
+                "0.5 m/s, latency 0 and 1): on these sensors no filter passes 3x at every leg, not even one "
+                "with an exact model (2.9x at 0.15 m; scripts/estimator_floor.py, docs/lqr.md Must show)",
             ),
         ),
     ],
