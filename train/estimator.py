@@ -87,8 +87,10 @@ def measurement_noise(cfg: EnvConfig) -> np.ndarray:
 
 
 # One-step prediction error of the model against C MuJoCo [per control period] (x, pitch, yaw, v,
-# pitch rate, yaw rate), measured standing with the default noise on the nominal robot: leg bounce
-# on the servos and the contacts' compliance, which the legs-held rigid model lacks.
+# pitch rate, yaw rate), measured standing with the default noise on the nominal robot. In speed it
+# is mostly the latency spread: the action's step-to-step change acting 0 or 1 substep late where
+# the model assumes the mean (at the true latency 3.5x less over 10 steps); leg motion adds little
+# (docs/lqr.md).
 MODEL_ERROR = (1e-4, 2e-4, 1e-4, 7e-4, 6e-4, 2e-4)
 
 
