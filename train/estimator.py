@@ -42,7 +42,7 @@ from twowheel.envs import default_config, dynamics, sensors
 from twowheel.envs.config import EnvConfig
 from twowheel.envs.robot import Params, leg_sag, params_at
 from twowheel.envs.task import obs_slices
-from twowheel.train.lqr import MAX_TORQUE, LQRPolicy, discretize, measured_state, weights
+from twowheel.train.lqr import MAX_TORQUE, LQRPolicy, discretize, grid_weights, measured_state, weights
 
 MEASUREMENTS = ("pitch", "gyro_pitch", "gyro_yaw", "wheel_L", "wheel_R", "pos_error", "heading_error")
 # Innovation gate: the 99.9% point of chi-square with 7 degrees of freedom. A normalized innovation
@@ -228,10 +228,7 @@ class FilteredLQR:
         s = obs_slices()
         raw = self.lqr.raw(xp, obs)
         y = self.measure(xp, raw)
-        n = len(self.legs)
-        step = (self.legs[-1] - self.legs[0]) / (n - 1)  # the grid is uniform (GainSchedule.design)
-        leg = xp.clip(self.lqr.leg(xp, raw), self.legs[0], self.legs[-1])
-        hat = xp.clip(1.0 - xp.abs(leg[..., None] - xp.asarray(self.legs)) / step, 0.0, 1.0)
+        hat = grid_weights(xp, self.legs, self.lqr.leg(xp, raw))
         m = hat @ xp.asarray(self.table, dtype=hat.dtype)
         batch = m.shape[:-1]
         ad, b_now = m[..., :36].reshape(batch + (6, 6)), m[..., 36:48].reshape(batch + (6, 2))

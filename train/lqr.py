@@ -108,9 +108,8 @@ class GainSchedule:
 
     def gain(self, leg: float) -> np.ndarray:
         """K [2, 6] at leg extension `leg` (clamped to the grid)."""
-        flat = self.gains.reshape(len(self.legs), -1)
-        k = [np.interp(leg, self.legs, flat[:, i]) for i in range(flat.shape[1])]
-        return np.asarray(k).reshape(2, 6)
+        flat = self.gains.reshape(len(self.legs), 12)
+        return (grid_weights(np, self.legs, np.asarray(leg, float)) @ flat).reshape(2, 6)
 
     def torques(self, state: np.ndarray, ref: np.ndarray, leg: float) -> np.ndarray:
         """Saturated wheel torques (L, R) [N m] for reduced state and reference (order STATE)."""
@@ -195,14 +194,9 @@ class LQRPolicy:
         zero = xp.zeros_like(cmd[..., 0])
         error = state - xp.stack([zero, zero, zero, cmd[..., 0], zero, cmd[..., 1]], axis=-1)
         leg = self.leg(xp, raw)
-        flat = self.schedule.gains.reshape(len(self.schedule.legs), -1)
-        gain = xp.stack(
-            [
-                xp.interp(leg, xp.asarray(self.schedule.legs), xp.asarray(flat[:, i]))
-                for i in range(flat.shape[1])
-            ],
-            axis=-1,
-        ).reshape(leg.shape + (2, 6))
+        legs = self.schedule.legs
+        flat = xp.asarray(self.schedule.gains.reshape(len(legs), 12), dtype=raw.dtype)
+        gain = (grid_weights(xp, legs, leg) @ flat).reshape(leg.shape + (2, 6))
         torque = -(gain @ error[..., None])[..., 0]
         if feedforward is not None:
             torque = torque + cmd[..., :2] @ xp.asarray(feedforward, dtype=cmd.dtype).T
@@ -218,6 +212,18 @@ class LQRPolicy:
         target = xp.clip(xp.stack([height - 0.5 * delta, height + 0.5 * delta], axis=-1), -1.0, 1.0)
         legs = last_legs + xp.clip(target - last_legs, -self.leg_rate, self.leg_rate)
         return xp.concatenate([wheels, legs], axis=-1)
+
+
+def grid_weights(xp, grid: np.ndarray, x):
+    """Interpolation weights [..., n] of `x` [...] on the uniform `grid` [n], `x` clamped to it.
+
+    np.interp as hat functions: a table of values at the grid points ([n, k]) interpolates with one
+    matmul, for every entry at once, in any array namespace (the gains here, the filter's matrices
+    in train/estimator.py; train/lqr_torch.py computes the same weights).
+    """
+    step = (grid[-1] - grid[0]) / (len(grid) - 1)
+    x = xp.clip(x, grid[0], grid[-1])
+    return xp.clip(1.0 - xp.abs(x[..., None] - xp.asarray(grid, dtype=x.dtype)) / step, 0.0, 1.0)
 
 
 def measured_state(xp, raw, wheel_radius: float):

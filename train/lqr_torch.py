@@ -32,9 +32,9 @@ class LQRModule(nn.Module):
 
     The same math in few ops (at batch 1 the time is per op, ~1-3 us each): every quantity the LQR
     reads but pitch = asin(gravity_x) is an affine function of the observation, so one matmul gives
-    them all; np.interp over the leg grid (clamped at both ends) is a weighted sum of the grid gains
-    with hat-function weights; the torques are one more matmul. Bounds are tensors, not Python
-    floats (a tensor-scalar op costs ~3 us, a tensor-tensor one ~1 us).
+    them all; the gain over the uniform leg grid is a weighted sum of the grid gains with
+    train.lqr.grid_weights' hat weights (`hat`); the torques are one more matmul. Bounds are tensors,
+    not Python floats (a tensor-scalar op costs ~3 us, a tensor-tensor one ~1 us).
     """
 
     # columns of the affine map `lin = obs @ P + bias`
@@ -45,8 +45,15 @@ class LQRModule(nn.Module):
         start = _field_starts(fields)
         sched = policy.schedule
         legs = np.asarray(sched.legs, np.float64)
-        if legs.ndim != 1 or len(legs) < 2 or np.any(np.diff(legs) <= 0):
-            raise ValueError("lqr: the gain schedule's leg grid must hold >= 2 increasing points")
+        if (
+            legs.ndim != 1
+            or len(legs) < 2
+            or legs[1] <= legs[0]
+            or not np.allclose(np.diff(legs), legs[1] - legs[0])
+        ):
+            raise ValueError(
+                "lqr: the gain schedule's leg grid must be >= 2 evenly spaced, increasing points"
+            )
         gains = np.asarray(sched.gains, np.float64)
         if gains.shape != (len(legs), 2, 6):
             raise ValueError(f"lqr: gains must be [n, 2, 6], got {gains.shape}")
@@ -78,16 +85,12 @@ class LQRModule(nn.Module):
         p[g + 1, self._GY] = inv[g + 1]
         p[g + 2, self._GZ] = inv[g + 2]
         rate = float(policy.leg_rate)
-        # hat weights: w_k = clamp(min((leg - x_{k-1}) / (x_k - x_{k-1}), (x_{k+1} - leg) / (x_{k+1} - x_k)),
-        # 0, 1), one-sided at the ends (leg is clamped to the grid first, as np.interp clamps)
-        left = np.concatenate([[legs[0] - 1.0], legs[:-1]])
-        right = np.concatenate([legs[1:], [legs[-1] + 1.0]])
         f32 = functools.partial(torch.as_tensor, dtype=torch.float32)
         self.register_buffer("p", f32(p))
         self.register_buffer("bias", f32(bias))
         self.register_buffer("e_pitch", f32(np.eye(6)[1]))
-        self.register_buffer("hat_a", f32(np.concatenate([1 / (legs - left), -1 / (right - legs)])))
-        self.register_buffer("hat_b", f32(np.concatenate([-left / (legs - left), right / (right - legs)])))
+        self.register_buffer("grid", f32(legs))
+        self.register_buffer("inv_step", f32([(len(legs) - 1) / (legs[-1] - legs[0])]))
         self.register_buffer("gains", f32(gains.reshape(len(legs), 12)))  # K [2, 6] row-major per point
         # -K e / torque_limit: sums the products of each row
         self.register_buffer("neg_sum", f32(-np.kron(np.eye(2), np.ones((6, 1))) / sched.torque_limit))
@@ -105,7 +108,11 @@ class LQRModule(nn.Module):
         self.register_buffer("band_hi", f32([policy.level_deadband]))
         self.register_buffer("halves", f32([-0.5, 0.5]))
         self.register_buffer("gz_max", f32([-0.1]))
-        self.n = len(legs)
+
+    def hat(self, leg: torch.Tensor) -> torch.Tensor:
+        """train.lqr.grid_weights: [..., n] weights on the leg grid of leg [..., 1], clamped to it."""
+        leg = torch.clamp(leg, self.leg_lo, self.leg_hi)
+        return torch.clamp(1.0 - torch.abs(leg - self.grid) * self.inv_step, self.zero, self.unit_hi)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         lin = torch.matmul(obs, self.p) + self.bias  # [..., 14]
@@ -117,10 +124,7 @@ class LQRModule(nn.Module):
     ) -> torch.Tensor:
         """Actions from `lin` (forward's affine map), the LQR error [..., 6], a leg-height offset and
         a wheel feedforward (action units)."""
-        leg = torch.clamp(lin[..., 7:8], self.leg_lo, self.leg_hi)
-        u = leg * self.hat_a + self.hat_b
-        hat = torch.clamp(torch.minimum(u[..., : self.n], u[..., self.n :]), self.zero, self.unit_hi)
-        gain = torch.matmul(hat, self.gains)  # [..., 12] = K(leg)
+        gain = torch.matmul(self.hat(lin[..., 7:8]), self.gains)  # [..., 12] = K(leg)
         torque = torch.matmul(gain * torch.cat([error, error], -1), self.neg_sum)  # -K e / limit
         wheel = torch.clamp(torque + wheel_ff, self.wheel_lo, self.wheel_hi)
         tan_roll = torch.clamp(
@@ -153,11 +157,8 @@ class FilteredLQRModule(nn.Module):
             pick[col, j] = inv[col]
         pick[la, len(cols)], pick[la + 1, len(cols) + 1] = 1.0, 1.0  # last_action is read unscaled
         f32 = functools.partial(torch.as_tensor, dtype=torch.float32)
-        legs = np.asarray(policy.legs, np.float64)
         self.register_buffer("pick", f32(pick))
         self.register_buffer("table", f32(policy.table))
-        self.register_buffer("grid", f32(legs))
-        self.register_buffer("inv_step", f32([(len(legs) - 1) / (legs[-1] - legs[0])]))
         self.register_buffer("c_t", f32(policy.c.T))
         self.register_buffer("first_t", f32(policy.first.T))
         self.register_buffer("s_inv", f32(policy.s_inv))
@@ -180,9 +181,7 @@ class FilteredLQRModule(nn.Module):
         m = torch.matmul(flat, self.pick)
         pitch = torch.asin(torch.clamp(m[:, 0:1], -1.0, 1.0))
         y = torch.cat([pitch, m[:, 1:7]], -1)
-        leg = torch.clamp(lin[:, 7], self.grid[0], self.grid[-1])
-        hat = torch.clamp(1.0 - torch.abs(leg[:, None] - self.grid) * self.inv_step, 0.0, 1.0)
-        t = torch.matmul(hat, self.table)
+        t = torch.matmul(self.lqr.hat(lin[:, 7:8]), self.table)
         n = t.shape[0]
         ad, b_now = t[:, :36].reshape(n, 6, 6), t[:, 36:48].reshape(n, 6, 2)
         b_held = t[:, 48:60].reshape(n, 6, 2)
