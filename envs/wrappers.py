@@ -70,6 +70,40 @@ class PrivilegedObs(Wrapper):
         return state.replace(obs={"state": state.obs, "privileged_state": extra})
 
 
+class ObsHistory(Wrapper):
+    """The policy's observation as the last `frames` observations, oldest first, flat (one env).
+
+    The env keeps its own observation (OBS_SIZE: the LQR and the reports read it by field); the
+    frames live in state.info['obs_history'] [frames, OBS_SIZE], so they survive outer wrappers that
+    reshape `obs` (PrivilegedObs over this one: the critic's privileged obs is not stacked). Reset
+    fills every frame with the first observation, as the controllers and the exported policy do on
+    C MuJoCo (no zeros a real robot never sends). The observation holds the last action, so the
+    frames are an observation-and-action history.
+    """
+
+    def __init__(self, env: Env, frames: int):
+        super().__init__(env)
+        if frames < 1:
+            raise ValueError(f"frames must be >= 1, got {frames}")
+        self.frames = int(frames)
+
+    @property
+    def observation_size(self) -> int:
+        return self.frames * self.env.observation_size
+
+    def reset(self, rng: jax.Array) -> State:
+        state = self.env.reset(rng)
+        return self._stacked(state, jnp.repeat(state.obs[None], self.frames, axis=0))
+
+    def step(self, state: State, action: jax.Array) -> State:
+        history = state.info["obs_history"]
+        state = self.env.step(state.replace(obs=history[-1]), action)
+        return self._stacked(state, jnp.concatenate([history[1:], state.obs[None]]))
+
+    def _stacked(self, state: State, history: jax.Array) -> State:
+        return state.replace(obs=history.reshape(-1), info={**state.info, "obs_history": history})
+
+
 def wrap_for_training(
     env: Env, episode_length: int = 1000, action_repeat: int = 1, randomization_fn=None
 ) -> Wrapper:

@@ -58,6 +58,7 @@ class PPOConfig:
     deterministic_eval: bool = True  # optional; True judges the policy that gets exported
     run_evals: bool = True  # optional; False: progress from the training rollouts (see `train`)
     privileged_critic: bool = False  # optional; True: the value net sees obs['privileged_state']
+    obs_history: int = 1  # optional; frames per policy input (the env stacks them: envs.wrappers.ObsHistory)
 
 
 @dataclasses.dataclass

@@ -42,6 +42,7 @@ TASKS = ("balance", "drive")
 ALGOS = ("brax_ppo", "sb3_ppo")
 SUITES = ("balance", "drive", "terrain", "all")
 LENGTH_KEYS = ("train.num_timesteps", "train.total_timesteps")  # the keys --resume may change
+MAX_OBS_HISTORY = 50  # frames: one second of control steps at 50 Hz
 
 
 # Field constraints live next to the fields: positive(4096) is "a default of 4096, must be > 0".
@@ -92,6 +93,10 @@ class BraxPPO:
     # true: an asymmetric actor-critic; the value net sees the true state and the episode's hidden
     # draws (envs.transition.privileged), the policy the noisy sensors as before
     privileged_critic: bool = False
+    # observation frames the policy sees, the current one included (1: the current alone). The env's
+    # observation holds the last action, so the frames are an observation-and-action history; the
+    # exported policy keeps it as its state (train/mlp_torch.py HistoryMLP). SB3 PPO has no such key.
+    obs_history: int = positive(1)
     episode_length: int = positive(1000)  # env steps per episode
     action_repeat: int = positive(1)
 
@@ -247,8 +252,13 @@ def _refuse_unknown(raw: dict, known: dict, path: tuple[str, ...], ctx: Context,
                 near = [dotted(p) for p in _schema_paths() if p[-1] == key][:1]
             elif near:
                 near = [dotted((*path, near[0]))]
-            hint = f" (did you mean {near[0]}?)" if near else ""
+            other = [a for a, c in TRAIN.items() if path == ("train",) and key in _names(c)]
+            hint = f" (did you mean {near[0]}?)" if near else f" (a key of algo {other[0]})" if other else ""
             ctx.fail((*path, key), f"unknown key{note}{hint}")
+
+
+def _names(cls) -> set[str]:
+    return {f.name for f in dataclasses.fields(cls)}
 
 
 def _schema_paths() -> list[tuple[str, ...]]:
@@ -273,6 +283,8 @@ def _check_batches(train: BraxPPO | SB3PPO, ctx: Context) -> None:
     """The batch arithmetic each trainer asserts, checked here so it fails in a second, not a compile."""
     if isinstance(train, SB3PPO) and train.batch_size < 2:  # SB3 normalizes advantages per minibatch
         ctx.fail(("train", "batch_size"), f"must be at least 2 (SB3 asserts it), got {train.batch_size}")
+    if isinstance(train, BraxPPO) and train.obs_history > MAX_OBS_HISTORY:
+        ctx.fail(("train", "obs_history"), f"must be at most {MAX_OBS_HISTORY}, got {train.obs_history}")
     if isinstance(train, BraxPPO):
         keys = ("batch_size", "num_minibatches", "num_envs")
         b, m, n = (getattr(train, k) for k in keys)

@@ -150,10 +150,12 @@ def train(cfg: Config, run: RunDir, restore: dict | None = None) -> int:
 def _train_brax(cfg, run, meta, restore, progress):
     import jax  # lazy: the backend's libraries load for its runs only
 
-    from twowheel.envs.wrappers import PrivilegedObs, wrap_for_training  # lazy, as jax: brax's wrappers
+    from twowheel.envs.wrappers import ObsHistory, PrivilegedObs, wrap_for_training  # lazy, as jax
     from twowheel.train import brax_ppo  # lazy, as jax
 
     env = envs.make(cfg.env)
+    if cfg.train.obs_history > 1:  # the policy's frames; the critic's privileged obs is not stacked
+        env = ObsHistory(env, cfg.train.obs_history)
     if cfg.train.privileged_critic:
         env = PrivilegedObs(env)
 

@@ -45,6 +45,29 @@ class BraxMLP(nn.Module):
         return torch.tanh(self.body((obs - self.obs_mean) / self.obs_std))
 
 
+class HistoryMLP(nn.Module):
+    """A policy on its last `frames` observations, oldest first, kept as its state:
+    (obs [B, OBS], state [B, 1 + (frames - 1) * OBS]) -> (action, next state).
+
+    state[:, 0] is 1 once an episode has begun, then come the frames before this one, oldest first.
+    Zeros start an episode: every earlier frame is this first observation, as envs.wrappers.ObsHistory
+    fills them at reset. State in and out rather than a buffer, as the `lqr` export (lqr_torch.py).
+    """
+
+    def __init__(self, core: nn.Module, frames: int, obs_size: int) -> None:
+        super().__init__()
+        if frames < 2:
+            raise ValueError(f"a history needs at least 2 frames, got {frames}")
+        self.core, self.frames, self.obs_size = core, int(frames), int(obs_size)
+        self.state_size = 1 + (self.frames - 1) * self.obs_size
+
+    def forward(self, obs: torch.Tensor, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        begun = state[:, :1] > 0
+        past = torch.where(begun, state[:, 1:], obs.repeat(1, self.frames - 1))
+        frames = torch.cat([past, obs], -1)
+        return self.core(frames), torch.cat([torch.ones_like(state[:, :1]), frames[:, self.obs_size :]], -1)
+
+
 class SB3Actor(nn.Module):
     """SB3 ActorCriticPolicy's deterministic action: policy_net, action_net, clipped as predict clips."""
 

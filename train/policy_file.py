@@ -4,13 +4,15 @@
     policy = torch.export.load(path, extra_files=extra).module()
     meta = json.loads(extra["meta.json"])              # the same JSON as <path>.json
     commands = policy(obs)                              # meta["state_size"] == 0
-    commands, state = policy(obs, state)                # meta["state_size"] > 0 (the `lqr` export)
+    commands, state = policy(obs, state)                # meta["state_size"] > 0 (`lqr`, a history)
 
 The program maps a float32 observation batch [B, OBS_SIZE] (the scaled observation of envs/task.py)
 to actuator commands [B, 4]: wheel torques [N m] and leg slide targets [m], in actuator order
 (`meta['commands']` names it). Inside it: the controller's torch form (Controller.to_torch), the
 clip to [-1, 1] and envs.task.action_to_ctrl's scaling. A policy with state takes it and returns it,
-[B, meta['state_size']]; zeros start every episode afresh.
+[B, meta['state_size']]; zeros start every episode afresh. A policy trained on its last
+`meta['obs_history']` observations (absent: 1) keeps them in that state and still takes one
+observation a step: state = [1 once begun, the earlier frames oldest first] (mlp_torch.HistoryMLP).
 """
 
 from __future__ import annotations
@@ -112,6 +114,14 @@ def check_meta(meta: Any, where: str = "meta") -> dict[str, Any]:
             raise ExportError(f"{where}: {key} must be positive, got {meta[key]}")
     if meta["state_size"] < 0:
         raise ExportError(f"{where}: state_size must be >= 0, got {meta['state_size']}")
+    frames = meta.get("obs_history", 1)
+    if not isinstance(frames, int) or isinstance(frames, bool) or frames < 1:
+        raise ExportError(f"{where}: obs_history must be a positive int, got {frames!r}")
+    if frames > 1 and meta["state_size"] != 1 + (frames - 1) * meta["obs_size"]:
+        raise ExportError(
+            f"{where}: state_size {meta['state_size']} does not hold {frames - 1} earlier observations "
+            f"(1 + {frames - 1} x {meta['obs_size']})"
+        )
     return meta
 
 

@@ -17,17 +17,34 @@ if TYPE_CHECKING:
 
 
 class BraxPolicy(Controller):
-    """tanh(loc) of brax's policy network on numpy params (train.brax_ppo.Params)."""
+    """tanh(loc) of brax's policy network on numpy params (train.brax_ppo.Params).
+
+    A run with `obs_history` > 1 acts on its last frames, oldest first, kept here per episode as
+    envs.wrappers.ObsHistory keeps them in training: `reset(B)`, or a batch of another size, fills
+    every frame with the next observation.
+    """
 
     def __init__(
         self, name: str, params: brax_ppo.Params, hp: Any, env: EnvConfig, step: int | None = None
     ) -> None:
         super().__init__(name, "brax_ppo")
         self.params, self.hp, self.env, self.step = params, hp, env, step
-        self._act = brax_ppo.make_inference_fn(OBS_SIZE, len(ACTIONS), hp, params)
+        self.frames = int(getattr(hp, "obs_history", 1))
+        self._act = brax_ppo.make_inference_fn(self.frames * OBS_SIZE, len(ACTIONS), hp, params)
+        self._history: np.ndarray | None = None  # [B, frames, OBS_SIZE], oldest first
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        return np.asarray(self._act(jnp.asarray(obs, jnp.float32)))
+        obs = np.asarray(obs, np.float32)
+        if self.frames > 1:
+            if self._history is None or self._history.shape[0] != obs.shape[0]:
+                self._history = np.repeat(obs[:, None], self.frames, axis=1)
+            else:
+                self._history = np.concatenate([self._history[:, 1:], obs[:, None]], axis=1)
+            obs = self._history.reshape(obs.shape[0], -1)
+        return np.asarray(self._act(jnp.asarray(obs)))
+
+    def reset(self, batch_size: int) -> None:
+        self._history = None
 
     def describe(self) -> dict[str, Any]:
         network = {
@@ -35,10 +52,14 @@ class BraxPolicy(Controller):
             "activation": "swish",
             "normalize_observations": bool(self.hp.normalize_observations),
         }
-        return self._description(self.env, network, step=self.step)
+        if self.frames == 1:
+            return self._description(self.env, network, step=self.step)
+        state_size = 1 + (self.frames - 1) * OBS_SIZE  # mlp_torch.HistoryMLP's state
+        return {**self._description(self.env, network, state_size, self.step), "obs_history": self.frames}
 
     def to_torch(self) -> nn.Module:
         # lazy: torch loads for export only, not for `twowheel eval RUN_DIR`
-        from twowheel.train.mlp_torch import BraxMLP
+        from twowheel.train.mlp_torch import BraxMLP, HistoryMLP
 
-        return BraxMLP(self.params, bool(self.hp.normalize_observations))
+        mlp = BraxMLP(self.params, bool(self.hp.normalize_observations))
+        return mlp if self.frames == 1 else HistoryMLP(mlp, self.frames, OBS_SIZE)
