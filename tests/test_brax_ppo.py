@@ -268,6 +268,43 @@ def test_privileged_critic_trains_resumes_and_acts_on_the_policy_obs_alone() -> 
     assert int(resumed.params["value_normalizer"]["count"]) > int(params["value_normalizer"]["count"])
 
 
+class RedrawnPendulum(Pendulum):
+    """The pendulum with its rng in state.info, as the twowheel envs: wrappers.wrap_for_training's reset."""
+
+    def reset(self, rng: jax.Array) -> State:
+        state = super().reset(rng)
+        return state.replace(info={**state.info, "rng": rng})
+
+
+@pytest.mark.slow
+def test_obs_history_trains_resumes_and_acts_on_the_stacked_frames() -> None:
+    from twowheel.envs.wrappers import ObsHistory, wrap_for_training
+
+    hp = dataclasses.replace(HP, obs_history=3, num_evals=2)
+    env = ObsHistory(RedrawnPendulum(), 3)
+    ckpts: list[tuple[int, dict]] = []
+    first = brax_ppo.train(
+        env, hp, seed=0, episode_length=EPISODE, wrap_env_fn=wrap_for_training,
+        checkpoint_cb=lambda step, p: ckpts.append((step, p)), progress_cb=None,
+    )  # fmt: skip
+    params = first.params
+    assert params["normalizer"]["mean"].shape == (9,)  # 3 frames of 3
+    assert params["policy"]["params"]["hidden_0"]["kernel"].shape[0] == 9
+    obs = np.random.default_rng(0).normal(size=(16, 9)).astype(np.float32)
+    ours = np.asarray(brax_ppo.make_inference_fn(9, 1, hp, params)(jnp.asarray(obs)))
+    policy = first.make_policy(brax_ppo.params_to_brax(params), deterministic=True)
+    np.testing.assert_allclose(
+        ours, np.asarray(policy(jnp.asarray(obs), jax.random.PRNGKey(0))[0]), atol=1e-6
+    )
+    resumed = brax_ppo.train(
+        env, dataclasses.replace(hp, num_timesteps=256), seed=0, episode_length=EPISODE,
+        wrap_env_fn=wrap_for_training, restore={"step": ckpts[-1][0], "params": ckpts[-1][1]},
+        checkpoint_cb=None, progress_cb=None,
+    )  # fmt: skip
+    assert resumed.step > ckpts[-1][0]
+    assert int(resumed.params["normalizer"]["count"]) > int(params["normalizer"]["count"])
+
+
 def _python(code: str, **env: str) -> str:
     """Run code in a fresh interpreter (XLA flags and jax patches must precede `import jax`)."""
     out = subprocess.run(

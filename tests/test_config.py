@@ -56,6 +56,13 @@ BAD_FILES = [
     (BRAX + "train: {policy_hidden: [64, 0]}", ["train.policy_hidden", "positive ints"]),
     (BRAX + "train: {policy_hidden: 64}", ["train.policy_hidden", "list"]),
     (BRAX + "train: 5", ["train: must be a mapping"]),
+    (BRAX + "train: {obs_history: 0}", ["train.obs_history", "positive int, got 0"]),
+    (BRAX + "train: {obs_history: 2.5}", ["train.obs_history", "int, got 2.5"]),
+    (BRAX + "train: {obs_history: 51}", ["train.obs_history: must be at most 50, got 51"]),
+    (
+        SB3 + "train: {obs_history: 4}",
+        ["train.obs_history: unknown key for algo sb3_ppo (a key of algo brax_ppo)"],
+    ),
     (
         BRAX + "train: {num_envs: 4096, batch_size: 1000, num_minibatches: 16}",
         ["train.batch_size", "must be a multiple of num_envs (4096)"],
@@ -142,6 +149,7 @@ def test_defaults_and_types(write):
     assert cfg.seed == 0 and cfg.eval.suite == "balance" and cfg.eval.episodes == 16
     assert cfg.env == BALANCE  # the full resolved env: defaults when nothing is overridden
     assert cfg.timesteps == 50_000_000
+    assert cfg.train.obs_history == 1  # the current observation alone
     sb3 = load_config(write(SB3))
     assert isinstance(sb3.train, SB3PPO) and sb3.train == SB3PPO() and sb3.timesteps == 1_000_000
     assert BraxPPO().batch_size * BraxPPO().num_minibatches % BraxPPO().num_envs == 0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import zipfile
 from pathlib import Path
@@ -78,25 +79,23 @@ def realistic_obs(spec: TaskSpec, rng: np.random.Generator, n: int = N_OBS) -> n
 # ------------------------------------------------------------------------------------ exports
 
 
-@pytest.fixture(scope="module")
-def brax_case(tmp_path_factory):
-    """A brax-initialised policy (random biases and normalizer too) as a controller, exported."""
-    jax = pytest.importorskip("jax")
-    from twowheel.train import brax_ppo
-    from twowheel.train.controllers.brax_policy import BraxPolicy
+def random_brax_params(hp, obs_size: int) -> dict:
+    """brax-initialised policy params (random biases and normalizer too, wider kernels)."""
+    import jax
 
-    hp = brax_ppo.PPOConfig(policy_hidden=(32, 32, 32, 32), value_hidden=(16,))
-    nets = brax_ppo._networks(OBS_SIZE, len(ACTIONS), hp)
+    from twowheel.train import brax_ppo
+
+    nets = brax_ppo._networks(obs_size, len(ACTIONS), hp)
     k_pol, k_val = jax.random.split(jax.random.PRNGKey(0))
     rng = np.random.default_rng(1)
     policy = jax.tree.map(np.asarray, nets.policy_network.init(k_pol))
     for layer in policy["params"].values():  # wider than init, so tanh saturates on some inputs
         layer["kernel"] = layer["kernel"] * np.float32(1.3)
         layer["bias"] = rng.normal(scale=0.3, size=layer["bias"].shape).astype(np.float32)
-    std = rng.uniform(0.2, 3.0, OBS_SIZE).astype(np.float32)
-    params = {
+    std = rng.uniform(0.2, 3.0, obs_size).astype(np.float32)
+    return {
         "normalizer": {
-            "mean": rng.normal(scale=0.5, size=OBS_SIZE).astype(np.float32),
+            "mean": rng.normal(scale=0.5, size=obs_size).astype(np.float32),
             "std": std,
             "summed_variance": (std**2 * 1000).astype(np.float32),
             "count": np.asarray(1000, np.uint64),
@@ -105,6 +104,17 @@ def brax_case(tmp_path_factory):
         "policy": policy,
         "value": jax.tree.map(np.asarray, nets.value_network.init(k_val)),
     }
+
+
+@pytest.fixture(scope="module")
+def brax_case(tmp_path_factory):
+    """A brax-initialised policy (random biases and normalizer too) as a controller, exported."""
+    pytest.importorskip("jax")
+    from twowheel.train import brax_ppo
+    from twowheel.train.controllers.brax_policy import BraxPolicy
+
+    hp = brax_ppo.PPOConfig(policy_hidden=(32, 32, 32, 32), value_hidden=(16,))
+    params = random_brax_params(hp, OBS_SIZE)
     ctrl = BraxPolicy("brax", params, hp, default_config("balance"), step=1234)
     path = tmp_path_factory.mktemp("brax") / "policy.pt"
     write(ctrl, path)
@@ -272,6 +282,61 @@ def test_shipped_policy_loads_with_torch_alone_and_matches_its_run(spec, policy,
     meta = export.load(policy)[1]
     assert meta["kind"] == run.kind and meta["checkpoint_step"] == run.step
     np.testing.assert_allclose(export.commands_to_actions(meta, commands), run.act(obs[0]), rtol=0, atol=ATOL)
+    write(run, tmp_path / "again.pt")  # re-exported today: the same metadata, byte for byte
+    assert (tmp_path / "again.pt.json").read_bytes() == policy.with_name("policy.pt.json").read_bytes()
+
+
+@pytest.fixture(scope="module")
+def history_run(tmp_path_factory):
+    """A brax_ppo run directory whose policy reads its last 3 observations (random params), exported."""
+    pytest.importorskip("jax")
+    import pickle
+
+    from twowheel.train import controllers
+    from twowheel.train.config import load_config
+    from twowheel.train.runs import RunDir, checkpoint_meta
+
+    overrides = ["train.obs_history=3", "train.policy_hidden=[32,32]"]
+    cfg = load_config(Path(__file__).resolve().parents[1] / "configs/balance_quick.yaml", overrides)
+    path = tmp_path_factory.mktemp("history") / "run"
+    run = RunDir.create(path, cfg)
+    run.save_checkpoint(777, pickle.dumps(random_brax_params(cfg.train, 3 * OBS_SIZE)), checkpoint_meta(cfg))
+    ctrl = controllers.load(str(path))
+    write(ctrl, run.policy_path)
+    with pytest.raises(ControllerError, match="reads 63 inputs, not obs_history=1 x 21"):
+        type(ctrl)("run", ctrl.params, dataclasses.replace(ctrl.hp, obs_history=1), ctrl.env)
+    return run.policy_path, ctrl
+
+
+def test_history_policy_export_matches_its_run_over_whole_episodes(history_run, tmp_path):
+    """The run's policy with its history (kept per episode by BraxPolicy) on the tilt sweep in C MuJoCo
+    and MJX, and the exported file on the same observations, its history as its state, torch alone."""
+    from twowheel.train import brax_ppo
+    from twowheel.train.rollout import run_suite
+    from twowheel.train.scenarios import suite
+
+    path, ctrl = history_run
+    meta = export.load(path)[1]
+    assert meta["obs_history"] == 3 and meta["state_size"] == 1 + 2 * OBS_SIZE
+    assert meta["checkpoint_step"] == 777 and meta["kind"] == "brax_ppo"
+    tilt = [s for s in suite("balance", 1) if s.kind == "tilt"]  # 9 episodes of 250 steps
+    seen: dict[str, list] = {"mujoco": [], "mjx": []}
+    for sim, steps in seen.items():
+
+        def act(obs, steps=steps):
+            action = ctrl.act(obs)
+            steps.append((obs.copy(), action))
+            return action
+
+        run_suite(tilt, act, sim, seed=0, reset=ctrl.reset)
+    obs = np.concatenate([np.stack([o for o, _ in steps]) for steps in seen.values()], 1)  # [T, 18, OBS]
+    ref = np.concatenate([np.stack([a for _, a in steps]) for steps in seen.values()], 1)
+    got = export.commands_to_actions(meta, run_torch_only([path], obs, tmp_path)[str(path)])
+    np.testing.assert_allclose(got, np.clip(ref, -1, 1), rtol=0, atol=ATOL)
+    # the history matters: the same policy on three copies of each observation acts otherwise
+    flat = brax_ppo.make_inference_fn(3 * OBS_SIZE, len(ACTIONS), ctrl.hp, ctrl.params)
+    alone = np.stack([np.asarray(flat(np.tile(o, 3))) for o in obs])
+    assert np.abs(alone - ref).max() > 0.05
 
 
 # ------------------------------------------------------------------------------------ rejects
@@ -359,6 +424,10 @@ def test_export_rejects_bad_input_and_writes_nothing(spec, meta, lqr_case, tmp_p
         export.save(Affine(21), {**meta, "obs_size": 20}, tmp_path / "p.pt")
     with pytest.raises(export.ExportError, match="unknown controller kind"):
         export.save(Affine(21), {**meta, "kind": "dqn"}, tmp_path / "p.pt")
+    with pytest.raises(export.ExportError, match="obs_history must be a positive int"):
+        export.save(Affine(21), {**meta, "obs_history": 0}, tmp_path / "p.pt")
+    with pytest.raises(export.ExportError, match="state_size 0 does not hold 2 earlier observations"):
+        export.save(Affine(21), {**meta, "obs_history": 3}, tmp_path / "p.pt")
     assert list(tmp_path.iterdir()) == []
     from twowheel.train import controllers
 

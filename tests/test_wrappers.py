@@ -6,7 +6,7 @@ import numpy as np
 
 from twowheel import envs
 from twowheel.envs import task, transition
-from twowheel.envs.wrappers import PrivilegedObs, wrap_for_training
+from twowheel.envs.wrappers import ObsHistory, PrivilegedObs, wrap_for_training
 
 
 def test_finished_episode_sums_survive_the_redraw_for_one_step():
@@ -37,3 +37,29 @@ def test_privileged_obs_is_the_noiseless_obs_plus_what_the_sensors_miss():
     np.testing.assert_allclose(extra[:, : task.OBS_SIZE], obs, atol=1e-6)
     model_u = extra[:, task.OBS_SIZE + 4 : -4]
     np.testing.assert_array_equal(model_u, state.info["model_u"])  # the redrawn episode's own draw
+
+
+def test_obs_history_stacks_the_frames_oldest_first_and_restarts_with_the_episode():
+    """Under the privileged critic and the redraw: the policy's frames shift by one a step, the last
+    is this step's observation, a reset fills them all with the first; the critic's obs is unstacked."""
+    quiet = {k: 0.0 for k in envs.default_config("balance").obs_noise}
+    inner = ObsHistory(envs.make("balance", obs_noise=quiet), 3)
+    env = wrap_for_training(PrivilegedObs(inner), episode_length=4)
+    assert env.observation_size == {
+        "state": (3 * task.OBS_SIZE,),
+        "privileged_state": (transition.PRIVILEGED_SIZE,),
+    }
+    step = jax.jit(env.step)
+    state = jax.jit(env.reset)(jax.random.split(jax.random.PRNGKey(0), 2))
+    frames = []  # the noiseless observation of each step, as the privileged obs holds it
+    for t in range(5):
+        if t:
+            state = step(state, jnp.full((2, env.action_size), 0.3))
+        obs = np.asarray(state.obs["state"]).reshape(2, 3, task.OBS_SIZE)
+        frames.append(np.asarray(state.obs["privileged_state"][:, : task.OBS_SIZE]))
+        assert state.obs["privileged_state"].shape == (2, transition.PRIVILEGED_SIZE)
+        np.testing.assert_array_equal(obs, np.asarray(state.info["obs_history"]))
+        start = 0 if t < 4 else 4  # step 4 ends the 4-step episodes: redrawn
+        want = [frames[max(i, start)] for i in range(t - 2, t + 1)]
+        np.testing.assert_allclose(obs, np.stack(want, 1), atol=1e-6)
+    assert not np.allclose(frames[3], frames[4])  # the redrawn episode is another start

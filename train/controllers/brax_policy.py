@@ -10,7 +10,7 @@ import numpy as np
 from twowheel.envs.config import EnvConfig
 from twowheel.envs.task import ACTIONS, OBS_SIZE
 from twowheel.train import brax_ppo
-from twowheel.train.controllers.base import Controller
+from twowheel.train.controllers.base import Controller, ControllerError
 
 if TYPE_CHECKING:
     from torch import nn
@@ -30,6 +30,11 @@ class BraxPolicy(Controller):
         super().__init__(name, "brax_ppo")
         self.params, self.hp, self.env, self.step = params, hp, env, step
         self.frames = int(getattr(hp, "obs_history", 1))
+        width = np.shape(params["normalizer"]["mean"])[-1]
+        if width != self.frames * OBS_SIZE:  # a config.yaml edited after training, say
+            raise ControllerError(
+                f"{name}: the policy reads {width} inputs, not obs_history={self.frames} x {OBS_SIZE}"
+            )
         self._act = brax_ppo.make_inference_fn(self.frames * OBS_SIZE, len(ACTIONS), hp, params)
         self._history: np.ndarray | None = None  # [B, frames, OBS_SIZE], oldest first
 
