@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from tiny import BRAX
 
@@ -134,3 +135,26 @@ def test_the_compile_cache_defaults_to_the_users_cache_folder(monkeypatch, tmp_p
     monkeypatch.setenv(cli.CACHE_ENV, "/elsewhere")  # a choice of the user's stays
     cli.default_compile_cache()
     assert cli.os.environ[cli.CACHE_ENV] == "/elsewhere"
+
+
+def test_a_history_run_trains_resumes_and_exports_its_frames(tmp_path, monkeypatch):
+    """train.obs_history with the privileged critic through the launcher (in process, no final eval)."""
+    from twowheel.train import controllers, launch
+    from twowheel.train.controllers.exported import ExportedPolicy
+    from twowheel.train.export import export
+
+    monkeypatch.setattr(launch, "finish", lambda run: None)
+    args = ["train", CONFIG["brax_ppo"], *BRAX, "train.obs_history=3", "train.privileged_critic=true"]
+    assert cli.main([*args, "--run-dir", str(tmp_path / "run")]) == 0
+    assert cli.main([*args, "train.num_timesteps=4096", "--run-dir", str(tmp_path / "run"), "--resume"]) == 0
+    ctrl = controllers.load(str(tmp_path / "run"))
+    assert ctrl.frames == 3 and ctrl.step > 2048  # the resumed checkpoint
+    meta = export(ctrl, tmp_path / "policy.pt")
+    assert meta["obs_history"] == 3 and meta["state_size"] == 1 + 2 * 21
+    exported = ExportedPolicy(tmp_path / "policy.pt")
+    rng = np.random.default_rng(0)
+    for c in (ctrl, exported):
+        c.reset(4)
+    for _ in range(5):
+        obs = rng.normal(size=(4, 21)).astype(np.float32)
+        np.testing.assert_allclose(exported.act(obs), np.clip(ctrl.act(obs), -1, 1), rtol=0, atol=1e-5)
