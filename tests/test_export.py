@@ -1,10 +1,10 @@
-"""Torch export: parity with Brax PPO, SB3 PPO and the LQR; the file needs nothing but torch."""
+"""Torch export: parity with Brax PPO (a history policy too), SB3 PPO and the LQR; the file needs nothing but
+torch. What the file refuses: tests/test_policy_file.py."""
 
 from __future__ import annotations
 
 import dataclasses
 import json
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -337,102 +337,3 @@ def test_history_policy_export_matches_its_run_over_whole_episodes(history_run, 
     flat = brax_ppo.make_inference_fn(3 * OBS_SIZE, len(ACTIONS), ctrl.hp, ctrl.params)
     alone = np.stack([np.asarray(flat(np.tile(o, 3))) for o in obs])
     assert np.abs(alone - ref).max() > 0.05
-
-
-# ------------------------------------------------------------------------------------ rejects
-
-
-def _one_line(err: pytest.ExceptionInfo) -> str:
-    msg = str(err.value)
-    assert msg and "\n" not in msg
-    return msg
-
-
-class Affine(torch.nn.Module):
-    """A stand-in policy core: one dense layer."""
-
-    def __init__(self, n: int) -> None:
-        super().__init__()
-        self.lin = torch.nn.Linear(n, 4)
-
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.lin(obs)
-
-
-def _save_raw(path, module: torch.nn.Module, n: int, extra: dict) -> None:
-    """torch.export.save of `module` on [B, n] inputs, with `extra` files: not through our save."""
-    with open(path, "wb") as f:
-        dynamic = ({0: torch.export.Dim("batch")},)
-        program = torch.export.export(module, (torch.zeros(2, n),), dynamic_shapes=dynamic)
-        torch.export.save(program, f, extra_files=extra)
-
-
-def test_load_rejects_what_is_not_a_policy(meta, tmp_path):
-    with pytest.raises(export.ExportError, match="no such file") as err:
-        export.load(tmp_path / "missing.pt")
-    _one_line(err)
-
-    (tmp_path / "text.pt").write_text("not a model\n")
-    with pytest.raises(export.ExportError, match="not a torch.export file") as err:
-        export.load(tmp_path / "text.pt")
-    _one_line(err)
-
-    torch.save({"weights": torch.zeros(3)}, tmp_path / "pickle.pt")  # torch.save, not torch.export
-    with pytest.raises(export.ExportError, match="not a torch.export file") as err:
-        export.load(tmp_path / "pickle.pt")
-    _one_line(err)
-
-    _save_raw(tmp_path / "bare.pt", Affine(21), 21, {})  # no metadata
-    with pytest.raises(export.ExportError, match="without twowheel metadata") as err:
-        export.load(tmp_path / "bare.pt")
-    _one_line(err)
-
-    _save_raw(tmp_path / "other.pt", Affine(21), 21, {"meta.json": json.dumps({"format": "something-else"})})
-    with pytest.raises(export.ExportError, match="not a twowheel policy") as err:
-        export.load(tmp_path / "other.pt")
-    _one_line(err)
-
-    # a self-consistent policy on a different observation layout: 22 inputs
-    wide = {**meta, "obs_fields": [*meta["obs_fields"], ["extra", 1]], "obs_size": 22}
-    wide["obs_scale"] = [*meta["obs_scale"], 1.0]
-    with pytest.raises(export.ExportError, match="observations") as err:  # our save checks its own file
-        export.save(Affine(22), wide, tmp_path / "wide.pt")
-    assert ".tmp" not in _one_line(err) and "wide.pt" in str(err.value)
-    assert not list(tmp_path.glob("wide.pt*")) and not list(tmp_path.glob(".wide*"))
-    _save_raw(
-        tmp_path / "wide.pt", export.CommandPolicy(Affine(22), wide), 22, {"meta.json": json.dumps(wide)}
-    )
-    with pytest.raises(export.ExportError, match="policy takes 22 observations .* task gives 21") as err:
-        export.load(tmp_path / "wide.pt")
-    _one_line(err)
-    assert export.load(tmp_path / "wide.pt", check_task=False)[1]["obs_size"] == 22
-
-
-def test_a_torchscript_file_from_before_asks_to_be_re_exported(tmp_path):
-    with zipfile.ZipFile(tmp_path / "old.pt", "w") as z:  # the layout of a torch.jit.save archive
-        z.writestr("old/code/__torch__.py", "")
-        z.writestr("old/extra/meta.json", "{}")
-    with pytest.raises(export.ExportError, match="TorchScript .* re-export it") as err:
-        export.load(tmp_path / "old.pt")
-    _one_line(err)
-
-
-def test_export_rejects_bad_input_and_writes_nothing(spec, meta, lqr_case, tmp_path):
-    with pytest.raises(export.ExportError, match="ctrl_dt"):
-        export.make_meta(spec, ctrl_dt=0.0, kind="lqr")
-    with pytest.raises(export.ExportError, match="obs_size"):
-        export.save(Affine(21), {**meta, "obs_size": 20}, tmp_path / "p.pt")
-    with pytest.raises(export.ExportError, match="unknown controller kind"):
-        export.save(Affine(21), {**meta, "kind": "dqn"}, tmp_path / "p.pt")
-    with pytest.raises(export.ExportError, match="obs_history must be a positive int"):
-        export.save(Affine(21), {**meta, "obs_history": 0}, tmp_path / "p.pt")
-    with pytest.raises(export.ExportError, match="state_size 0 does not hold 2 earlier observations"):
-        export.save(Affine(21), {**meta, "obs_history": 3}, tmp_path / "p.pt")
-    assert list(tmp_path.iterdir()) == []
-    from twowheel.train import controllers
-
-    with pytest.raises(ControllerError, match="already an exported policy"):
-        write(controllers.load(str(lqr_case[0])), tmp_path / "again.pt")
-    module, _ = export.load(lqr_case[0])
-    with pytest.raises(Exception, match="21"):
-        module(torch.zeros(2, 20))
