@@ -78,7 +78,8 @@ class ObsHistory(Wrapper):
     reshape `obs` (PrivilegedObs over this one: the critic's privileged obs is not stacked). Reset
     fills every frame with the first observation, as the controllers and the exported policy do on
     C MuJoCo (no zeros a real robot never sends). The observation holds the last action, so the
-    frames are an observation-and-action history.
+    frames are an observation-and-action history. A finished episode's frames go with its info:
+    wrap_for_training's reset replaces the info, brax's AutoResetWrapper would keep them.
     """
 
     def __init__(self, env: Env, frames: int):
