@@ -1,5 +1,8 @@
 # The main job's config: balance with Brax PPO on MJX, sized to finish on a 2-core CPU in ~10 minutes
 # (about a minute of compiling, then 3M env steps); lower train.num_timesteps if a machine is slower.
+# It stands still on this budget through two choices (docs/experiments.md E63-E81): many gradient
+# steps per sample (8 epochs over minibatches of 64 envs: 64 steps per 10,240 env steps; 4 epochs
+# over 256-env minibatches rock at ~0.4 Hz) and a critic that sees the true state.
 #   twowheel train configs/balance_quick.yaml [KEY=VALUE ...]
 # Every key is checked before anything compiles; defaults live in train/config.py.
 task: balance
@@ -8,15 +11,17 @@ seed: 0
 checkpoint_every: 600_000     # env steps between checkpoints (brax checkpoints at its evals)
 
 # Overrides of the task's default env config (envs/config.py); {} = the task's defaults.
-env: {}
+env:
+  init_pitch_deg: 45.0         # starts tilted up to the sweep's last step (the task's 40 loses 35-45 deg at some seeds)
 
 train:
   num_timesteps: 3_000_000     # env steps in total
   num_envs: 256                # parallel MJX envs (what 2 CPU cores can step)
-  batch_size: 256              # batch_size * num_minibatches must be a multiple of num_envs
+  batch_size: 64               # batch_size * num_minibatches must be a multiple of num_envs
   num_minibatches: 8
-  unroll_length: 20            # one update = 256 * 8 * 20 = 40_960 env steps, ~73 updates in all
-  num_updates_per_batch: 4
+  unroll_length: 20            # one update = 64 * 8 * 20 = 10_240 env steps, ~296 updates in all
+  num_updates_per_batch: 8     # epochs over each update's samples
+  privileged_critic: true      # the value net also sees the true state and the episode's hidden draws
   learning_rate: 3.0e-4
   entropy_cost: 1.0e-3
   discounting: 0.97            # per 20 ms control step: a ~0.7 s horizon

@@ -1,13 +1,13 @@
 # Fully resolved config written by `twowheel train`; `twowheel train <this file>` reruns it.
 task: balance
 algo: brax_ppo
-seed: 1
+seed: 0
 env:
   ctrl_dt: 0.02
   solver_iterations: 3
   solver_ls_iterations: 4
   episode_s: 10.0
-  init_pitch_deg: 40.0
+  init_pitch_deg: 45.0
   init_pitch_rate: 1.0
   init_speed: 0.3
   init_yaw_rate: 0.5
@@ -19,6 +19,7 @@ env:
   command_resample_s: 0.0
   reference_leash: [0.25, 3.141592653589793]
   tracking_width: [0.25, 0.25]
+  position_width: 0.1
   push_interval_s: 3.0
   push_speed: 0.4
   latency_substeps_max: 1
@@ -57,10 +58,10 @@ env:
 train:
   num_timesteps: 3000000
   num_envs: 256
-  batch_size: 256
+  batch_size: 64
   num_minibatches: 8
   unroll_length: 20
-  num_updates_per_batch: 4
+  num_updates_per_batch: 8
   learning_rate: 0.0003
   entropy_cost: 0.001
   discounting: 0.97
@@ -73,6 +74,8 @@ train:
   value_hidden: [128, 128, 128]
   num_evals: 5
   run_evals: false
+  privileged_critic: true
+  obs_history: 1
   episode_length: 500
   action_repeat: 1
 eval:
