@@ -1,5 +1,8 @@
-# Drive with Brax PPO on MJX, sized for a 2-core CPU (~16 minutes); the GPU config is drive.yaml.
-# (about 40 s of compiling, then 8M env steps); lower train.num_timesteps if a machine is slower.
+# Drive with Brax PPO on MJX, sized for a 2-core CPU (~20 minutes); the GPU config is drive.yaml.
+# (about a minute of compiling, then 8M env steps); lower train.num_timesteps if a machine is slower.
+# As the CPU main job (balance_quick.yaml), many gradient steps per sample (8 epochs over 64-env
+# minibatches) and a critic that sees the true state: they halve every speed RMSE of 4 epochs over
+# 256-env minibatches at the same 8M steps (docs/experiments.md E83).
 #   twowheel train configs/drive_quick.yaml [KEY=VALUE ...]
 # Every key is checked before anything compiles; defaults live in train/config.py.
 task: drive
@@ -17,10 +20,11 @@ env:
 train:
   num_timesteps: 8_000_000     # env steps in total (4M fall on the ramp: docs/experiments.md E23)
   num_envs: 256                # parallel MJX envs (what 2 CPU cores can step)
-  batch_size: 256              # batch_size * num_minibatches must be a multiple of num_envs
+  batch_size: 64               # batch_size * num_minibatches must be a multiple of num_envs
   num_minibatches: 8
-  unroll_length: 20            # one update = 256 * 8 * 20 = 40_960 env steps, ~195 updates in all
-  num_updates_per_batch: 4
+  unroll_length: 20            # one update = 64 * 8 * 20 = 10_240 env steps, ~783 updates in all
+  num_updates_per_batch: 8     # epochs over each update's samples
+  privileged_critic: true      # the value net also sees the true state and the episode's hidden draws
   learning_rate: 3.0e-4
   entropy_cost: 1.0e-3
   discounting: 0.97            # per 20 ms control step: a ~0.7 s horizon

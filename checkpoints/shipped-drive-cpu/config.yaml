@@ -58,10 +58,10 @@ env:
 train:
   num_timesteps: 8000000
   num_envs: 256
-  batch_size: 256
+  batch_size: 64
   num_minibatches: 8
   unroll_length: 20
-  num_updates_per_batch: 4
+  num_updates_per_batch: 8
   learning_rate: 0.0003
   entropy_cost: 0.001
   discounting: 0.97
@@ -74,6 +74,8 @@ train:
   value_hidden: [128, 128, 128]
   num_evals: 10
   run_evals: false
+  privileged_critic: true
+  obs_history: 1
   episode_length: 600
   action_repeat: 1
 eval:
