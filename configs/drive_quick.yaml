@@ -1,8 +1,9 @@
 # Drive with Brax PPO on MJX, sized for a 2-core CPU (~20 minutes); the GPU config is drive.yaml.
 # (about a minute of compiling, then 8M env steps); lower train.num_timesteps if a machine is slower.
 # As the CPU main job (balance_quick.yaml), many gradient steps per sample (8 epochs over 64-env
-# minibatches) and a critic that sees the true state: they halve every speed RMSE of 4 epochs over
-# 256-env minibatches at the same 8M steps (docs/experiments.md E83).
+# minibatches) and a critic that sees the true state: over seeds 0-2 the median speed RMSE is about
+# half of what 4 epochs over 256-env minibatches gave at the same 8M steps (docs/experiments.md
+# E83-E84; seed 2 tracks the ramp worse).
 #   twowheel train configs/drive_quick.yaml [KEY=VALUE ...]
 # Every key is checked before anything compiles; defaults live in train/config.py.
 task: drive
