@@ -2,7 +2,8 @@
 # (about a minute of compiling, then 3M env steps); lower train.num_timesteps if a machine is slower.
 # It stands still on this budget through two choices (docs/experiments.md E63-E81): many gradient
 # steps per sample (8 epochs over minibatches of 64 envs: 64 steps per 10,240 env steps; 4 epochs
-# over 256-env minibatches rock at ~0.4 Hz) and a critic that sees the true state.
+# over 256-env minibatches rock at ~0.4 Hz), a critic that sees the true state, and a policy that
+# reads its last 4 observations (E85-E86: every tilt to 45 deg at seeds 0-2, half the pitch RMS).
 #   twowheel train configs/balance_quick.yaml [KEY=VALUE ...]
 # Every key is checked before anything compiles; defaults live in train/config.py.
 task: balance
@@ -22,6 +23,7 @@ train:
   unroll_length: 20            # one update = 64 * 8 * 20 = 10_240 env steps, ~296 updates in all
   num_updates_per_batch: 8     # epochs over each update's samples
   privileged_critic: true      # the value net also sees the true state and the episode's hidden draws
+  obs_history: 4               # the policy's input: its last 4 observations, oldest first (80 ms)
   learning_rate: 3.0e-4
   entropy_cost: 1.0e-3
   discounting: 0.97            # per 20 ms control step: a ~0.7 s horizon

@@ -276,12 +276,14 @@ SHIPPED = sorted((Path(__file__).resolve().parents[1] / "checkpoints").glob("shi
 def test_shipped_policy_loads_with_torch_alone_and_matches_its_run(spec, policy, tmp_path):
     from twowheel.train import controllers
 
-    obs = realistic_obs(spec, np.random.default_rng(9), 32)[None]
-    commands = run_torch_only([policy], obs, tmp_path)[str(policy)][0]
+    obs = realistic_obs(spec, np.random.default_rng(9), 16 * 32).reshape(16, 32, OBS_SIZE)  # [T, B, OBS]
+    commands = run_torch_only([policy], obs, tmp_path)[str(policy)]
     run = controllers.load(str(policy.parent))
     meta = export.load(policy)[1]
     assert meta["kind"] == run.kind and meta["checkpoint_step"] == run.step
-    np.testing.assert_allclose(export.commands_to_actions(meta, commands), run.act(obs[0]), rtol=0, atol=ATOL)
+    run.reset(32)
+    ref = np.stack([run.act(o) for o in obs])  # a history policy's frames: its state in the file
+    np.testing.assert_allclose(export.commands_to_actions(meta, commands), np.clip(ref, -1, 1), rtol=0, atol=ATOL)
     write(run, tmp_path / "again.pt")  # re-exported today: the same metadata, byte for byte
     assert (tmp_path / "again.pt.json").read_bytes() == policy.with_name("policy.pt.json").read_bytes()
 

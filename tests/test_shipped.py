@@ -37,9 +37,10 @@ def test_exported_shipped_policy_stays_upright_from_10_degrees_in_c_mujoco(expor
     obs, _ = env.reset(seed=seed)
     start = np.array([0.0 if seed % 2 else 1.0, 0.5, 0.5, 0.5, 0.5, 0.5, 0.0])  # +-10 deg exactly
     obs, _ = env.reset(seed=seed, options={"start": start})
+    state = torch.zeros(1, meta["state_size"])  # the policy's last observations (meta["obs_history"])
     for _ in range(500):  # 10 s with noise, latency, randomization and pushes (the env's defaults)
         with torch.no_grad():
-            commands = policy(torch.as_tensor(obs[None]))
+            commands, state = policy(torch.as_tensor(obs[None]), state)
         obs, _, fell, truncated, _ = env.step(commands_to_actions(meta, commands.numpy())[0])
         assert not fell
         if truncated:
@@ -56,8 +57,9 @@ def load_with_torch(path: Path) -> tuple[torch.nn.Module, dict]:
 
 def test_readme_deployment_snippet_runs(exported):
     policy, meta = load_with_torch(exported)
-    commands = policy(torch.zeros(1, meta["obs_size"]))
-    assert commands.shape == (1, 4) and meta["ctrl_dt"] == 0.02
+    assert meta["obs_history"] == 4 and meta["state_size"] == 1 + 3 * meta["obs_size"]
+    commands, state = policy(torch.zeros(1, meta["obs_size"]), torch.zeros(1, meta["state_size"]))
+    assert commands.shape == (1, 4) and state.shape == (1, meta["state_size"]) and meta["ctrl_dt"] == 0.02
 
 
 def test_eval_shipped_against_lqr(tmp_path):

@@ -75,7 +75,7 @@ train:
   num_evals: 5
   run_evals: false
   privileged_critic: true
-  obs_history: 1
+  obs_history: 4
   episode_length: 500
   action_repeat: 1
 eval:
