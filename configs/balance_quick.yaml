@@ -1,4 +1,4 @@
-# The main job's config: balance with Brax PPO on MJX, sized to finish on a 2-core CPU in ~8 minutes
+# The main job's config: balance with Brax PPO on MJX, sized to finish on a 2-core CPU in ~9 minutes
 # (about a minute of compiling, then 3M env steps); lower train.num_timesteps if a machine is slower.
 # It stands still on this budget through two choices (docs/experiments.md E63-E81): many gradient
 # steps per sample (8 epochs over minibatches of 64 envs: 64 steps per 10,240 env steps; 4 epochs
