@@ -283,7 +283,8 @@ def test_shipped_policy_loads_with_torch_alone_and_matches_its_run(spec, policy,
     assert meta["kind"] == run.kind and meta["checkpoint_step"] == run.step
     run.reset(32)
     ref = np.stack([run.act(o) for o in obs])  # a history policy's frames: its state in the file
-    np.testing.assert_allclose(export.commands_to_actions(meta, commands), np.clip(ref, -1, 1), rtol=0, atol=ATOL)
+    got = export.commands_to_actions(meta, commands)
+    np.testing.assert_allclose(got, np.clip(ref, -1, 1), rtol=0, atol=ATOL)
     write(run, tmp_path / "again.pt")  # re-exported today: the same metadata, byte for byte
     assert (tmp_path / "again.pt.json").read_bytes() == policy.with_name("policy.pt.json").read_bytes()
 
