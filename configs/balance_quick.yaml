@@ -1,6 +1,6 @@
-# The main job's config: balance with Brax PPO on MJX, sized to finish on a 2-core CPU in ~9 minutes
+# The main job's config: balance with Brax PPO on MJX, sized to finish on a 2-core CPU in ~10 minutes
 # (about a minute of compiling, then 3M env steps); lower train.num_timesteps if a machine is slower.
-# It stands still on this budget through two choices (docs/experiments.md E63-E81): many gradient
+# It stands still on this budget through three choices (docs/experiments.md E63-E81): many gradient
 # steps per sample (8 epochs over minibatches of 64 envs: 64 steps per 10,240 env steps; 4 epochs
 # over 256-env minibatches rock at ~0.4 Hz), a critic that sees the true state, and a policy that
 # reads its last 4 observations (E85-E86: every tilt to 45 deg at seeds 0-2, half the pitch RMS).
@@ -11,7 +11,7 @@ algo: brax_ppo
 seed: 0
 checkpoint_every: 600_000     # env steps between checkpoints (brax checkpoints at its evals)
 
-# Overrides of the task's default env config (envs/config.py); {} = the task's defaults.
+# Overrides of the task's default env config (envs/config.py).
 env:
   init_pitch_deg: 45.0         # starts tilted up to the sweep's last step (the task's 40 loses 35-45 deg at some seeds)
 
