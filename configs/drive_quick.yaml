@@ -3,7 +3,8 @@
 # As the CPU main job (balance_quick.yaml), many gradient steps per sample (8 epochs over 64-env
 # minibatches) and a critic that sees the true state: over seeds 0-2 the median speed RMSE is about
 # half of what 4 epochs over 256-env minibatches gave at the same 8M steps (docs/experiments.md
-# E83-E84; seed 2 tracks the ramp worse).
+# E83-E84; seed 2 tracks the ramp worse). No observation history: balance_quick's 4 frames track
+# speed better here but yaw rate and height worse, at every seed (E89).
 #   twowheel train configs/drive_quick.yaml [KEY=VALUE ...]
 # Every key is checked before anything compiles; defaults live in train/config.py.
 task: drive
