@@ -24,16 +24,6 @@ N_OBS = 1000
 ATOL = 1e-5  # in action units ([-1, 1])
 
 
-@pytest.fixture(scope="module")
-def spec() -> TaskSpec:
-    return TaskSpec.build(default_config("balance"), load_model())
-
-
-@pytest.fixture(scope="module")
-def meta(spec) -> dict:
-    return export.make_meta(spec, ctrl_dt=default_config("balance").ctrl_dt, kind="brax_ppo")
-
-
 def to_ctrl(spec: TaskSpec, actions: np.ndarray) -> np.ndarray:
     """envs.task.action_to_ctrl over a batch of actions [..., 4]."""
     return np.asarray(action_to_ctrl(np, spec, np.asarray(actions)))

@@ -10,21 +10,10 @@ import torch
 
 from twowheel.envs import default_config
 from twowheel.envs.robot import load_model
-from twowheel.envs.task import TaskSpec
 from twowheel.train import policy_file as export
 from twowheel.train.controllers import ControllerError
 from twowheel.train.controllers.lqr import LQR
 from twowheel.train.export import export as write
-
-
-@pytest.fixture(scope="module")
-def spec() -> TaskSpec:
-    return TaskSpec.build(default_config("balance"), load_model())
-
-
-@pytest.fixture(scope="module")
-def meta(spec) -> dict:
-    return export.make_meta(spec, ctrl_dt=default_config("balance").ctrl_dt, kind="brax_ppo")
 
 
 @pytest.fixture(scope="module")
