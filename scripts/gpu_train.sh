@@ -8,7 +8,8 @@
 # It installs the carried wheels (.whl/, see ../shared/device/fetch-wheels.sh) into /tmp/site first.
 # Write nothing else to $OUT: the device returns at most 8 files, and a 9th would push out one of
 # these.
-# Env: DEADLINE_S, BUDGET_S (per training), EVAL_RUNS (run dirs to report on), BENCH_BATCHES,
+# Env: DEADLINE_S, BUDGET_S (per training), SEEDS (more seeds of each config, trained side by side after
+# the timed runs, into $OUT/seeds.tgz), EVAL_RUNS (run dirs to report on), BENCH_BATCHES,
 # MEM_ENVS (batch sizes for one balance training update each, to measure peak GPU memory).
 set -uo pipefail
 out=${OUT:-/tmp/out}; mkdir -p "$out"
@@ -32,6 +33,18 @@ for cfg in "$@"; do  # one log for all trainings, one for all parity tables: 8 f
   timeout "$(left 120)" python3 scripts/bench_parity.py "checkpoints/shipped-$cfg" >> "$out/parity.txt" 2>&1
 done
 kill "$sampler"
+if [ -n "${SEEDS:-}" ]; then  # more training seeds of each config, all at once: policy figures, not timings
+  mkdir -p /tmp/seeds
+  t=$(($(left 400) - 90))  # the throughput benchmark below keeps its 90 s
+  for cfg in "$@"; do
+    for s in $SEEDS; do
+      timeout -k 30 "$((t > 1 ? t : 1))" python3 -m twowheel train "configs/$cfg.yaml" seed="$s" eval.episodes=1 \
+        --run-dir "/tmp/seeds/$cfg-seed$s" > "/tmp/seeds/$cfg-seed$s.log" 2>&1 &
+    done
+  done
+  wait
+  tar czf "$out/seeds.tgz" --exclude=tensorboard -C /tmp seeds  # each run's newest checkpoint and log
+fi
 for run in ${EVAL_RUNS:-}; do  # full reports of runs trained earlier, computed here on the GPU
   name=eval_$(basename "$run")  # tarred: the device returns only a few files
   timeout "$(left 200)" python3 -m twowheel eval "$run" lqr --episodes 16 --out "/tmp/$name" > "$out/$name.log" 2>&1
