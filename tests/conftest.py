@@ -2,11 +2,10 @@
 
 import os
 
+import pytest
+
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 os.environ.setdefault("MUJOCO_GL", "egl")
-
-
-import pytest  # noqa: E402  (after the env defaults above, which must precede any jax import)
 
 
 @pytest.fixture(scope="module")
