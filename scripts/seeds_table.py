@@ -1,0 +1,106 @@
+"""One training seed per column, median (range) across them, the baseline beside: a BENCHMARKS seeds table.
+
+    python scripts/seeds_table.py RUN [RUN ...] [--baseline lqr] [--report eval/report.json]
+
+Each RUN is a run directory whose report (`twowheel eval RUN lqr ... --out RUN/eval`) holds that run
+and the baseline on the same episodes (the eval's seed fixes starts, pushes, commands and noise, so
+every seed's report has the same baseline figures; the first report's are shown). Prints one row per
+scenario figure that any run has: success rates, settling, drift, sway, pitch RMS, pushes, tracking
+RMSEs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+from pathlib import Path
+
+from twowheel.train.controllers import CLASSICAL
+
+# (report key, label, format): the figures the targets are stated in; other keys are left out.
+FIGURES = (
+    ("success_rate", "success", "{:.0%}"),
+    ("settling_time_s", "settling [s]", "{:.2f}"),
+    ("max_recoverable_tilt_deg", "max tilt [deg]", "{:.0f}"),
+    ("max_recovered_push_m_s", "max kick [m/s]", "{:.2f}"),
+    ("drift_m", "drift [m]", "{:.3f}"),
+    ("sway_m", "sway [m]", "{:.3f}"),
+    ("pitch_rms_deg", "pitch RMS [deg]", "{:.2f}"),
+    ("speed_rmse_m_s", "speed RMSE [m/s]", "{:.3f}"),
+    ("yaw_rate_rmse_rad_s", "yaw-rate RMSE [rad/s]", "{:.3f}"),
+    ("height_rmse_m", "height RMSE [m]", "{:.4f}"),
+)
+
+
+def policy_results(report: dict, where: str) -> dict:
+    """The results of the one trained controller in a report (the others are classical)."""
+    trained = [name for name in report["results"] if name not in CLASSICAL]
+    if len(trained) != 1:
+        raise ValueError(f"{where}: expected one trained controller beside {list(CLASSICAL)}, got {trained}")
+    return report["results"][trained[0]]
+
+
+def spread(values: list[float], fmt: str) -> str:
+    """`median (min-max)`, or the one value where every seed agrees."""
+    lo, mid, hi = min(values), statistics.median(values), max(values)
+    if fmt.format(lo) == fmt.format(hi):
+        return fmt.format(mid)
+    return f"{fmt.format(mid)} ({fmt.format(lo)}-{fmt.format(hi)})"
+
+
+def table(reports: dict[str, dict], baseline: str) -> list[str]:
+    """Markdown rows: one column per named report, median (range), the first report's baseline."""
+    for key in ("suite", "sim", "episodes", "seed"):  # a table across sims or episode sets compares nothing
+        seen = sorted({str(r["meta"].get(key)) for r in reports.values()})
+        if len(seen) > 1:
+            raise ValueError(f"the reports differ in {key}: {seen}; evaluate every run alike")
+    first = next(iter(reports))
+    if baseline not in reports[first]["results"]:
+        raise ValueError(f"{first}: no {baseline} results to compare against")
+    mine = [policy_results(r, name) for name, r in reports.items()]
+    base = reports[first]["results"][baseline]
+    rows = [f"| scenario | figure | {' | '.join(reports)} | median (range) | {baseline} |",
+            "| --- | --- |" + " --- |" * (len(reports) + 2)]
+    for scenario in base:
+        for key, label, fmt in FIGURES:
+            values = [m.get(scenario, {}).get(key) for m in mine]
+            if any(v is None for v in values):
+                continue
+            ref = base[scenario].get(key)
+            cells = " | ".join(fmt.format(v) for v in values)
+            shown = "" if ref is None else fmt.format(ref)
+            rows.append(f"| {scenario} | {label} | {cells} | {spread(values, fmt)} | {shown} |")
+    return rows
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("runs", nargs="+", type=Path)
+    ap.add_argument("--baseline", default="lqr", choices=CLASSICAL)
+    ap.add_argument("--report", default="eval/report.json", help="the report's path inside each run")
+    args = ap.parse_args()
+    reports = {}
+    for run in args.runs:
+        path = run / args.report
+        if not path.is_file():
+            out = run / Path(args.report).parent
+            print(f"seeds_table: {path}: no report (twowheel eval {run} {args.baseline} --out {out})",
+                  file=sys.stderr)
+            return 2
+        reports[run.name] = json.loads(path.read_text())
+    if len(reports) < len(args.runs):
+        print("seeds_table: two runs share a directory name: the columns would not tell them apart",
+              file=sys.stderr)
+        return 2
+    try:
+        print("\n".join(table(reports, args.baseline)))
+    except ValueError as e:
+        print(f"seeds_table: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
