@@ -5,7 +5,7 @@
 Each RUN is a run directory whose report (`twowheel eval RUN lqr ... --out RUN/eval`) holds that run
 and the baseline on the same episodes (the eval's seed fixes starts, pushes, commands and noise, so
 every seed's report has the same baseline figures; the first report's are shown). Prints one row per
-scenario figure that any run has: success rates, settling, drift, sway, pitch RMS, pushes, tracking
+scenario figure that every run has: success rates, settling, drift, sway, pitch RMS, pushes, tracking
 RMSEs.
 """
 
