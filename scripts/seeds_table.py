@@ -18,20 +18,14 @@ import sys
 from pathlib import Path
 
 from twowheel.train.controllers import CLASSICAL
+from twowheel.train.report import ROWS as REPORT_ROWS
 
-# (report key, label, format): the figures the targets are stated in; other keys are left out.
-FIGURES = (
-    ("success_rate", "success", "{:.0%}"),
-    ("settling_time_s", "settling [s]", "{:.2f}"),
-    ("max_recoverable_tilt_deg", "max tilt [deg]", "{:.0f}"),
-    ("max_recovered_push_m_s", "max kick [m/s]", "{:.2f}"),
-    ("drift_m", "drift [m]", "{:.3f}"),
-    ("sway_m", "sway [m]", "{:.3f}"),
-    ("pitch_rms_deg", "pitch RMS [deg]", "{:.2f}"),
-    ("speed_rmse_m_s", "speed RMSE [m/s]", "{:.3f}"),
-    ("yaw_rate_rmse_rad_s", "yaw-rate RMSE [rad/s]", "{:.3f}"),
-    ("height_rmse_m", "height RMSE [m]", "{:.4f}"),
+# The figures the targets are stated in, labelled and formatted as the report's table has them.
+TARGET_FIGURES = (
+    "success_rate", "settling_time_s", "max_recoverable_tilt_deg", "max_recovered_push_m_s", "drift_m",
+    "sway_m", "pitch_rms_deg", "speed_rmse_m_s", "yaw_rate_rmse_rad_s", "height_rmse_m",
 )
+FIGURES = tuple(row for row in REPORT_ROWS if row[0] in TARGET_FIGURES)
 
 
 def policy_results(report: dict, where: str) -> dict:

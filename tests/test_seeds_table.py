@@ -35,9 +35,9 @@ def test_each_seed_a_column_then_median_and_range_then_the_baseline():
     reports = {f"s{i}": report(f"s{i}", d, s) for i, (d, s) in enumerate(seeds)}
     rows = seeds_table.table(reports, "lqr")
     assert rows[0] == "| scenario | figure | s0 | s1 | s2 | median (range) | lqr |"
-    assert "| standing_30s | success | 100% | 100% | 100% | 100% | 100% |" in rows  # every seed agrees
+    assert "| standing_30s | success rate | 100% | 100% | 100% | 100% | 100% |" in rows  # every seed agrees
     assert "| standing_30s | drift [m] | 0.017 | 0.013 | 0.019 | 0.017 (0.013-0.019) | 0.020 |" in rows
-    assert "| tilt_recovery | success | 100% | 100% | 90% | 100% (90%-100%) | 94% |" in rows
+    assert "| tilt_recovery | success rate | 100% | 100% | 90% | 100% (90%-100%) | 94% |" in rows
     assert len(rows) == 2 + 3
 
 
