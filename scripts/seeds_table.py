@@ -22,8 +22,16 @@ from twowheel.train.report import ROWS as REPORT_ROWS
 
 # The figures the targets are stated in, labelled and formatted as the report's table has them.
 TARGET_FIGURES = (
-    "success_rate", "settling_time_s", "max_recoverable_tilt_deg", "max_recovered_push_m_s", "drift_m",
-    "sway_m", "pitch_rms_deg", "speed_rmse_m_s", "yaw_rate_rmse_rad_s", "height_rmse_m",
+    "success_rate",
+    "settling_time_s",
+    "max_recoverable_tilt_deg",
+    "max_recovered_push_m_s",
+    "drift_m",
+    "sway_m",
+    "pitch_rms_deg",
+    "speed_rmse_m_s",
+    "yaw_rate_rmse_rad_s",
+    "height_rmse_m",
 )
 FIGURES = tuple(row for row in REPORT_ROWS if row[0] in TARGET_FIGURES)
 
@@ -55,8 +63,10 @@ def table(reports: dict[str, dict], baseline: str) -> list[str]:
         raise ValueError(f"{first}: no {baseline} results to compare against")
     mine = [policy_results(r, name) for name, r in reports.items()]
     base = reports[first]["results"][baseline]
-    rows = [f"| scenario | figure | {' | '.join(reports)} | median (range) | {baseline} |",
-            "| --- | --- |" + " --- |" * (len(reports) + 2)]
+    rows = [
+        f"| scenario | figure | {' | '.join(reports)} | median (range) | {baseline} |",
+        "| --- | --- |" + " --- |" * (len(reports) + 2),
+    ]
     for scenario in base:
         for key, label, fmt in FIGURES:
             values = [m.get(scenario, {}).get(key) for m in mine]
@@ -80,13 +90,17 @@ def main() -> int:
         path = run / args.report
         if not path.is_file():
             out = run / Path(args.report).parent
-            print(f"seeds_table: {path}: no report (twowheel eval {run} {args.baseline} --out {out})",
-                  file=sys.stderr)
+            print(
+                f"seeds_table: {path}: no report (twowheel eval {run} {args.baseline} --out {out})",
+                file=sys.stderr,
+            )
             return 2
         reports[run.name] = json.loads(path.read_text())
     if len(reports) < len(args.runs):
-        print("seeds_table: two runs share a directory name: the columns would not tell them apart",
-              file=sys.stderr)
+        print(
+            "seeds_table: two runs share a directory name: the columns would not tell them apart",
+            file=sys.stderr,
+        )
         return 2
     try:
         print("\n".join(table(reports, args.baseline)))

@@ -22,10 +22,14 @@ def report(name: str, drift: float, success: float, lqr_drift: float = 0.02) -> 
     return {
         "meta": META,
         "results": {
-            name: {"standing_30s": {"success_rate": 1.0, "drift_m": drift},
-                   "tilt_recovery": {"success_rate": success}},
-            "lqr": {"standing_30s": {"success_rate": 1.0, "drift_m": lqr_drift},
-                    "tilt_recovery": {"success_rate": 0.94}},
+            name: {
+                "standing_30s": {"success_rate": 1.0, "drift_m": drift},
+                "tilt_recovery": {"success_rate": success},
+            },
+            "lqr": {
+                "standing_30s": {"success_rate": 1.0, "drift_m": lqr_drift},
+                "tilt_recovery": {"success_rate": 0.94},
+            },
         },
     }
 
