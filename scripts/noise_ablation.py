@@ -15,11 +15,11 @@ from __future__ import annotations
 import dataclasses
 import sys
 
-from twowheel.train import cli, rollout
+from twowheel.train import cli, report, rollout, scenarios
 
 
 def main(argv: list[str]) -> int:
-    noise = rollout.SUITE_ENV.obs_noise
+    noise = scenarios.SUITE_ENV.obs_noise
     if len(argv) < 2:
         print(
             f"noise_ablation: usage: NOISES TWOWHEEL-ARGS...; NOISES from {', '.join(noise)} or all",
@@ -34,9 +34,10 @@ def main(argv: list[str]) -> int:
             file=sys.stderr,
         )
         return 2
-    # Every rollout reads the suite's env config from here (train/rollout.py), for both simulators.
     quiet = {k: 0.0 if k in off else v for k, v in noise.items()}
-    rollout.SUITE_ENV = dataclasses.replace(rollout.SUITE_ENV, obs_noise=quiet)
+    quiet_env = dataclasses.replace(scenarios.SUITE_ENV, obs_noise=quiet)
+    for module in (rollout, report):  # each bound the suite's env at import: rollouts (both sims), --video
+        module.SUITE_ENV = quiet_env
     print(f"noise_ablation: obs_noise {quiet}", file=sys.stderr)
     return cli.main(argv[1:])
 
