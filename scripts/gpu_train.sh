@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# One call on a GPU machine (see BENCHMARKS.md): trains each config given into
-# checkpoints/shipped-<config>/ (every eval's checkpoint kept) and runs its time-to-LQR-parity
+# One call on a GPU machine (see BENCHMARKS.md): trains each config given into a fresh run that
+# replaces checkpoints/shipped-<config>/ when it finishes (scripts/train_ship.sh; every eval's
+# checkpoint kept), and runs its time-to-LQR-parity
 # benchmark, then the throughput benchmarks; logs, GPU memory samples and a tarball of each run
 # land in $OUT, and $OUT/BENCHMARKS.md is the repo's with the throughput rows recorded
 # (scripts/bench_record.py). Every stage is cut to what is left of DEADLINE_S (one call: 600 s).
@@ -8,13 +9,14 @@
 # It installs the carried wheels (.whl/, see ../shared/device/fetch-wheels.sh) into /tmp/site first.
 # Write nothing else to $OUT: the device returns at most 8 files, and a 9th would push out one of
 # these.
-# Env: DEADLINE_S, BUDGET_S (per training), SEEDS (more seeds of each config, trained side by side after
+# Env: DEADLINE_S, BUDGET_S (per training), OVERRIDES (KEY=VALUE ... for every training), SEEDS (more seeds of each config, trained side by side after
 # the timed runs, into $OUT/seeds.tgz), EVAL_RUNS (run dirs to report on), BENCH_BATCHES,
 # MEM_ENVS (batch sizes for one balance training update each, to measure peak GPU memory).
 set -uo pipefail
 out=${OUT:-/tmp/out}; mkdir -p "$out"
 end=$((SECONDS + ${DEADLINE_S:-560}))
 source scripts/gpu_setup.sh "$out/train.log"
+overrides=${OVERRIDES:-}  # word list, as the train command takes them
 left() { local l=$((end - SECONDS)); echo $((l < $1 ? (l > 0 ? l : 1) : $1)); }
 export XLA_PYTHON_CLIENT_PREALLOCATE=false MUJOCO_GL=${MUJOCO_GL:-disable} PYTHONUNBUFFERED=1
 export JAX_COMPILATION_CACHE_DIR=/tmp/jax_cache JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS=1
@@ -24,13 +26,19 @@ nvidia-smi --query-gpu=timestamp,memory.used --format=csv,noheader -lms 500 > "$
 sampler=$!
 for cfg in "$@"; do  # one log for all trainings, one for all parity tables: 8 files come back at most
   echo "=== $cfg" >> "$out/train.log"
-  /usr/bin/time -v timeout "$(left "${BUDGET_S:-400}")" python3 -m twowheel train "configs/$cfg.yaml" \
-    keep_checkpoints=100 --run-dir "checkpoints/shipped-$cfg" >> "$out/train.log" 2>&1
-  echo "=== $cfg exit $?" >> "$out/train.log"
-  old=$(ls -d "checkpoints/shipped-$cfg"/ckpt/[0-9]* 2>/dev/null | sort | head -n -1)  # newest comes back
-  tar czf "$out/run_$cfg.tgz" $(printf -- '--exclude=%s ' $old) "checkpoints/shipped-$cfg"
+  # a fresh run that replaces shipped-$cfg only if it finishes; its last line names where it is
+  # shellcheck disable=SC2086  # OVERRIDES is a word list
+  TIMEOUT_S=$(left "${BUDGET_S:-400}") /usr/bin/time -v bash scripts/train_ship.sh "configs/$cfg.yaml" \
+    "checkpoints/shipped-$cfg" keep_checkpoints=100 $overrides 2>> "$out/train.log" \
+    | tee "/tmp/ship_$cfg.out" >> "$out/train.log"
+  rc=$?  # pipefail: train_ship's status
+  run=$(tail -n 1 "/tmp/ship_$cfg.out")
+  echo "=== $cfg exit $rc" >> "$out/train.log"
+  old=$(ls -d "$run"/ckpt/[0-9]* 2>/dev/null | sort | head -n -1)  # the newest checkpoint comes back
+  tar czf "$out/run_$cfg.tgz" $(printf -- '--exclude=%s ' $old) "$run"
+  [ "$rc" -eq 0 ] || continue  # an unfinished run has no figures to measure
   echo "=== $cfg" >> "$out/parity.txt"  # right away: a later stage cut by the deadline keeps it
-  timeout "$(left 120)" python3 scripts/bench_parity.py "checkpoints/shipped-$cfg" >> "$out/parity.txt" 2>&1
+  timeout "$(left 120)" python3 scripts/bench_parity.py "$run" >> "$out/parity.txt" 2>&1
 done
 kill "$sampler"
 if [ -n "${SEEDS:-}" ]; then  # more training seeds of each config, all at once: policy figures, not timings
@@ -38,7 +46,7 @@ if [ -n "${SEEDS:-}" ]; then  # more training seeds of each config, all at once:
   t=$(($(left 400) - 90))  # the throughput benchmark below keeps its 90 s
   for cfg in "$@"; do
     for s in $SEEDS; do
-      timeout -k 30 "$((t > 1 ? t : 1))" python3 -m twowheel train "configs/$cfg.yaml" seed="$s" eval.episodes=1 \
+      timeout -k 30 "$((t > 1 ? t : 1))" python3 -m twowheel train "configs/$cfg.yaml" $overrides seed="$s" eval.episodes=1 \
         --run-dir "/tmp/seeds/$cfg-seed$s" > "/tmp/seeds/$cfg-seed$s.log" 2>&1 &
     done
   done

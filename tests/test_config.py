@@ -264,3 +264,23 @@ def test_config_is_frozen(write):
     with pytest.raises(AttributeError):
         cfg.seed = 1  # type: ignore[misc]
     assert isinstance(cfg, Config)
+
+
+# Each shipped run was trained from its config in configs/ (keep_checkpoints aside: the GPU runs
+# keep every eval's checkpoint for the parity benchmark). shipped-drive-terrain-cpu predates the
+# terrain config's current reward and is kept for its figures (checkpoints/README.md).
+SHIPPED_FROM = {
+    "shipped-balance": "balance",
+    "shipped-balance-cpu": "balance_quick",
+    "shipped-drive": "drive",
+    "shipped-drive-cpu": "drive_quick",
+}
+
+
+@pytest.mark.parametrize("run, config", SHIPPED_FROM.items(), ids=list(SHIPPED_FROM))
+def test_shipped_runs_were_trained_from_their_configs(run, config):
+    root = CONFIGS[0].parent.parent
+    ran = load_config(root / "checkpoints" / run / "config.yaml").to_dict()
+    ours = load_config(root / "configs" / f"{config}.yaml").to_dict()
+    ran.pop("keep_checkpoints"), ours.pop("keep_checkpoints")
+    assert ran == ours
