@@ -9,17 +9,14 @@ until an MJX env is made.
 from __future__ import annotations
 
 import dataclasses
-import os
 from collections.abc import Mapping
 from typing import Any
 
-os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering unless the user chose otherwise
+import gymnasium
 
-import gymnasium  # noqa: E402
-
-from twowheel.envs import config, robot  # noqa: E402
-from twowheel.envs.config import EnvConfig  # noqa: E402
-from twowheel.envs.tasks import balance, drive  # noqa: E402
+from twowheel.envs import config, robot
+from twowheel.envs.config import EnvConfig
+from twowheel.envs.tasks import balance, drive
 
 TASKS = {"balance": balance, "drive": drive}
 _KEYS = {f.name for f in dataclasses.fields(EnvConfig)} - {"task"}  # what overrides may set

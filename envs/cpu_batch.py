@@ -31,7 +31,7 @@ PER_ENV = (
 
 def spaces() -> tuple[gymnasium.spaces.Box, gymnasium.spaces.Box]:
     """(observation space, action space) of one env (fresh objects: spaces carry their own rng)."""
-    obs = gymnasium.spaces.Box(-np.inf, np.inf, (task.OBS_SIZE,), np.float32)
+    obs = gymnasium.spaces.Box(-task.OBS_BOUND, task.OBS_BOUND, (task.OBS_SIZE,), np.float32)
     return obs, gymnasium.spaces.Box(-1.0, 1.0, (len(task.ACTIONS),), np.float32)
 
 

@@ -19,18 +19,7 @@ torque on the body), and the difference of the torques turns it. Energies:
       v_B = (x' + l theta' cos theta,  l psi' sin theta,  -l theta' sin theta)    (heading frame)
     V = m_B g l cos theta
 
-Where this differs from the design notes (`shared/seed`, section 4), and why:
-- Mass matrix, (x, theta) block: the notes write l m_w and m_w l^2 + I_b,yy; the body that sits
-  at height l is the upper body, so it is m_B l cos theta and m_B l^2 + I_B,yy. Their (x, x) entry
-  "I_w,yy + 3 m_w" adds an inertia to a mass; it is m_B + 2 m_w + 2 I_wa / r^2.
-- Potential energy: the notes' "U = l cos(theta) g" lacks the mass: m_B g l cos theta, hence the
-  gravity term -m_B g l sin theta (theirs: -g l sin theta).
-- The notes' yaw entry I_b,zz + 2 I_w,zz + d^2 m_w / 2 + I_w,yy d^2 / (2 r^2) is right; with the
-  pitch it becomes I_xx sin^2 + I_zz cos^2 (their version is the upright value) and the yaw
-  row gains the velocity couplings from v_B, which vanish when linearized about upright.
-- The notes neglect friction; the MJCF gives the wheel joints viscous damping b, so it is kept.
-- The notes' full model (roll, free legs) is unfinished; the legs enter here only through l and
-  I_B, read at each leg extension, and the LQR is gain-scheduled over it (train/lqr.py).
+The equations, their source and where they differ from the robot's design notes: docs/model.md.
 """
 
 from __future__ import annotations

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import weakref
+
 import gymnasium
 import mujoco
 import numpy as np
@@ -70,10 +72,13 @@ class TwoWheelGymEnv(gymnasium.Env):
     def render(self):
         if self._renderer is None:
             self._renderer = mujoco.Renderer(self.model, 480, 640)
+            # Closed with the env, or at the latest at interpreter exit while its GL context can
+            # still be released: left to the renderer's __del__, that fails at exit with tracebacks.
+            self._release = weakref.finalize(self, self._renderer.close)
         self._renderer.update_scene(self.data, camera="track")
         return self._renderer.render()
 
     def close(self):
         if self._renderer is not None:
-            self._renderer.close()
+            self._release()
             self._renderer = None

@@ -3,6 +3,11 @@
 One env = one robot. Each episode draws its own start, command, latency and model parameters
 (envs/randomize.py); they live in `state.info`, so a vmapped batch is a batch of differently
 randomized robots, and `wrappers.wrap_for_training` resets finished episodes with fresh draws.
+
+Under brax's own wrapping (`brax.envs.training.wrap`, ppo.train's default) a finished episode's
+physics and observation go back to the episode's first ones while `state.info` stays as it was;
+so the env keeps its first carry in `info["first"]` and takes it back on an episode's first step
+(brax's EpisodeWrapper counts `info["steps"]` from 0), and every carried field restarts too.
 """
 
 from __future__ import annotations
@@ -65,12 +70,16 @@ class TwoWheelEnv(Env):
         qpos, qvel, leg, latency = task.reset_state(jnp, spec, m.nq, m.nv, jnp.asarray(m.qpos0), start, down)
         noise = jax.random.normal(k_noise, (task.OBS_SIZE,))
         carry, obs = transition.start(jnp, spec, qpos, qvel, down, command, leg, noise)
-        info = {
-            "rng": rng,
+        episode = {
             **carry._asdict(),
-            "latency": latency.astype(jnp.int32),
             "push_countdown": self._countdown(k_push, spec.push_steps),
             "command_countdown": self._countdown(k_resample, spec.command_steps),
+        }
+        info = {
+            "rng": rng,
+            **episode,
+            "first": episode,  # what an episode's first step takes back (module docstring)
+            "latency": latency.astype(jnp.int32),
             "model": randomize.randomized(jnp, m, self._nominal, self.cfg, model_u),
             "model_u": model_u,  # the draw itself, for a privileged critic (wrappers.PrivilegedObs)
             "down": down,  # unit gravity direction (tilted on a slope)
@@ -81,7 +90,7 @@ class TwoWheelEnv(Env):
         return State(self._data0.replace(qpos=qpos, qvel=qvel), obs, zero, zero, metrics, info)
 
     def step(self, state: State, action: jax.Array) -> State:
-        info, spec = dict(state.info), self.spec
+        info, spec = restart_episode(dict(state.info), "first"), self.spec
         # one key per draw, and a fresh one to carry on with
         rng, k_push, k_angle, k_push_next, k_cmd, k_cmd_next, k_noise = jax.random.split(info["rng"], 7)
         model = self.mjx_model.replace(**info["model"])
@@ -130,3 +139,18 @@ class TwoWheelEnv(Env):
             metrics=metrics,
             info=info,
         )
+
+
+def restart_episode(info: dict, key: str) -> dict:
+    """`info` with the fields in `info[key]` taken back from it on an episode's first step.
+
+    brax's EpisodeWrapper counts `info["steps"]` from 0 in each episode; outside it (a bare env)
+    nothing is restarted: the caller resets.
+    """
+    if "steps" not in info:
+        return info
+    first = info["steps"] == 0
+    return {
+        **info,
+        **jax.tree.map(lambda a, b: jnp.where(first, a, b), info[key], {k: info[k] for k in info[key]}),
+    }

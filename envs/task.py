@@ -36,6 +36,10 @@ OBS_FIELDS = (
     ("last_action", 4),
 )
 OBS_SIZE = sum(n for _, n in OBS_FIELDS)
+# Every scaled entry is clipped to +-OBS_BOUND: far beyond what the robot reaches (gyro 400 rad/s,
+# wheels 2000 rad/s), so it changes nothing but a blown-up state's numbers, and it gives the
+# Gymnasium twins the finite observation Box that the ecosystem's checkers expect.
+OBS_BOUND = 100.0
 ACTIONS = ("wheel_L", "wheel_R", "leg_L", "leg_R")  # [-1, 1]: torque / limit, leg target over travel
 # Per-field multiplier applied after offsets, so every entry is O(1) for the policy.
 _OBS_SCALE = {"gyro": 0.25, "wheel_speed": 0.05, "leg_vel": 0.5, "pos_error": 2.0, "command": (1, 0.5, 1)}
@@ -294,7 +298,7 @@ def observe(
         ],
         axis=-1,
     )
-    return raw * spec.obs_scale + noise * spec.noise_std
+    return xp.clip(raw * spec.obs_scale + noise * spec.noise_std, -OBS_BOUND, OBS_BOUND)
 
 
 def action_to_ctrl(xp, spec: TaskSpec, action: Array) -> Array:

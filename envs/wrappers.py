@@ -14,6 +14,7 @@ from brax.envs.base import Env, State, Wrapper
 from brax.envs.wrappers.training import EpisodeWrapper, VmapWrapper
 
 from twowheel.envs import transition
+from twowheel.envs.mjx_env import restart_episode
 
 
 class RedrawResetWrapper(Wrapper):
@@ -78,8 +79,9 @@ class ObsHistory(Wrapper):
     reshape `obs` (PrivilegedObs over this one: the critic's privileged obs is not stacked). Reset
     fills every frame with the first observation, as the controllers and the exported policy do on
     C MuJoCo (no zeros a real robot never sends). The observation holds the last action, so the
-    frames are an observation-and-action history. A finished episode's frames go with its info:
-    wrap_for_training's reset replaces the info, brax's AutoResetWrapper would keep them.
+    frames are an observation-and-action history. A finished episode's frames go with its info
+    under wrap_for_training's reset; under brax's AutoResetWrapper, which keeps the info, the first
+    frames come back on the episode's first step (mjx_env.restart_episode).
     """
 
     def __init__(self, env: Env, frames: int):
@@ -94,9 +96,12 @@ class ObsHistory(Wrapper):
 
     def reset(self, rng: jax.Array) -> State:
         state = self.env.reset(rng)
-        return self._stacked(state, jnp.repeat(state.obs[None], self.frames, axis=0))
+        history = jnp.repeat(state.obs[None], self.frames, axis=0)
+        state = state.replace(info={**state.info, "first_obs_history": {"obs_history": history}})
+        return self._stacked(state, history)
 
     def step(self, state: State, action: jax.Array) -> State:
+        state = state.replace(info=restart_episode(state.info, "first_obs_history"))
         history = state.info["obs_history"]
         state = self.env.step(state.replace(obs=history[-1]), action)
         return self._stacked(state, jnp.concatenate([history[1:], state.obs[None]]))

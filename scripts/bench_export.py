@@ -81,7 +81,7 @@ def main(argv: list[str] | None = None) -> None:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         paths = {}
-        paths["policy"] = Path(tmp) / "brax.pt"
+        paths["policy"] = Path(tmp) / "brax.pt2"
         meta = policy_file.make_meta(spec, ctrl_dt=cfg.ctrl_dt, kind="brax_ppo")
         policy_file.save(BraxMLP(brax_params(hidden), normalize=True), meta, paths["policy"])
 
@@ -92,9 +92,9 @@ def main(argv: list[str] | None = None) -> None:
         from twowheel.train.lqr import LQRPolicy
 
         sb3 = PPO("MlpPolicy", gymnasium.make("TwoWheel-Balance-v0"), seed=0, device="cpu")
-        paths["sb3"] = Path(tmp) / "sb3.pt"
+        paths["sb3"] = Path(tmp) / "sb3.pt2"
         export(SB3Policy("sb3", sb3, cfg), paths["sb3"])
-        paths["lqr"] = Path(tmp) / "lqr.pt"
+        paths["lqr"] = Path(tmp) / "lqr.pt2"
         export(LQR(LQRPolicy.build(model, cfg.ctrl_dt)), paths["lqr"])
 
         obs = torch.zeros(1, OBS_SIZE)

@@ -6,7 +6,7 @@
 # land in $OUT, and $OUT/BENCHMARKS.md is the repo's with the throughput rows recorded
 # (scripts/bench_record.py). Every stage is cut to what is left of DEADLINE_S (one call: 600 s).
 #   bash scripts/gpu_train.sh balance drive
-# It installs the carried wheels (.whl/, see ../shared/device/fetch-wheels.sh) into /tmp/site first.
+# It installs the carried wheels (.whl/, scripts/gpu_setup.sh) into /tmp/site first.
 # Write nothing else to $OUT: the device returns at most 8 files, and a 9th would push out one of
 # these.
 # Env: DEADLINE_S, BUDGET_S (per training), OVERRIDES (KEY=VALUE ... for every training), SEEDS (more seeds of each config, trained side by side after

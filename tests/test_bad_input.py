@@ -24,7 +24,7 @@ def _run_copy(tmp: Path, edit) -> str:
     """A copy of the shipped CPU balance run with its checkpoint edited by `edit(ckpt_dir)`."""
     run = tmp / "run"
     shutil.copytree(
-        SHIPPED, run, ignore=shutil.ignore_patterns("eval*", "tensorboard", "*.png", "policy.pt*")
+        SHIPPED, run, ignore=shutil.ignore_patterns("eval*", "tensorboard", "*.png", "policy.pt2*")
     )
     edit(next((run / "ckpt").iterdir()))
     return str(run)
@@ -118,10 +118,10 @@ EVAL_CASES = {  # name: (controller maker, words)
     "truncated checkpoint": (lambda t: _run_copy(t, _truncate), ["no complete checkpoint"]),
     "other observation layout": (lambda t: _run_copy(t, _other_layout), ["obs_layout", "observation layout"]),
     "other robot": (lambda t: _run_copy(t, _other_robot), ["model_sha256"]),
-    "exported file that is not a policy": (lambda t: _file(t, "notes.pt", "hello"), ["notes.pt"]),
+    "exported file that is not a policy": (lambda t: _file(t, "notes.pt2", "hello"), ["notes.pt2"]),
     "torch file that is not a policy": (
-        lambda t: (torch.save(torch.zeros(3), t / "tensor.pt"), str(t / "tensor.pt"))[1],
-        ["tensor.pt"],
+        lambda t: (torch.save(torch.zeros(3), t / "tensor.pt2"), str(t / "tensor.pt2"))[1],
+        ["tensor.pt2"],
     ),
 }
 
@@ -140,7 +140,7 @@ def test_eval_and_export_reject(name, tmp_path, capsys):
     if Path(controller).is_dir() and (Path(controller) / "config.yaml").exists():
         assert cli.main(["export", controller]) == 2  # nothing to export either
         assert len(capsys.readouterr().err.strip().splitlines()) == 1
-        assert not (Path(controller) / "policy.pt").exists()
+        assert not (Path(controller) / "policy.pt2").exists()
 
 
 def test_resume_with_another_config_is_refused(tmp_path, capsys):
@@ -165,7 +165,7 @@ def test_unwritable_outputs_exit_2_before_any_work(tmp_path, capsys, monkeypatch
     blocker = Path(_file(tmp_path, "file", "not a directory"))
     commands = {
         "eval": ["eval", "lqr", "--episodes", "1", "--out", str(blocker / "report")],
-        "export": ["export", "lqr", "--out", str(blocker / "lqr.pt")],
+        "export": ["export", "lqr", "--out", str(blocker / "lqr.pt2")],
         "train": ["train", QUICK, "--run-dir", str(blocker / "run")],
     }
     for name, args in commands.items():
@@ -177,7 +177,7 @@ def test_unwritable_outputs_exit_2_before_any_work(tmp_path, capsys, monkeypatch
 
 
 def test_outputs_that_exist_are_refused_without_force(tmp_path, capsys):
-    notes = Path(_file(tmp_path, "notes.pt", "a user's own file"))
+    notes = Path(_file(tmp_path, "notes.pt2", "a user's own file"))
     assert cli.main(["export", str(SHIPPED), "--out", str(notes)]) == 2
     line = capsys.readouterr().err.strip()
     assert str(notes) in line and "--force" in line and len(line.splitlines()) == 1

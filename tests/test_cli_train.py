@@ -51,8 +51,8 @@ def test_tiny_run_leaves_the_full_run_directory(tiny_run):
         "config.yaml",
         "metrics.jsonl",
         "training_curve.png",
-        "policy.pt",
-        "policy.pt.json",
+        "policy.pt2",
+        "policy.pt2.json",
         "eval/report.json",
         "eval/report.md",
     ):
@@ -106,7 +106,7 @@ def test_exported_policy_evaluates_in_both_simulators(tiny_run, tmp_path):
     _, run, _ = tiny_run
     for sim in ("mujoco", "mjx"):
         out = twowheel(
-            "eval", str(run / "policy.pt"), "--episodes", "1", "--sim", sim, "--out", str(tmp_path / sim)
+            "eval", str(run / "policy.pt2"), "--episodes", "1", "--sim", sim, "--out", str(tmp_path / sim)
         )
         assert out.returncode == 0, out.stderr[-3000:]
         assert (tmp_path / sim / "report.md").is_file()
@@ -149,9 +149,9 @@ def test_a_history_run_trains_resumes_and_exports_its_frames(tmp_path, monkeypat
     assert cli.main([*args, "train.num_timesteps=4096", "--run-dir", str(tmp_path / "run"), "--resume"]) == 0
     ctrl = controllers.load(str(tmp_path / "run"))
     assert ctrl.frames == 3 and ctrl.step > 2048  # the resumed checkpoint
-    meta = export(ctrl, tmp_path / "policy.pt")
+    meta = export(ctrl, tmp_path / "policy.pt2")
     assert meta["obs_history"] == 3 and meta["state_size"] == 1 + 2 * 21
-    exported = ExportedPolicy(tmp_path / "policy.pt")
+    exported = ExportedPolicy(tmp_path / "policy.pt2")
     rng = np.random.default_rng(0)
     for c in (ctrl, exported):
         c.reset(4)

@@ -87,10 +87,10 @@ def test_newest_damaged_eval_and_export_use_the_one_before(run, tmp_path, capsys
     report = tmp_path / "report"
     assert cli.main(["eval", str(run), "--sim", "mujoco", "--episodes", "1", "--out", str(report)]) == 0
     assert note in capsys.readouterr().err and (report / "report.json").is_file()
-    out = tmp_path / "policy.pt"
+    out = tmp_path / "policy.pt2"
     assert cli.main(["export", str(run), "--out", str(out)]) == 0
     assert note in capsys.readouterr().err
-    meta = (tmp_path / "policy.pt.json").read_text()
+    meta = (tmp_path / "policy.pt2.json").read_text()
     assert f'"checkpoint_step": {previous}' in meta
 
 

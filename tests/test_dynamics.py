@@ -44,3 +44,25 @@ def test_nonlinear_model_is_consistent_with_its_linearization():
     # Upright at rest is an equilibrium; tilted forward it falls forward.
     np.testing.assert_allclose(dynamics.acceleration(p, np.zeros(6), np.zeros(2)), 0, atol=1e-12)
     assert dynamics.acceleration(p, np.array([0, 0.1, 0, 0, 0, 0]), np.zeros(2))[1] > 0
+
+
+@pytest.mark.parametrize("leg", [0.0, 0.075, 0.15])
+def test_docs_closed_forms_are_the_derivations(leg):
+    """docs/model.md's M0, gravity, damping and T^T are what sympy's Lagrange derivation linearizes to."""
+    p = robot.params_at(robot.load_model(), leg)
+    a, b = dynamics.linearize(p)
+    r, d, m_w, m_b, l = p.wheel_radius, p.track_width, p.wheel_mass, p.body_mass, p.com_height
+    i_yy, i_zz = p.body_inertia[1:]
+    wheel = m_w + p.wheel_inertia_axle / r**2
+    mass = np.array(
+        [
+            [m_b + 2 * wheel, m_b * l, 0.0],
+            [m_b * l, m_b * l**2 + i_yy, 0.0],
+            [0.0, 0.0, i_zz + 2 * p.wheel_inertia_diam + wheel * d**2 / 2],
+        ]
+    )
+    t = np.array([[1 / r, -1.0, -d / (2 * r)], [1 / r, -1.0, d / (2 * r)]])  # d(q_L, q_R)/du
+    gravity = np.diag([0.0, m_b * p.g * l, 0.0])
+    np.testing.assert_allclose(a[3:, :3], np.linalg.solve(mass, gravity), atol=1e-9)
+    np.testing.assert_allclose(a[3:, 3:], np.linalg.solve(mass, -p.wheel_damping * t.T @ t), atol=1e-9)
+    np.testing.assert_allclose(b[3:], np.linalg.solve(mass, t.T), atol=1e-9)

@@ -101,7 +101,7 @@ def test_leg_feedforward_is_the_servos_static_sag():
 
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory):
-    path = tmp_path_factory.mktemp("lqr") / "lqr.pt"
+    path = tmp_path_factory.mktemp("lqr") / "lqr.pt2"
     write(LQR(POLICY), path)
     return path, policy_file.load(path)
 

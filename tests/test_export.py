@@ -106,7 +106,7 @@ def brax_case(tmp_path_factory):
     hp = brax_ppo.PPOConfig(policy_hidden=(32, 32, 32, 32), value_hidden=(16,))
     params = random_brax_params(hp, OBS_SIZE)
     ctrl = BraxPolicy("brax", params, hp, default_config("balance"), step=1234)
-    path = tmp_path_factory.mktemp("brax") / "policy.pt"
+    path = tmp_path_factory.mktemp("brax") / "policy.pt2"
     write(ctrl, path)
     return path, ctrl
 
@@ -130,7 +130,7 @@ def sb3_model():
 def sb3_case(sb3_model, tmp_path_factory):
     from twowheel.train.controllers.sb3_policy import SB3Policy
 
-    path = tmp_path_factory.mktemp("sb3") / "policy.pt"
+    path = tmp_path_factory.mktemp("sb3") / "policy.pt2"
     write(SB3Policy("sb3", sb3_model, default_config("balance")), path)
     return path, sb3_model
 
@@ -140,7 +140,7 @@ def lqr_case(tmp_path_factory):
     from twowheel.train.lqr import LQRPolicy
 
     policy = LQRPolicy.build(load_model(), default_config("balance").ctrl_dt)
-    path = tmp_path_factory.mktemp("lqr") / "lqr.pt"
+    path = tmp_path_factory.mktemp("lqr") / "lqr.pt2"
     write(LQR(policy), path)
     return path, policy
 
@@ -259,7 +259,7 @@ def test_exported_files_load_with_torch_alone(spec, lqr_case, sb3_case, brax_cas
         np.testing.assert_allclose(check, np.clip(ref, -1, 1), rtol=0, atol=ATOL)
 
 
-SHIPPED = sorted((Path(__file__).resolve().parents[1] / "checkpoints").glob("shipped-*/policy.pt"))
+SHIPPED = sorted((Path(__file__).resolve().parents[1] / "checkpoints").glob("shipped-*/policy.pt2"))
 
 
 @pytest.mark.parametrize("policy", SHIPPED, ids=[p.parent.name for p in SHIPPED])
@@ -275,8 +275,8 @@ def test_shipped_policy_loads_with_torch_alone_and_matches_its_run(spec, policy,
     ref = np.stack([run.act(o) for o in obs])  # a history policy's frames: its state in the file
     got = export.commands_to_actions(meta, commands)
     np.testing.assert_allclose(got, np.clip(ref, -1, 1), rtol=0, atol=ATOL)
-    write(run, tmp_path / "again.pt")  # re-exported today: the same metadata, byte for byte
-    assert (tmp_path / "again.pt.json").read_bytes() == policy.with_name("policy.pt.json").read_bytes()
+    write(run, tmp_path / "again.pt2")  # re-exported today: the same metadata, byte for byte
+    assert (tmp_path / "again.pt2.json").read_bytes() == policy.with_name("policy.pt2.json").read_bytes()
 
 
 @pytest.fixture(scope="module")

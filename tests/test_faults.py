@@ -62,7 +62,7 @@ def test_nan_parameters_stop_the_run_and_keep_the_last_good_checkpoint(tmp_path,
     assert "non-finite parameter values" in out and "last good checkpoint" in out
     steps = [c.step for c in RunDir.open(run).checkpoints()]
     assert steps == [calls[0]]  # the NaN one never landed
-    assert not (run / "policy.pt").exists()
+    assert not (run / "policy.pt2").exists()
     _, payload = RunDir.open(run).load_checkpoint()
     model = sb3_ppo.load_policy(payload)
     assert all(torch.isfinite(p).all() for p in model.policy.parameters())
@@ -83,7 +83,7 @@ def test_nan_parameters_stop_a_brax_run_too(tmp_path, monkeypatch, capsys):
     tiny = [*BRAX, "train.num_timesteps=3072", "train.num_evals=3"]  # three evals: two checkpoints
     code = cli.main(["train", str(ROOT / "configs/balance_quick.yaml"), *tiny, "--run-dir", str(run)])
     assert code == 1 and "non-finite parameter values" in capsys.readouterr().out
-    assert len(RunDir.open(run).checkpoints()) == 1 and not (run / "policy.pt").exists()
+    assert len(RunDir.open(run).checkpoints()) == 1 and not (run / "policy.pt2").exists()
 
 
 def test_kill9_at_any_moment_then_resume_continues(tmp_path):
@@ -108,5 +108,5 @@ def test_kill9_at_any_moment_then_resume_continues(tmp_path):
     assert f"from step {last:,d}" in done.stdout
     steps = [r["step"] for r in read_metrics(run)]
     assert steps == sorted(set(steps)) and steps[-1] >= last + 256  # one line per step, in order
-    assert (run / "policy.pt").exists()
+    assert (run / "policy.pt2").exists()
     assert not list((run / "ckpt").glob(".tmp-*"))  # the half-written one is cleaned up

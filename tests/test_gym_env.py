@@ -1,5 +1,9 @@
 """The Gymnasium twins on C MuJoCo: API checks, determinism, long random rollouts."""
 
+import subprocess
+import sys
+import warnings
+
 import gymnasium
 import numpy as np
 import pytest
@@ -12,10 +16,13 @@ IDS = ["TwoWheel-Balance-v0", "TwoWheel-Drive-v0"]
 
 
 @pytest.mark.parametrize("env_id", IDS)
-def test_passes_gymnasium_and_sb3_checkers(env_id):
+def test_passes_gymnasium_and_sb3_checkers_without_a_warning(env_id):
     env = gymnasium.make(env_id)
-    check_env(env.unwrapped, skip_render_check=True)
-    sb3_check_env(env.unwrapped, warn=False)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped)
+        sb3_check_env(env.unwrapped, warn=True)
+    assert [str(w.message) for w in caught] == []
 
 
 @pytest.mark.parametrize("env_id", IDS)
@@ -59,3 +66,14 @@ def test_renders_headless():
     env.reset(seed=0)
     frame = env.render()
     assert frame.shape == (480, 640, 3) and frame.std() > 5  # a picture, not a blank
+
+
+def test_a_renderer_left_open_is_released_at_exit_without_tracebacks():
+    code = (
+        "import gymnasium; from twowheel import envs\n"
+        "env = gymnasium.make('TwoWheel-Balance-v0', render_mode='rgb_array'); env.reset(seed=0)\n"
+        "print(env.render().shape)\n"  # no env.close(): a user's script that just ends
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and "(480, 640, 3)" in out.stdout, out.stderr[-2000:]
+    assert "Exception ignored" not in out.stderr and "Traceback" not in out.stderr, out.stderr[-2000:]

@@ -34,7 +34,7 @@ def test_sigterm_checkpoints_and_resume_continues(tmp_path):
     assert "stopped at step" in out and "Traceback" not in err
     steps = [int(p.name) for p in (run / "ckpt").iterdir()]
     assert steps and max(steps) < 1_000_000  # a checkpoint of the interrupted run, well before the end
-    assert not (run / "policy.pt").exists()  # an interrupted run is not finished
+    assert not (run / "policy.pt2").exists()  # an interrupted run is not finished
     done = subprocess.run(
         [*cmd, f"train.total_timesteps={max(steps) + 256}", "--resume"],
         cwd=ROOT,
@@ -44,4 +44,4 @@ def test_sigterm_checkpoints_and_resume_continues(tmp_path):
     )
     assert done.returncode == 0, done.stderr[-2000:]
     assert f"from step {max(steps):,d}" in done.stdout
-    assert (run / "policy.pt").exists()
+    assert (run / "policy.pt2").exists()

@@ -19,7 +19,7 @@ SHIPPED = ROOT / "checkpoints" / "shipped-balance-cpu"
 
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory):
-    out = tmp_path_factory.mktemp("export") / "policy.pt"
+    out = tmp_path_factory.mktemp("export") / "policy.pt2"
     res = subprocess.run(
         [sys.executable, "-m", "twowheel", "export", str(SHIPPED), "--out", str(out)],
         capture_output=True,

@@ -63,3 +63,26 @@ def test_obs_history_stacks_the_frames_oldest_first_and_restarts_with_the_episod
         want = [frames[max(i, start)] for i in range(t - 2, t + 1)]
         np.testing.assert_allclose(obs, np.stack(want, 1), atol=1e-6)
     assert not np.allclose(frames[3], frames[4])  # the redrawn episode is another start
+
+
+def test_brax_default_wrapping_restarts_every_carried_field_with_the_episode():
+    """ppo.train's default `wrap` (brax's AutoResetWrapper) puts back only the physics and the obs;
+    the step after its reset must still be the episode's first step, history included."""
+    from brax.envs.wrappers import training as brax_training
+
+    quiet = {k: 0.0 for k in envs.default_config("drive").obs_noise}
+    inner = ObsHistory(envs.make("drive", obs_noise=quiet, push_interval_s=0.0), 3)
+    env = brax_training.wrap(inner, episode_length=5)
+    step = jax.jit(env.step)
+    first = jax.jit(env.reset)(jax.random.split(jax.random.PRNGKey(3), 2))
+    action = jnp.tile(jnp.array([0.6, -0.4, 0.5, -0.5]), (2, 1))
+    reference = step(first, action)  # the episode's first step
+    state = reference
+    for _ in range(4):  # drives on; the 5th step ends the episode (time limit) and resets
+        state = step(state, action)
+    assert state.done.tolist() == [1.0, 1.0]
+    again = step(state, action)  # the next episode's first step
+    carried = [*transition.Carry._fields, "push_countdown", "command_countdown", "obs_history"]
+    for key in carried:
+        np.testing.assert_allclose(again.info[key], reference.info[key], atol=1e-6, err_msg=key)
+    np.testing.assert_allclose(again.obs, reference.obs, atol=1e-6)

@@ -1,4 +1,4 @@
-"""`twowheel` command line: model | train | eval | export (see shared INTERFACE.md)."""
+"""`twowheel` command line: model | train | eval | export (README.md, Commands)."""
 
 from __future__ import annotations
 
@@ -12,13 +12,17 @@ import time
 import traceback
 from pathlib import Path
 
-import numpy as np
+# The command renders headless (eval --video) unless the user chose a GL backend; mujoco reads
+# this when it is first imported, below. The library itself sets no environment variables.
+os.environ.setdefault("MUJOCO_GL", "egl")
 
-from twowheel.train import evaluate
-from twowheel.train.config import ConfigError, load_config
-from twowheel.train.controllers import ControllerError, load
-from twowheel.train.lock import LockError, owning
-from twowheel.train.runs import RunDir, RunDirError, default_run_dir, latest_run_dir
+import numpy as np  # noqa: E402
+
+from twowheel.train import evaluate  # noqa: E402
+from twowheel.train.config import ConfigError, load_config  # noqa: E402
+from twowheel.train.controllers import ControllerError, load  # noqa: E402
+from twowheel.train.lock import LockError, owning  # noqa: E402
+from twowheel.train.runs import RunDir, RunDirError, default_run_dir, latest_run_dir  # noqa: E402
 
 DEBUG_ENV = "TWOWHEEL_DEBUG"
 CACHE_ENV = "JAX_COMPILATION_CACHE_DIR"
@@ -152,17 +156,19 @@ def _fresh_file(path: Path, flag: str, force: bool) -> None:
 def _eval(args: argparse.Namespace) -> None:
     if args.episodes < 1:
         raise UsageError(f"--episodes {args.episodes}: must be at least 1")
+    if args.seed < 0:
+        raise UsageError(f"--seed {args.seed}: must be at least 0")
     out = Path(args.out or f"reports/eval-{time.strftime('%Y%m%d-%H%M%S')}")
     _fresh_dir(out, "--out", args.force)
     ctrls = _controllers(args.controllers)
-    evaluate.evaluate(ctrls, args.suite, args.sim, args.episodes, out, video=args.video)
+    evaluate.evaluate(ctrls, args.suite, args.sim, args.episodes, out, video=args.video, seed=args.seed)
 
 
 def _export(args: argparse.Namespace) -> None:
     from twowheel.train.export import export  # lazy: torch loads for `export` only
 
     run_dir = Path(args.run_dir)
-    out = Path(args.out) if args.out else (run_dir / "policy.pt" if run_dir.is_dir() else Path("lqr.pt"))
+    out = Path(args.out) if args.out else (run_dir / "policy.pt2" if run_dir.is_dir() else Path("lqr.pt2"))
     _fresh_file(out, "--out" if args.out else "output", args.force)
     (ctrl,) = _controllers([args.run_dir])
     try:
@@ -203,10 +209,16 @@ def build_parser() -> argparse.ArgumentParser:
     p = _command(
         sub, common, "eval", help="run controllers on the same scenarios; writes a side-by-side report"
     )
-    p.add_argument("controllers", nargs="+", metavar="CONTROLLER", help="run directory, policy.pt, or lqr")
+    p.add_argument("controllers", nargs="+", metavar="CONTROLLER", help="run directory, policy.pt2, or lqr")
     p.add_argument("--suite", choices=("balance", "drive", "terrain", "all"), default="balance")
     p.add_argument("--sim", choices=("mjx", "mujoco"), default="mjx")
     p.add_argument("--episodes", type=int, default=8, help="episodes per swept value (default 8)")
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="draws the episodes (starts, pushes, noise); another seed, other ones",
+    )
     p.add_argument("--out", help="report directory (default: reports/eval-<time>)")
     p.add_argument("--video", action="store_true", help="also render MP4s (headless)")
     p.add_argument("--force", action="store_true", help="write into an --out directory that holds files")
@@ -214,7 +226,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = _command(sub, common, "export", help="write a torch policy that needs nothing but torch")
     p.add_argument("run_dir", metavar="RUN_DIR", help="run directory (or lqr)")
-    p.add_argument("--out", help="output path (default: RUN_DIR/policy.pt)")
+    p.add_argument("--out", help="output path (default: RUN_DIR/policy.pt2)")
     p.add_argument("--force", action="store_true", help="replace an existing --out file")
     p.set_defaults(func=_export)
     return parser

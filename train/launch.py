@@ -199,7 +199,7 @@ def _train_sb3(cfg, run, meta, restore, progress):
 
 
 def finish(run: RunDir) -> None:
-    """The end of a run: policy.pt (torch only) and the eval report against the LQR."""
+    """The end of a run: policy.pt2 (torch only) and the eval report against the LQR."""
     policy = controllers.load(str(run.path))
     export(policy, run.policy_path)
     print(f"[train] exported {run.policy_path}", flush=True)

@@ -147,22 +147,32 @@ class ActionToCommand(nn.Module):
         return torch.addcmul(self.offset, a, self.scale)
 
 
+def as_float32(x: torch.Tensor) -> torch.Tensor:
+    """`x` as float32, whatever float it came as.
+
+    `aten._to_copy` rather than `Tensor.to`: torch.export pins a traced `.to`'s input dtype with an
+    assertion, so a float64 observation would fail; this op converts it inside the program.
+    """
+    return torch.ops.aten._to_copy.default(x, dtype=torch.float32)
+
+
 class CommandPolicy(nn.Module):
-    """obs [B, obs_size] -> actuator commands [B, 4]: a controller's actions, clipped and scaled."""
+    """obs [B, obs_size] (float32 or float64) -> actuator commands [B, 4] float32: a controller's
+    actions, clipped and scaled."""
 
     def __init__(self, core: nn.Module, meta: dict[str, Any]) -> None:
         super().__init__()
         self.core, self.to_command = core, ActionToCommand(meta)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.to_command(self.core(obs))
+        return self.to_command(self.core(as_float32(obs)))
 
 
 class StatefulCommandPolicy(CommandPolicy):
-    """(obs [B, obs_size], state [B, state_size]) -> (commands [B, 4], next state)."""
+    """(obs [B, obs_size], state [B, state_size]) -> (commands [B, 4], next state), float32 out."""
 
     def forward(self, obs: torch.Tensor, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        action, state = self.core(obs, state)
+        action, state = self.core(as_float32(obs), as_float32(state))
         return self.to_command(action), state
 
 
@@ -200,7 +210,7 @@ def save(core: nn.Module, meta: dict[str, Any], path: str | os.PathLike) -> dict
         raise ExportError(f"{meta['kind']}: cannot export the policy: {_first_line(e)}") from e
     path = Path(path)
     with atomic.replacing(path) as tmp:
-        with open(tmp, "wb") as f:  # a file object: torch expects a path to end in .pt2, ours is .pt
+        with open(tmp, "wb") as f:  # a file object: the temp name does not end in .pt2
             torch.export.save(program, f, extra_files={META_FILE: text})
         try:
             _, back = load(tmp)  # the file we hand out must pass our own check
@@ -212,13 +222,20 @@ def save(core: nn.Module, meta: dict[str, Any], path: str | os.PathLike) -> dict
     return meta
 
 
-def _is_torchscript(path: Path) -> bool:
-    """Whether `path` is a TorchScript archive (its code/ folder), the format before torch.export."""
+def _archive_kind(path: Path) -> str | None:
+    """ "pt2" (a torch.export archive), "torchscript" (the format before it) or None (neither).
+
+    Read with zipfile first so that torch is never handed a file it cannot read: its loader logs
+    a whole traceback as a warning before it raises.
+    """
     try:
         with zipfile.ZipFile(path) as z:
-            return any("/code/" in name for name in z.namelist())
+            names = z.namelist()
+            if any(n.endswith("/archive_format") and z.read(n).strip() == b"pt2" for n in names):
+                return "pt2"
+            return "torchscript" if any("/code/" in n for n in names) else None
     except (zipfile.BadZipFile, OSError):
-        return False
+        return None
 
 
 def load(path: str | os.PathLike, *, check_task: bool = True) -> tuple[nn.Module, dict[str, Any]]:
@@ -229,14 +246,17 @@ def load(path: str | os.PathLike, *, check_task: bool = True) -> tuple[nn.Module
     p = Path(path)
     if not p.is_file():
         raise ExportError(f"{p}: no such file")
-    if _is_torchscript(p):
+    kind = _archive_kind(p)
+    if kind == "torchscript":
         raise ExportError(
             f"{p}: a TorchScript policy from an older twowheel; re-export it "
             "(`twowheel export RUN_DIR --force`) to get a torch.export file"
         )
+    if kind is None:
+        raise ExportError(f"{p}: not a torch.export file (no pt2 archive in it)")
     extra = {META_FILE: ""}
     try:
-        with open(p, "rb") as f:  # a file object, as in save
+        with open(p, "rb") as f:  # a file object: an older export named .pt loads too, without torch warning
             module = torch.export.load(f, extra_files=extra).module()
     except Exception as e:
         raise ExportError(f"{p}: not a torch.export file ({_first_line(e)})") from None
@@ -263,6 +283,11 @@ def load(path: str | os.PathLike, *, check_task: bool = True) -> tuple[nn.Module
         with torch.no_grad():
             out = module(*example_inputs(meta, 1))
     except Exception as e:
+        if "flatten user inputs" in str(e):  # torch's message for a call with the wrong arguments
+            takes = "(obs, state)" if not meta["state_size"] else "obs alone"
+            raise ExportError(
+                f"{p}: the program takes {takes}, but its metadata says state_size {meta['state_size']}"
+            ) from None
         raise ExportError(
             f"{p}: policy fails on a [1, {meta['obs_size']}] observation ({_first_line(e)})"
         ) from None

@@ -44,7 +44,7 @@ def write(out: Path, results: dict, meta: dict) -> None:
     scenarios = list(next(iter(results.values())))
     lines = [
         f"# Eval report ({meta['suite']} suite, {meta['sim']} on {meta.get('device', '?')}, "
-        f"{meta['episodes']} episodes per setting)",
+        f"{meta['episodes']} episode{'' if meta['episodes'] == 1 else 's'} per setting)",
         "",
         FAIRNESS,
         "",
@@ -82,12 +82,13 @@ def plots(out: Path, results: dict, traces: dict) -> None:
             for n in names:
                 by = results[n][sc][key]
                 ax.plot([float(k) for k in by], list(by.values()), "o-", label=n)
-            ax.set_title(sc)
+            ax.set_title(_title(sc))
             ax.set_xlabel("initial tilt [deg]" if sc.startswith("tilt") else "push [m/s kick]")
             ax.set_ylabel("success rate")
             ax.set_ylim(-0.05, 1.05)
             ax.grid(alpha=0.3)
-        axes[0][0].legend()
+            ax.legend(fontsize=8)
+        fig.suptitle("Success rate against the disturbance, per controller")
         fig.tight_layout()
         fig.savefig(out / "success.png", dpi=110)
         plt.close(fig)
@@ -111,25 +112,35 @@ def plots(out: Path, results: dict, traces: dict) -> None:
             ax.plot(np.arange(roll.shape[0]) * traces[n][sc]["dt"], np.rad2deg(roll), label=n)
         return "roll [deg]"
 
+    tracked = [sc for sc in traces[names[0]] if sc.startswith("track_")]
     _stacked(
-        plt, out / "tracking.png", [sc for sc in traces[names[0]] if sc.startswith("track_")], 2.4, tracking
+        plt, out / "tracking.png", tracked, 2.4, tracking, "Command tracking (each scenario's first episode)"
     )
+    on_terrain = [sc for sc in traces[names[0]] if sc.startswith("terrain_")]
     _stacked(
-        plt, out / "terrain.png", [sc for sc in traces[names[0]] if sc.startswith("terrain_")], 2.0, terrain
+        plt, out / "terrain.png", on_terrain, 2.0, terrain, "Roll on terrain (each scenario's first episode)"
     )
 
 
-def _stacked(plt, path: Path, scenarios: list[str], height: float, draw) -> None:
+def _title(scenario: str) -> str:
+    """A scenario id as a panel title: `track_speed_step` -> `speed step`."""
+    for prefix in ("track_", "terrain_", "robust_"):
+        scenario = scenario.removeprefix(prefix)
+    return scenario.replace("_", " ")
+
+
+def _stacked(plt, path: Path, scenarios: list[str], height: float, draw, title: str) -> None:
     """One time-trace panel per scenario, stacked; draw(ax, scenario) plots it and returns its y label."""
     if not scenarios:
         return
-    fig, axes = plt.subplots(len(scenarios), 1, figsize=(8, height * len(scenarios)), squeeze=False)
+    fig, axes = plt.subplots(len(scenarios), 1, figsize=(8, height * len(scenarios) + 0.5), squeeze=False)
     for ax, sc in zip(axes[:, 0], scenarios):
         ax.set_ylabel(draw(ax, sc))
-        ax.set_title(sc)
+        ax.set_title(_title(sc))
         ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="best")
     axes[-1, 0].set_xlabel("time [s]")
-    axes[0, 0].legend()
+    fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

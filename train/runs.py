@@ -14,7 +14,7 @@ Layout:
     ckpt/<step:012d>/      payload.bin (the trainer's bytes) + meta.json (sizes, sha256, layout)
     metrics.jsonl          one JSON object per log step: step (env steps), wall_time, reward, ...
     training_curve.png     reward and each reward/<term> against env steps
-    policy.pt, eval/       the exported policy and the eval report, written at the end
+    policy.pt2, eval/       the exported policy and the eval report, written at the end
     .lock                  while a process trains the run (train/lock.py)
 
 A checkpoint is written to `ckpt/.tmp-XXXX/`, fsynced, then renamed into place, so a crash leaves
@@ -116,7 +116,7 @@ class RunDir:
         self.ckpt_dir = self.path / CKPT
         self.metrics_path = self.path / METRICS
         self.curve_path = self.path / CURVE
-        self.policy_path = self.path / "policy.pt"
+        self.policy_path = self.path / "policy.pt2"
         self.eval_dir = self.path / "eval"
 
     @classmethod

@@ -11,7 +11,7 @@
   - wheels: 0.5 kg, radius 0.08 m, track 0.36 m, solid-disc inertia; hub motors, 5 N m peak torque
     (a typical quasi-direct-drive BLDC), 0.01 N m s/rad viscous friction.
   Contact: the wheels collide as spheres of the wheel radius (MJX supports sphere against plane,
-  height field and box; cylinders do not collide with boxes or height fields, see shared/NOTES.md);
+  height field and box; MJX 3.17 has no cylinder-box or cylinder-height-field collision);
   a flat cylinder is drawn for looks. Only the pairs that matter collide (explicit <pair>s).
   Looks: geoms of class "visual" (hip brackets, the legs' outer sleeves, wheel hubs) join body,
   legs and wheels in pictures. They have no mass (every body states its <inertial>) and collide

@@ -1,4 +1,4 @@
-"""A CONTROLLER on the command line (a word, a run directory, an exported policy.pt) -> a Controller."""
+"""A CONTROLLER on the command line (a word, a run directory, an exported policy.pt2) -> a Controller."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ CLASSICAL = ("lqr", "lqr-raw")  # estimator + LQR + held legs; the same LQR on t
 
 
 def load(arg: str) -> Controller:
-    """Load `arg`: a classical controller's word (CLASSICAL), a run directory, or an exported .pt file."""
+    """Load `arg`: a classical controller's word (CLASSICAL), a run directory, or an exported .pt2 file."""
     if arg in CLASSICAL:
         # lazy, as below: each kind loads its own libraries (scipy; jax; torch), none the others'
         from twowheel.train.controllers.lqr import LQR

@@ -21,7 +21,7 @@ class ExportedPolicy(Controller):
             self.module, self.meta = policy_file.load(path)
         except policy_file.ExportError as e:  # its message names the file already
             raise ControllerError(str(e)) from None
-        super().__init__(path.stem if path.stem != "policy" else path.parent.name + "/policy.pt", "exported")
+        super().__init__(path.stem if path.stem != "policy" else path.parent.name + "/policy.pt2", "exported")
         self.path = path
         self._state = torch.zeros(0, self.meta["state_size"])
 
