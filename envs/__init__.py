@@ -36,10 +36,18 @@ def config_problem(cfg: EnvConfig) -> tuple[str, str] | None:
 
 
 def resolve_config(task: str | EnvConfig, overrides: Mapping[str, Any]) -> EnvConfig:
-    """The task's defaults (or a resolved config) with `overrides` merged in; unknown keys raise KeyError.
+    """An env config: the task's defaults (or a resolved config) with `overrides` merged in.
 
-    Groups (obs_noise, reward_scales) merge key by key. A resolved config without overrides comes
-    back as it is: whoever holds one passes it on, and nothing resolves it again.
+    Args:
+        task: "balance" or "drive", or an EnvConfig to start from.
+        overrides: field -> value; groups (obs_noise, reward_scales) merge key by key.
+
+    Returns:
+        A frozen EnvConfig. A resolved config without overrides comes back as it is: whoever
+        holds one passes it on, and nothing resolves it again.
+
+    Raises:
+        KeyError: an unknown task or key, named in the message.
     """
     cfg = default_config(task) if isinstance(task, str) else task
     if not overrides:
@@ -59,7 +67,23 @@ def resolve_config(task: str | EnvConfig, overrides: Mapping[str, Any]) -> EnvCo
 
 
 def make(task: str | EnvConfig, **overrides):
-    """The MJX env (brax Env API) of a resolved config, or of a task with env config `overrides`."""
+    """The MJX environment of a task, brax's `Env` API: jit- and vmap-able, one robot per env.
+
+    Args:
+        task: "balance" or "drive", or an EnvConfig that resolve_config returned.
+        **overrides: env config fields (envs/config.py), e.g. init_pitch_deg=10.0; groups such as
+            obs_noise={"gyro": 0.1} merge key by key.
+
+    Returns:
+        A TwoWheelEnv: `reset(rng) -> State`, `step(state, action[4] in [-1, 1]) -> State`,
+        `observation_size` (task.OBS_SIZE), `action_size` (4). Each episode draws its own start,
+        command, model parameters and latency. brax's `ppo.train(environment=...)` trains it as
+        it is; its default wrapping restarts every carried field with the episode, and
+        `envs.wrappers.wrap_for_training` (its `wrap_env_fn`) draws a new episode at each reset.
+
+    Raises:
+        KeyError: an unknown task or override key. Values are checked by config_problem.
+    """
     from twowheel.envs.mjx_env import TwoWheelEnv  # lazy: jax loads when an MJX env is made
 
     return TwoWheelEnv(resolve_config(task, overrides))

@@ -226,14 +226,13 @@ def read(xp, spec: TaskSpec, qpos: Array, qvel: Array, down: Array) -> sensors.R
 
 
 def ground_speed(xp, spec: TaskSpec, s: sensors.Reading, qpos: Array, qvel: Array) -> Array:
-    """True forward speed of the axle midpoint over the floor [m/s]: privileged, for reward and eval.
+    """True forward speed of the axle midpoint over the floor [m/s] ([...] of a batch): privileged.
 
-    Not a sensor: the encoder estimate (Reading.speed) counts a wheel spinning in the air as speed,
-    and a drive policy rewarded on it learned to rock onto one wheel and spin the other (the first
-    GPU drive run: 0.5 m/s "measured" while it rolled backwards). The axle sits `depth` below the
-    base origin along the base's -z (the legs slide along it), so its velocity is the base's plus
-    omega x (0, 0, -depth) and the legs' own slide rate, rotated to the world (free-joint qvel:
-    world linear, body angular velocity); forward is along the heading over the floor (z = 0 plane).
+    For reward and eval, never the policy: unlike the encoders' estimate (Reading.speed) it does
+    not count a wheel spinning in the air as speed (docs/experiments.md E10). The axle sits `depth`
+    below the base origin along the base's -z, so its velocity is the base's plus
+    omega x (0, 0, -depth) and the legs' slide rate, rotated to the world (free-joint qvel: world
+    linear, body angular); forward is along the heading, in the floor's plane.
     """
     lay = spec.layout
     depth = _axle_depth(spec, qpos)

@@ -25,11 +25,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from twowheel.envs import default_config  # noqa: E402
 from twowheel.envs.robot import load_model  # noqa: E402
 from twowheel.envs.task import ACTIONS, OBS_SIZE, TaskSpec  # noqa: E402
-from twowheel.train import policy_file  # noqa: E402
+from twowheel.train.control.mlp_torch import BraxMLP  # noqa: E402
+from twowheel.train.controllers.export import export  # noqa: E402
 from twowheel.train.controllers.lqr import LQR  # noqa: E402
 from twowheel.train.controllers.sb3_policy import SB3Policy  # noqa: E402
-from twowheel.train.export import export  # noqa: E402
-from twowheel.train.mlp_torch import BraxMLP  # noqa: E402
+from twowheel.train.runs import policy_file  # noqa: E402
 
 
 def brax_params(hidden: tuple[int, ...], seed: int = 0) -> dict:
@@ -89,7 +89,7 @@ def main(argv: list[str] | None = None) -> None:
         from stable_baselines3 import PPO
 
         from twowheel import envs  # noqa: F401  (registers TwoWheel-*)
-        from twowheel.train.lqr import LQRPolicy
+        from twowheel.train.control.lqr import LQRPolicy
 
         sb3 = PPO("MlpPolicy", gymnasium.make("TwoWheel-Balance-v0"), seed=0, device="cpu")
         paths["sb3"] = Path(tmp) / "sb3.pt2"

@@ -3,7 +3,7 @@
     python scripts/bench_gym.py [STEPS]
 
 Steps balance envs under the LQR (so the robots stand and contacts are the usual ones): the SB3
-VecEnv (train/vec_env.py) at SB3PPO's default n_envs, auto-resets and per-env infos included, and
+VecEnv (train/agents/vec_env.py) at SB3PPO's default n_envs, auto-resets and per-env infos included, and
 the bare batch (envs/cpu_batch.py) at N = 1, 16, 64, 256 (its step alone; N = 1 is TwoWheelGymEnv's
 core). Each env's state (MuJoCo's integration state, warm start included) is saved before each step;
 after the run the same models replay, step by step and env by env, one `mj_step(m, d, substeps)`
@@ -23,9 +23,9 @@ import numpy as np
 from twowheel import envs
 from twowheel.envs.cpu_batch import CpuBatch
 from twowheel.envs.robot import CONTROL_DT, load_model
+from twowheel.train.agents.vec_env import BatchVecEnv
 from twowheel.train.config import SB3PPO
-from twowheel.train.lqr import LQRPolicy
-from twowheel.train.vec_env import BatchVecEnv
+from twowheel.train.control.lqr import LQRPolicy
 
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 

@@ -25,7 +25,7 @@ from twowheel import envs
 from twowheel.envs import terrain
 from twowheel.envs.mjx_env import TwoWheelEnv
 from twowheel.envs.wrappers import wrap_for_training
-from twowheel.train import brax_ppo
+from twowheel.train.agents import brax_ppo
 from twowheel.train.config import ConfigError, load_config
 
 

@@ -2,7 +2,7 @@
 
     python scripts/bench_parity.py RUN_DIR [--episodes N] [--sim mjx|mujoco]
 
-Parity as train/parity.py has it: balance, a success rate at least the LQR's on the tilt sweep and
+Parity as train/eval/parity.py has it: balance, a success rate at least the LQR's on the tilt sweep and
 on each push sweep; drive, no more falls than the LQR and a tracking error (speed RMSE [m/s] +
 yaw-rate RMSE [rad/s], mean over the four tracking scenarios) at or below its. The clock is
 `wall_s` of the run's metrics.jsonl at the checkpoint's step (seconds since launch, compiles
@@ -15,10 +15,10 @@ from __future__ import annotations
 import argparse
 
 from twowheel.train import controllers
-from twowheel.train.metrics import read_metrics
-from twowheel.train.parity import Figures, checkpoint_policy, parity_scenarios, summarize
-from twowheel.train.rollout import run_suite
-from twowheel.train.runs import RunDir
+from twowheel.train.eval.parity import Figures, checkpoint_policy, parity_scenarios, summarize
+from twowheel.train.eval.rollout import run_suite
+from twowheel.train.runs.metrics import read_metrics
+from twowheel.train.runs.run_dir import RunDir
 
 
 def score(task_name: str, scenarios, act, sim: str) -> Figures:

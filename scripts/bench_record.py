@@ -20,7 +20,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from twowheel.train import atomic
+from twowheel.train.runs import atomic
 
 ROW = re.compile(r"^\|\s*([a-z][a-z0-9_]*)\s*\|([^|]*)\|([^|]*)\|\s*$")
 

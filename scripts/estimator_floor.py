@@ -4,7 +4,7 @@
 
 Prints `| leg | unstable pole | design | perfect model |`: the raw speed reading's error (wheel speeds
 plus gyro pitch rate, the sensor noise itself) over the steady-state filter's speed error, from the
-Riccati solution of train/estimator.py's design (its Q) and of the same filter with no process noise
+Riccati solution of train/control/estimator.py's design (its Q) and of the same filter with no process noise
 at all (a model exact to the last bit). The second is a ceiling, not a tuning target: the pendulum's
 unstable pole (|z| > 1) amplifies each step's estimation error faster than the noisy pitch, gyro and
 wheel readings can average it away, so its mode keeps a variance of (|z|^2 - 1) times the noise on
@@ -20,8 +20,8 @@ import numpy as np
 import scipy.linalg
 
 from twowheel.envs import default_config, robot
-from twowheel.train import estimator
-from twowheel.train.lqr import LQRPolicy
+from twowheel.train.control import estimator
+from twowheel.train.control.lqr import LQRPolicy
 
 
 def speed_ratio(design: dict, q: np.ndarray, r: np.ndarray, raw: float) -> float:

@@ -15,7 +15,8 @@ from __future__ import annotations
 import dataclasses
 import sys
 
-from twowheel.train import cli, report, rollout, scenarios
+from twowheel.train import cli
+from twowheel.train.eval import report, rollout, scenarios
 
 
 def main(argv: list[str]) -> int:

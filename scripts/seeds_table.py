@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 
 from twowheel.train.controllers import CLASSICAL
-from twowheel.train.report import ROWS as REPORT_ROWS
+from twowheel.train.eval.report import ROWS as REPORT_ROWS
 
 # The figures the targets are stated in, labelled and formatted as the report's table has them.
 TARGET_FIGURES = (

@@ -5,7 +5,7 @@
 For reward and hyperparameter experiments on the GPU, where one device call fits several short
 trainings: each variant trains into DIR/NAME (its overrides after the config's; `NAME=` alone is the
 config as it is), cut to what is left of the deadline, then meets the parity scenarios of
-train/parity.py on MJX (balance runs also the 30 s standing scenario, in the same batch: the
+train/eval/parity.py on MJX (balance runs also the 30 s standing scenario, in the same batch: the
 base's true drift and sway, which the tilt sweep cannot see). Prints one table (and writes DIR/sweep.md) as
 variants finish, so a cut keeps the rows before it. A training past its share of the deadline is
 stopped as Ctrl-C stops it (it checkpoints first) and scored on what it has. With --parallel every
@@ -14,7 +14,7 @@ wall_s is not the time alone), and the scoring follows, one after another.
 
 Overrides are split on whitespace: write list values without spaces (`env.tracking_width=[0.5,0.25]`).
 An existing DIR/NAME is skipped, never scored as this sweep's. Every variant is scored in the eval
-suite's env (train/scenarios.py: SUITE_ENV), as the LQR is: an env override that changes what the
+suite's env (train/eval/scenarios.py: SUITE_ENV), as the LQR is: an env override that changes what the
 policy observes (`reference_leash`, `obs_noise`) is scored outside the setting it trained in.
 """
 
@@ -27,11 +27,11 @@ import time
 from pathlib import Path
 
 from twowheel.train import controllers
-from twowheel.train.evaluate import metrics
-from twowheel.train.parity import Figures, checkpoint_policy, parity_scenarios, summarize
-from twowheel.train.rollout import run_suite
-from twowheel.train.runs import RunDir, is_run_dir
-from twowheel.train.scenarios import suite
+from twowheel.train.eval.evaluate import metrics
+from twowheel.train.eval.parity import Figures, checkpoint_policy, parity_scenarios, summarize
+from twowheel.train.eval.rollout import run_suite
+from twowheel.train.eval.scenarios import suite
+from twowheel.train.runs.run_dir import RunDir, is_run_dir
 
 SCORE_RESERVE_S = 90.0  # kept back from each training for its scoring (an MJX compile, rollouts)
 STOP_GRACE_S = 60.0  # after SIGTERM, the time train gets to checkpoint and leave
@@ -67,7 +67,7 @@ def wait_all(procs: list[subprocess.Popen], stop_at: float) -> list[tuple[int | 
 
 
 def scored(task_name: str, act, episodes: int) -> tuple[Figures, str]:
-    """The parity figures (train/parity.py) on MJX, and "drift / sway" [m] over the suite's 30 s
+    """The parity figures (train/eval/parity.py) on MJX, and "drift / sway" [m] over the suite's 30 s
     standing scenario (the base's true drift, and its rms distance about its mean place, which tells
     a rocking from a creep; balance's; blank for drive, which has none), from one batch of rollouts:
     one MJX compile, not two."""

@@ -22,6 +22,6 @@ def spec():
 def meta(spec) -> dict:
     """An exported brax_ppo policy's metadata on that spec."""
     from twowheel.envs import default_config
-    from twowheel.train import policy_file
+    from twowheel.train.runs import policy_file
 
     return policy_file.make_meta(spec, ctrl_dt=default_config("balance").ctrl_dt, kind="brax_ppo")

@@ -21,17 +21,17 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 HEAVY = ("jax", "jaxlib", "torch", "brax", "stable_baselines3", "tensorboardX", "matplotlib", "mujoco.mjx")
 MAX_LINES = 400
-TRAIN_LAYERS = {  # 0 config and run directory; 1 training backends and control laws; 2 controllers;
-    # 3 eval and export; 4 the launcher; 5 the command line
-    0: ("__init__", "config", "validate", "yaml_io", "atomic", "lock", "metrics", "runs", "stop"),
-    1: ("brax_ppo", "brax_hooks", "jax_compat", "sb3_ppo", "vec_env", "lqr", "estimator", "lqr_torch")
-    + ("mlp_torch", "policy_file"),
+# train/'s layers, read from its folders: each sub-package is one layer; the few modules at train/'s
+# top are named. 0 run directories and the config they hold; 1 learners and control laws;
+# 2 controllers (and their export); 3 evaluation; 4 the launcher; 5 the command line.
+TRAIN_LAYERS = {
+    0: ("__init__", "runs", "config", "validate"),
+    1: ("agents", "control"),
     2: ("controllers",),
-    3: ("scenarios", "rollout", "evaluate", "report", "parity", "export"),
+    3: ("eval",),
     4: ("launch",),
     5: ("cli",),
 }
-EVAL = ("scenarios", "rollout", "evaluate", "report", "parity")
 
 
 @dataclass
@@ -195,10 +195,18 @@ def test_train_imports_only_its_layer_or_below(modules):
     assert upward == []
 
 
+def test_train_is_folders_by_layer():
+    folders = {p.name for p in (ROOT / "train").iterdir() if (p / "__init__.py").is_file()}
+    tops = {p.stem for p in (ROOT / "train").glob("*.py")}
+    named = {n for names in TRAIN_LAYERS.values() for n in names}
+    assert folders == {"runs", "agents", "control", "controllers", "eval"} and folders | tops == named
+
+
 def test_eval_and_export_meet_only_through_controllers(modules):
     def part(name: str) -> str | None:
-        top = name.split(".")[-1]
-        return "eval" if top in EVAL else ("export" if top == "export" else None)
+        if name.startswith("twowheel.train.eval"):
+            return "eval"
+        return "export" if name == "twowheel.train.controllers.export" else None
 
     crossing = [
         (m.name, i.target)

@@ -1,11 +1,11 @@
-"""train/atomic.py: a reader sees the old file or the new one, with the permissions a plain write gives."""
+"""train/runs/atomic.py: a reader sees the old file or the new one, with a plain write's permissions."""
 
 import os
 import stat
 
 import pytest
 
-from twowheel.train import atomic
+from twowheel.train.runs import atomic
 
 
 def test_atomic_writes_keep_plain_permissions_and_leave_nothing_on_failure(tmp_path):

@@ -155,7 +155,8 @@ def test_resume_with_another_config_is_refused(tmp_path, capsys):
 
 def test_unwritable_outputs_exit_2_before_any_work(tmp_path, capsys, monkeypatch):
     """A path under a regular file: no one, root included, can create it."""
-    from twowheel.train import controllers, evaluate, launch
+    from twowheel.train import controllers, launch
+    from twowheel.train.eval import evaluate
 
     def no_work(*args, **kwargs):
         raise AssertionError("work started before the output path was checked")
@@ -192,7 +193,7 @@ def test_outputs_that_exist_are_refused_without_force(tmp_path, capsys):
 
 
 def test_an_unexpected_error_is_one_line_exit_1_and_debug_shows_the_traceback(tmp_path, capsys, monkeypatch):
-    from twowheel.train import evaluate
+    from twowheel.train.eval import evaluate
 
     def broken(*args, **kwargs):
         raise RuntimeError("simulator fell over\nwith a second line")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import importlib.metadata
 import os
 import subprocess
 import sys
@@ -17,7 +18,7 @@ import pytest
 from brax.envs.base import Env, State
 from mujoco import mjx
 
-from twowheel.train import brax_hooks, brax_ppo
+from twowheel.train.agents import brax_ppo, brax_progress
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -159,37 +160,44 @@ def test_progress_from_training_rollouts_without_evals() -> None:
     assert [p["step"] for p in reports] == [64, 128]  # no eval at step 0
     assert not any("eval" in name for name in compiled), compiled
     last = reports[-1]
-    # every env finishes a 4-step episode every 4 steps: 64 steps = 16 episodes per epoch
-    assert last["eval/episodes"] == 16 and last["eval/episode_length"] == pytest.approx(4.0)
+    # every env finishes a 4-step episode every 4 steps: brax's logger has seen them all
+    assert last["eval/episode_length"] == pytest.approx(4.0)
     terms = last["eval/episode_reward/upright"] + last["eval/episode_reward/effort"]
     assert last["eval/episode_reward"] == pytest.approx(terms, rel=1e-5)
     assert 0 < last["eval/episode_reward/upright"] <= 4.0
     assert 0 < result.train_jit_s <= result.compile_s and last["train_jit_s"] == result.train_jit_s
 
 
-def test_recent_episodes_window_spans_reports():
-    """A report between time-out bursts still sees the burst, not only the episodes that fell."""
-    window = brax_hooks.RecentEpisodes(size=4)
-    assert window.take() == {}
-    sums = {"sum_reward": np.array([[10.0, 10.0, 10.0, 10.0]]), "length": np.full((1, 4), 500.0)}
-    window.update_episode_metrics(sums, np.ones((1, 4)), {})  # all four envs time out together
-    assert window.take() == {"eval/episodes": 4.0, "eval/episode_reward": 10.0, "eval/episode_length": 500.0}
-    fell = {"sum_reward": np.array([[2.0, 0.0, 0.0, 0.0]]), "length": np.array([[100.0, 0, 0, 0]])}
-    window.update_episode_metrics(fell, np.array([[1.0, 0.0, 0.0, 0.0]]), {})  # one falls
-    assert window.take() == {"eval/episodes": 1.0, "eval/episode_reward": 8.0, "eval/episode_length": 400.0}
+def test_training_episodes_keep_brax_loggers_means_under_the_evaluators_keys():
+    episodes = brax_progress.TrainingEpisodes()
+    assert episodes.take() == {} and episodes.mean_reward() is None
+    episodes.update(64, {"episode/sps": 1e4})  # brax's logger before any episode finished
+    assert episodes.take() == {}
+    logged = {"episode/sps": 1e4, "episode/sum_reward": 8.0, "episode/length": 400.0}
+    logged["episode/reward/alive"] = 7
+    episodes.update(128, logged)
+    assert episodes.mean_reward() == 8.0
+    assert episodes.take() == {
+        "eval/episode_reward": 8.0,
+        "eval/episode_length": 400.0,
+        "eval/episode_reward/alive": 7.0,
+    }
 
 
-def test_recent_episodes_heartbeat_counts_env_steps():
-    """Between reports the window calls its heartbeat with the env steps counted (one per done flag)."""
+def test_training_episodes_beat_with_the_env_steps_when_due():
     beats: list[int] = []
-    window = brax_hooks.RecentEpisodes(size=4, heartbeat=beats.append, beat_s=0.0)
-    none_done = {"sum_reward": np.zeros((5, 4)), "length": np.zeros((5, 4))}
-    window.update_episode_metrics(none_done, np.zeros((5, 4)), {})
-    window.update_episode_metrics(none_done, np.zeros((5, 4)), {})
-    assert beats == [20, 40] and window.mean_reward() is None
-    slow = brax_hooks.RecentEpisodes(size=4, heartbeat=beats.append, beat_s=3600.0)
-    slow.update_episode_metrics(none_done, np.zeros((5, 4)), {})
+    episodes = brax_progress.TrainingEpisodes(heartbeat=beats.append, beat_s=0.0)
+    episodes.update(20, {"episode/sps": 1.0})
+    episodes.update(40, {"episode/sps": 1.0})
+    assert beats == [20, 40]
+    slow = brax_progress.TrainingEpisodes(heartbeat=beats.append, beat_s=3600.0)
+    slow.update(60, {"episode/sps": 1.0})
     assert beats == [20, 40]  # not due yet
+
+
+def test_brax_is_the_version_these_notes_describe():
+    """docs/brax.md: where brax 0.14.2 lacks a hook, read in its code; a new brax is to be read again."""
+    assert importlib.metadata.version("brax") == "0.14.2"
 
 
 @pytest.mark.slow
@@ -328,7 +336,7 @@ def test_device_put_replicated_shim_matches_jax() -> None:
         """
         import warnings
         import jax, jax.numpy as jnp
-        from twowheel.train import jax_compat
+        from twowheel.train.agents import jax_compat
         devs = jax.local_devices()
         tree = {"a": jnp.arange(6.0).reshape(2, 3), "b": jnp.int32(7), "c": 1.5}
         with warnings.catch_warnings():
@@ -376,7 +384,7 @@ def test_train_on_two_host_devices() -> None:
         """
         import jax
         from tests.test_brax_ppo import HP, EPISODE, Pendulum
-        from twowheel.train import brax_hooks, brax_ppo
+        from twowheel.train.agents import brax_ppo
         import dataclasses
         assert jax.local_device_count() == 2
         hp = dataclasses.replace(HP, num_timesteps=64, num_evals=1)

@@ -50,6 +50,6 @@ def test_the_report_says_one_episode_and_draws_its_plot(seed0):
     ],
 )
 def test_panels_are_titled_in_words(scenario, title):
-    from twowheel.train.report import _title
+    from twowheel.train.eval.report import _title
 
     assert _title(scenario) == title

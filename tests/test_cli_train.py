@@ -10,7 +10,7 @@ import pytest
 from tiny import BRAX
 
 from twowheel.train import cli
-from twowheel.train.metrics import read_metrics
+from twowheel.train.runs.metrics import read_metrics
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = {
@@ -140,8 +140,8 @@ def test_the_compile_cache_defaults_to_the_users_cache_folder(monkeypatch, tmp_p
 def test_a_history_run_trains_resumes_and_exports_its_frames(tmp_path, monkeypatch):
     """train.obs_history with the privileged critic through the launcher (in process, no final eval)."""
     from twowheel.train import controllers, launch
+    from twowheel.train.controllers.export import export
     from twowheel.train.controllers.exported import ExportedPolicy
-    from twowheel.train.export import export
 
     monkeypatch.setattr(launch, "finish", lambda run: None)
     args = ["train", CONFIG["brax_ppo"], *BRAX, "train.obs_history=3", "train.privileged_critic=true"]

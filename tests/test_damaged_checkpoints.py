@@ -8,7 +8,7 @@ import pytest
 from tiny import SB3_CHECKPOINTED, train_sb3_run
 
 from twowheel.train import cli, launch
-from twowheel.train.metrics import read_metrics
+from twowheel.train.runs.metrics import read_metrics
 
 ROOT = Path(__file__).resolve().parents[1]
 SHA = "payload.bin does not match the sha256 in meta.json"

@@ -9,11 +9,12 @@ from torch_only import run_torch_only
 
 from twowheel import envs  # noqa: F401  (registers the envs)
 from twowheel.envs import robot, task
-from twowheel.train import estimator, policy_file
+from twowheel.train.control import estimator
+from twowheel.train.control.estimator import FilteredLQR, StatefulController
+from twowheel.train.control.lqr import measured_state
+from twowheel.train.controllers.export import export as write
 from twowheel.train.controllers.lqr import LQR
-from twowheel.train.estimator import FilteredLQR, StatefulController
-from twowheel.train.export import export as write
-from twowheel.train.lqr import measured_state
+from twowheel.train.runs import policy_file
 
 MODEL = robot.load_model()
 POLICY = FilteredLQR.build(MODEL, robot.CONTROL_DT)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from twowheel.train.evaluate import metrics
-from twowheel.train.scenarios import Scenario
+from twowheel.train.eval.evaluate import metrics
+from twowheel.train.eval.scenarios import Scenario
 
 
 def _standing_trace(x: np.ndarray, pitch: np.ndarray) -> dict:

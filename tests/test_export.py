@@ -15,10 +15,10 @@ from torch_only import run_torch_only
 from twowheel.envs import default_config
 from twowheel.envs.robot import load_model
 from twowheel.envs.task import ACTIONS, OBS_FIELDS, OBS_SIZE, TaskSpec, action_to_ctrl, obs_slices
-from twowheel.train import policy_file as export
 from twowheel.train.controllers import ControllerError
+from twowheel.train.controllers.export import export as write
 from twowheel.train.controllers.lqr import LQR
-from twowheel.train.export import export as write
+from twowheel.train.runs import policy_file as export
 
 N_OBS = 1000
 ATOL = 1e-5  # in action units ([-1, 1])
@@ -73,7 +73,7 @@ def random_brax_params(hp, obs_size: int) -> dict:
     """brax-initialised policy params (random biases and normalizer too, wider kernels)."""
     import jax
 
-    from twowheel.train import brax_ppo
+    from twowheel.train.agents import brax_ppo
 
     nets = brax_ppo._networks(obs_size, len(ACTIONS), hp)
     k_pol, k_val = jax.random.split(jax.random.PRNGKey(0))
@@ -100,7 +100,7 @@ def random_brax_params(hp, obs_size: int) -> dict:
 def brax_case(tmp_path_factory):
     """A brax-initialised policy (random biases and normalizer too) as a controller, exported."""
     pytest.importorskip("jax")
-    from twowheel.train import brax_ppo
+    from twowheel.train.agents import brax_ppo
     from twowheel.train.controllers.brax_policy import BraxPolicy
 
     hp = brax_ppo.PPOConfig(policy_hidden=(32, 32, 32, 32), value_hidden=(16,))
@@ -137,7 +137,7 @@ def sb3_case(sb3_model, tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def lqr_case(tmp_path_factory):
-    from twowheel.train.lqr import LQRPolicy
+    from twowheel.train.control.lqr import LQRPolicy
 
     policy = LQRPolicy.build(load_model(), default_config("balance").ctrl_dt)
     path = tmp_path_factory.mktemp("lqr") / "lqr.pt2"
@@ -287,7 +287,7 @@ def history_run(tmp_path_factory):
 
     from twowheel.train import controllers
     from twowheel.train.config import load_config
-    from twowheel.train.runs import RunDir, checkpoint_meta
+    from twowheel.train.runs.run_dir import RunDir, checkpoint_meta
 
     overrides = ["train.obs_history=3", "train.policy_hidden=[32,32]"]
     cfg = load_config(Path(__file__).resolve().parents[1] / "configs/balance_quick.yaml", overrides)
@@ -304,9 +304,9 @@ def history_run(tmp_path_factory):
 def test_history_policy_export_matches_its_run_over_whole_episodes(history_run, tmp_path):
     """The run's policy with its history (kept per episode by BraxPolicy) on the tilt sweep in C MuJoCo
     and MJX, and the exported file on the same observations, its history as its state, torch alone."""
-    from twowheel.train import brax_ppo
-    from twowheel.train.rollout import run_suite
-    from twowheel.train.scenarios import suite
+    from twowheel.train.agents import brax_ppo
+    from twowheel.train.eval.rollout import run_suite
+    from twowheel.train.eval.scenarios import suite
 
     path, ctrl = history_run
     meta = export.load(path)[1]

@@ -16,9 +16,10 @@ from tiny import BRAX, SB3_STEPPING
 from twowheel import envs
 from twowheel.envs.gym_env import TwoWheelGymEnv
 from twowheel.envs.wrappers import wrap_for_training
-from twowheel.train import brax_ppo, cli, sb3_ppo
-from twowheel.train.metrics import read_metrics
-from twowheel.train.runs import RunDir
+from twowheel.train import cli
+from twowheel.train.agents import brax_ppo, sb3_ppo
+from twowheel.train.runs.metrics import read_metrics
+from twowheel.train.runs.run_dir import RunDir
 
 ROOT = Path(__file__).resolve().parents[1]
 SB3 = ["configs/balance_sb3.yaml", *SB3_STEPPING, "checkpoint_every=128"]

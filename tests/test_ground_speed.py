@@ -8,7 +8,7 @@ import pytest
 from twowheel import envs
 from twowheel.envs import task
 from twowheel.envs.robot import load_model
-from twowheel.train.lqr import LQRPolicy
+from twowheel.train.control.lqr import LQRPolicy
 
 MODEL = load_model()
 SPEC = task.TaskSpec.build(envs.default_config("drive"), MODEL)

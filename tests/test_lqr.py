@@ -6,7 +6,7 @@ import pytest
 from mujoco_linearization import standing_state
 
 from twowheel.envs import robot, sensors
-from twowheel.train.lqr import GainSchedule, closed_loop_poles, lqr_gain
+from twowheel.train.control.lqr import GainSchedule, closed_loop_poles, lqr_gain
 
 MODEL = robot.load_model()
 LAYOUT = robot.Layout.of(MODEL)

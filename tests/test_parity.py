@@ -1,8 +1,8 @@
-"""train/parity.py: which scenarios count and when a policy is at parity with the LQR."""
+"""train/eval/parity.py: which scenarios count and when a policy is at parity with the LQR."""
 
 import math
 
-from twowheel.train.parity import Figures, parity_scenarios
+from twowheel.train.eval.parity import Figures, parity_scenarios
 
 
 def test_balance_parity_is_the_tilt_and_both_push_sweeps():

@@ -10,15 +10,15 @@ import torch
 
 from twowheel.envs import default_config
 from twowheel.envs.robot import load_model
-from twowheel.train import policy_file as export
 from twowheel.train.controllers import ControllerError
+from twowheel.train.controllers.export import export as write
 from twowheel.train.controllers.lqr import LQR
-from twowheel.train.export import export as write
+from twowheel.train.runs import policy_file as export
 
 
 @pytest.fixture(scope="module")
 def lqr_case(tmp_path_factory):
-    from twowheel.train.lqr import LQRPolicy
+    from twowheel.train.control.lqr import LQRPolicy
 
     policy = LQRPolicy.build(load_model(), default_config("balance").ctrl_dt)
     path = tmp_path_factory.mktemp("lqr") / "lqr.pt2"

@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 from tiny import SB3_CHECKPOINTED, train_sb3_run
 
-from twowheel.train.lock import LOCK, LockError, owning
-from twowheel.train.metrics import read_metrics
+from twowheel.train.runs.lock import LOCK, LockError, owning
+from twowheel.train.runs.metrics import read_metrics
 
 ROOT = Path(__file__).resolve().parents[1]
 

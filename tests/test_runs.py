@@ -1,4 +1,4 @@
-"""train/runs.py: the run directory: atomic checkpoints, keep-N, no overwrites, resume, metrics, curve."""
+"""train/runs/run_dir.py: atomic checkpoints, keep-N, no overwrites, resume, metrics, curve."""
 
 import dataclasses
 import json
@@ -7,8 +7,8 @@ from datetime import datetime
 import pytest
 
 from twowheel.train.config import load_config
-from twowheel.train.metrics import MetricsLog, plot_curves, read_metrics
-from twowheel.train.runs import (
+from twowheel.train.runs.metrics import MetricsLog, plot_curves, read_metrics
+from twowheel.train.runs.run_dir import (
     RunDir,
     RunDirError,
     default_run_dir,

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from twowheel import envs
-from twowheel.train import sb3_ppo
+from twowheel.train.agents import sb3_ppo
 from twowheel.train.config import SB3PPO
 
 TINY = SB3PPO(

@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from twowheel import envs  # noqa: F401  (registers the envs)
-from twowheel.train.policy_file import commands_to_actions
+from twowheel.train.runs.policy_file import commands_to_actions
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "checkpoints" / "shipped-balance-cpu"

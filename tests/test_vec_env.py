@@ -8,7 +8,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from twowheel import envs
 from twowheel.envs import task
 from twowheel.envs.gym_env import TwoWheelGymEnv
-from twowheel.train.vec_env import BatchVecEnv
+from twowheel.train.agents.vec_env import BatchVecEnv
 
 N = 3
 SHORT = {"episode_s": 0.4, "push_interval_s": 0.2}  # 20-step episodes, pushes within them

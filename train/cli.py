@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import io
 import json
 import os
 import sys
@@ -18,11 +19,11 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 
-from twowheel.train import evaluate  # noqa: E402
 from twowheel.train.config import ConfigError, load_config  # noqa: E402
 from twowheel.train.controllers import ControllerError, load  # noqa: E402
-from twowheel.train.lock import LockError, owning  # noqa: E402
-from twowheel.train.runs import RunDir, RunDirError, default_run_dir, latest_run_dir  # noqa: E402
+from twowheel.train.eval import evaluate  # noqa: E402
+from twowheel.train.runs.lock import LockError, owning  # noqa: E402
+from twowheel.train.runs.run_dir import RunDir, RunDirError, default_run_dir, latest_run_dir  # noqa: E402
 
 DEBUG_ENV = "TWOWHEEL_DEBUG"
 CACHE_ENV = "JAX_COMPILATION_CACHE_DIR"
@@ -32,10 +33,21 @@ class UsageError(Exception):
     """Bad input from the user: reported in one line, exit status 2."""
 
 
+def _import_mjx_quietly() -> None:
+    """Import mujoco.mjx with its stdout held back, for the commands that load it.
+
+    At import MJX probes for its optional Warp backend and prints "Failed to import warp" where
+    warp-lang is absent, as it is here by design (this stack runs MJX's JAX backend): two lines
+    a user can do nothing about. The probe's result is MJX's own.
+    """
+    with contextlib.redirect_stdout(io.StringIO()):
+        import mujoco.mjx  # noqa: F401  (lazy: jax loads for the commands that need it)
+
+
 def _model(args: argparse.Namespace) -> None:
     # lazy: sympy's derivation and scipy's Riccati solvers load for `model` only
     from twowheel.envs import default_config, dynamics, robot
-    from twowheel.train import estimator, lqr
+    from twowheel.train.control import estimator, lqr
 
     model = robot.load_model()
     lo, hi = robot.leg_range(model)
@@ -96,6 +108,8 @@ def _train(args: argparse.Namespace) -> int:
             path = Path(path or default_run_dir(args.config))
             held.enter_context(owning(path))  # one process per run directory, until it returns
             run = RunDir.create(path, cfg, resume=args.resume, keep=cfg.keep_checkpoints)
+            if cfg.algo == "brax_ppo":
+                _import_mjx_quietly()
             from twowheel.train import launch  # lazy: torch and the backends load once the config is valid
 
             restore = launch.restore_point(cfg, run)
@@ -160,16 +174,20 @@ def _eval(args: argparse.Namespace) -> None:
         raise UsageError(f"--seed {args.seed}: must be at least 0")
     out = Path(args.out or f"reports/eval-{time.strftime('%Y%m%d-%H%M%S')}")
     _fresh_dir(out, "--out", args.force)
+    if args.sim == "mjx" or any(Path(c).is_dir() for c in args.controllers):  # MJX, or brax runs
+        _import_mjx_quietly()
     ctrls = _controllers(args.controllers)
     evaluate.evaluate(ctrls, args.suite, args.sim, args.episodes, out, video=args.video, seed=args.seed)
 
 
 def _export(args: argparse.Namespace) -> None:
-    from twowheel.train.export import export  # lazy: torch loads for `export` only
+    from twowheel.train.controllers.export import export  # lazy: torch loads for `export` only
 
     run_dir = Path(args.run_dir)
     out = Path(args.out) if args.out else (run_dir / "policy.pt2" if run_dir.is_dir() else Path("lqr.pt2"))
     _fresh_file(out, "--out" if args.out else "output", args.force)
+    if run_dir.is_dir():  # a run: brax's runs load MJX with brax
+        _import_mjx_quietly()
     (ctrl,) = _controllers([args.run_dir])
     try:
         meta = export(ctrl, out)

@@ -25,7 +25,7 @@ from typing import Any
 import yaml
 
 from twowheel import envs
-from twowheel.train import atomic, yaml_io
+from twowheel.train.runs import atomic, yaml_io
 from twowheel.train.validate import (
     ConfigError,
     Context,
@@ -95,7 +95,7 @@ class BraxPPO:
     privileged_critic: bool = False
     # observation frames the policy sees, the current one included (1: the current alone). The env's
     # observation holds the last action, so the frames are an observation-and-action history; the
-    # exported policy keeps it as its state (train/mlp_torch.py HistoryMLP). SB3 PPO has no such key.
+    # exported policy keeps it as its state (train/control/mlp_torch.py HistoryMLP). SB3 PPO has no such key.
     obs_history: int = positive(1)
     episode_length: int = positive(1000)  # env steps per episode
     action_repeat: int = positive(1)
@@ -155,7 +155,18 @@ class Config:
 
 
 def load_config(path: str | Path, overrides: Sequence[str] = ()) -> Config:
-    """Read, override and validate a YAML config; raise ConfigError (one line) on any problem."""
+    """The fully resolved, validated config of a YAML file with KEY=VALUE overrides.
+
+    Args:
+        path: a YAML config (configs/*.yaml, or a run's config.yaml).
+        overrides: "train.num_envs=256"-style strings, applied in order.
+
+    Returns:
+        A frozen Config; nothing is compiled or written.
+
+    Raises:
+        ConfigError: one line naming the file and key, and what is wrong with it.
+    """
     ctx = Context(str(path))
     raw = _read(Path(path), ctx)
     for text in overrides:

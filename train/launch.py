@@ -1,6 +1,6 @@
 """`twowheel train`: config -> run directory -> trained policy, read top to bottom.
 
-1. the config was validated (train/config.py) and the run directory made (train/runs.py) by the CLI;
+1. the config was validated (train/config.py) and the run directory made (train/runs/run_dir.py) by the CLI;
 2. the backend trains (Brax PPO on MJX, or SB3 PPO on C MuJoCo), handing us checkpoints and
    progress, which land in ckpt/, metrics.jsonl and the progress line;
 3. at the end: the training curve, the exported torch policy, the eval report against LQR.
@@ -13,12 +13,12 @@ import sys
 import time
 
 from twowheel import envs
-from twowheel.train import controllers, stop
+from twowheel.train import controllers
 from twowheel.train.config import Config
-from twowheel.train.evaluate import evaluate
-from twowheel.train.export import export
-from twowheel.train.metrics import plot_curves
-from twowheel.train.runs import RunDir, checkpoint_meta, describe_skipped
+from twowheel.train.controllers.export import export
+from twowheel.train.eval.evaluate import evaluate
+from twowheel.train.runs.metrics import plot_curves
+from twowheel.train.runs.run_dir import RunDir, checkpoint_meta, describe_skipped, stop
 
 
 def _format_s(s: float | None) -> str:
@@ -151,7 +151,7 @@ def _train_brax(cfg, run, meta, restore, progress):
     import jax  # lazy: the backend's libraries load for its runs only
 
     from twowheel.envs.wrappers import ObsHistory, PrivilegedObs, wrap_for_training  # lazy, as jax
-    from twowheel.train import brax_ppo  # lazy, as jax
+    from twowheel.train.agents import brax_ppo  # lazy, as jax
 
     env = envs.make(cfg.env)
     if cfg.train.obs_history > 1:  # the policy's frames; the critic's privileged obs is not stacked
@@ -181,7 +181,8 @@ def _train_brax(cfg, run, meta, restore, progress):
 
 
 def _train_sb3(cfg, run, meta, restore, progress):
-    from twowheel.train import sb3_ppo  # lazy: the backend's libraries (torch, SB3) load for its runs only
+    # lazy: the backend's libraries (torch, SB3) load for its runs only
+    from twowheel.train.agents import sb3_ppo
 
     def save(step: int, payload: bytes) -> None:
         run.save_checkpoint(step, payload, meta)

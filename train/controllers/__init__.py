@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from twowheel.train.controllers.base import Controller, ControllerError
-from twowheel.train.runs import RunDir, RunDirError, checkpoint_meta, describe_skipped
+from twowheel.train.runs.run_dir import RunDir, RunDirError, checkpoint_meta, describe_skipped
 
 __all__ = ["CLASSICAL", "Controller", "ControllerError", "load"]
 
@@ -15,7 +15,20 @@ CLASSICAL = ("lqr", "lqr-raw")  # estimator + LQR + held legs; the same LQR on t
 
 
 def load(arg: str) -> Controller:
-    """Load `arg`: a classical controller's word (CLASSICAL), a run directory, or an exported .pt2 file."""
+    """The controller a CONTROLLER argument names.
+
+    Args:
+        arg: "lqr" (Kalman filter + gain-scheduled LQR + held legs) or "lqr-raw" (the same LQR on
+            the raw measurements); a run directory (its newest complete checkpoint); or an
+            exported policy file (policy.pt2, or an older .pt).
+
+    Returns:
+        A Controller: `reset(batch)`, `act(obs [B, OBS_SIZE]) -> actions [B, 4] in [-1, 1]`,
+        `describe()`, `to_torch()`. Its libraries (scipy; jax; torch) load with it, not before.
+
+    Raises:
+        ControllerError: one line naming the argument and what is wrong with it.
+    """
     if arg in CLASSICAL:
         # lazy, as below: each kind loads its own libraries (scipy; jax; torch), none the others'
         from twowheel.train.controllers.lqr import LQR
@@ -54,7 +67,7 @@ def _load_run(path: Path) -> Controller:
         from twowheel.train.controllers.brax_policy import BraxPolicy  # lazy: jax, for brax runs only
 
         return BraxPolicy(path.name, pickle.loads(payload), cfg.train, cfg.env, ckpt.step)
-    from twowheel.train import sb3_ppo  # lazy: torch and SB3, for SB3 runs only
+    from twowheel.train.agents import sb3_ppo  # lazy: torch and SB3, for SB3 runs only
     from twowheel.train.controllers.sb3_policy import SB3Policy
 
     return SB3Policy(path.name, sb3_ppo.load_policy(payload), cfg.env, ckpt.step)

@@ -9,7 +9,7 @@ import numpy as np
 
 from twowheel.envs.config import EnvConfig
 from twowheel.envs.task import ACTIONS, OBS_SIZE
-from twowheel.train import brax_ppo
+from twowheel.train.agents import brax_ppo
 from twowheel.train.controllers.base import Controller, ControllerError
 
 if TYPE_CHECKING:
@@ -64,7 +64,7 @@ class BraxPolicy(Controller):
 
     def to_torch(self) -> nn.Module:
         # lazy: torch loads for export only, not for `twowheel eval RUN_DIR`
-        from twowheel.train.mlp_torch import BraxMLP, HistoryMLP
+        from twowheel.train.control.mlp_torch import BraxMLP, HistoryMLP
 
         mlp = BraxMLP(self.params, bool(self.hp.normalize_observations))
         return mlp if self.frames == 1 else HistoryMLP(mlp, self.frames, OBS_SIZE)

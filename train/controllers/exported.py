@@ -9,8 +9,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from twowheel.train import policy_file
 from twowheel.train.controllers.base import Controller, ControllerError
+from twowheel.train.runs import policy_file
 
 
 class ExportedPolicy(Controller):

@@ -9,9 +9,9 @@ import numpy as np
 from twowheel import envs
 from twowheel.envs import robot
 from twowheel.envs.task import OBS_FIELDS
+from twowheel.train.control.estimator import STATE_SIZE, FilteredLQR, StatefulController
+from twowheel.train.control.lqr import LQRPolicy
 from twowheel.train.controllers.base import Controller
-from twowheel.train.estimator import STATE_SIZE, FilteredLQR, StatefulController
-from twowheel.train.lqr import LQRPolicy
 
 if TYPE_CHECKING:
     from torch import nn
@@ -56,7 +56,7 @@ class LQR(Controller):
 
     def to_torch(self) -> nn.Module:
         # lazy: torch loads for export only, not for `twowheel eval lqr`
-        from twowheel.train import lqr_torch
+        from twowheel.train.control import lqr_torch
 
         fields = [(str(name), int(size)) for name, size in OBS_FIELDS]
         if self.filtered:

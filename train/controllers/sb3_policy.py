@@ -9,9 +9,9 @@ from stable_baselines3 import PPO
 from torch import nn
 
 from twowheel.envs.config import EnvConfig
-from twowheel.train import sb3_ppo
+from twowheel.train.agents import sb3_ppo
+from twowheel.train.control.mlp_torch import SB3Actor
 from twowheel.train.controllers.base import Controller
-from twowheel.train.mlp_torch import SB3Actor
 
 
 class SB3Policy(Controller):

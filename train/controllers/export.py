@@ -1,4 +1,4 @@
-"""`twowheel export`: any Controller -> the policy file that needs only torch (train/policy_file.py).
+"""`twowheel export`: any Controller -> the policy file that needs only torch (train/runs/policy_file.py).
 
 The controller gives its torch form (Controller.to_torch) and its description; the task it acts in
 gives the observation layout and the action scaling that travel with the file.
@@ -11,8 +11,8 @@ from typing import Any
 
 from twowheel.envs import robot
 from twowheel.envs.task import TaskSpec
-from twowheel.train import policy_file
 from twowheel.train.controllers.base import Controller
+from twowheel.train.runs import policy_file
 
 
 def export(ctrl: Controller, out: str | os.PathLike) -> dict[str, Any]:

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from twowheel.envs.gym_env import TwoWheelGymEnv
-from twowheel.train.scenarios import SUITE_ENV
+from twowheel.train.eval.scenarios import SUITE_ENV
 
 # Rows of the side-by-side table: (metric key, label, format).
 ROWS = (

@@ -25,7 +25,8 @@ from brax.training.acme import running_statistics
 from brax.training.agents.ppo import networks as ppo_networks
 from brax.training.agents.ppo import train as ppo
 
-from twowheel.train.brax_hooks import CompileClock, RecentEpisodes, brax_hooks
+from twowheel.train.agents import jax_compat
+from twowheel.train.agents.brax_progress import CompileClock, TrainingEpisodes
 
 Params = dict[str, Any]  # numpy pytree: {'normalizer': {...}, 'policy': {...}, 'value': {...}}
 ProgressCb = Callable[[dict[str, Any]], None]
@@ -179,10 +180,10 @@ def train(
     Progress dicts hold `step`, `wall_s`, `compile_s`, `train_jit_s` (the part of compile_s inside
     training epochs), `train_s`, `steps_per_s` (training time, compiles excluded), `eta_s` and every
     brax metric as a float (`eval/episode_reward`, `eval/episode_reward/<term>` for each
-    `reward/<term>` in state.metrics, `training/...`). With `hp.run_evals` off brax's evaluator is
-    not built, which saves compiling its episode-long unroll (about a third of a launch's JIT,
-    measured), and the `eval/episode_*` figures are means over the last `num_envs` episodes the
-    training rollouts finished (stochastic policy, as SB3 reports), with no report at step 0.
+    `reward/<term>` in state.metrics, `training/...`). With `hp.run_evals` off brax's evaluator
+    never runs, which saves compiling its episode-long unroll (about a third of a launch's JIT,
+    measured), and the `eval/episode_*` figures are brax's own means over the last 100 episodes
+    the training rollouts finished (stochastic policy, as SB3 reports), with no report at step 0.
     `restore={'step': int, 'params': params}` resumes: see the module docstring for what carries.
     """
     devices = jax.local_device_count() * jax.process_count()
@@ -220,11 +221,11 @@ def train(
                     "steps_per_s": steps / train_s,
                     "eta_s": max(planned - step0 - steps, 0) * train_s / steps,
                     "compile_s": compile_s,
-                    "eval/episode_reward": episodes.mean_reward(),  # only RecentEpisodes calls this
+                    "eval/episode_reward": episodes.mean_reward(),  # only TrainingEpisodes calls this
                 }
             )
 
-    episodes = None if run_evals else RecentEpisodes(int(hp.num_envs), heartbeat)
+    episodes = None if run_evals else TrainingEpisodes(heartbeat)
 
     def report(step: int, metrics: dict[str, Any]) -> None:
         now = time.time()
@@ -256,6 +257,12 @@ def train(
         if progress_cb is not None:
             progress_cb(out)
 
+    def progress(step: int, metrics: dict[str, Any]) -> None:
+        if episodes is not None and TrainingEpisodes.KEY in metrics:  # brax's episode logger
+            episodes.update(step, metrics)
+        else:  # an epoch's end (or, with evals on, an eval)
+            report(step, metrics)
+
     def on_params(step: int, make_policy: Callable[..., Any], params: Any) -> None:
         clock["epoch_end"] = time.time()
         box["make_policy"], box["step"] = make_policy, step0 + step
@@ -267,7 +274,7 @@ def train(
         if num_timesteps == 0:
             params = params_to_brax(restore["params"])  # nothing left to train
         else:
-            with brax_hooks(run_evals, episodes):
+            with jax_compat.patched():  # sets only what this jax lacks (jax >= 0.10): docs/brax.md
                 box["make_policy"], params, _ = ppo.train(
                     environment=env,
                     num_timesteps=num_timesteps,
@@ -293,7 +300,7 @@ def train(
                     run_evals=run_evals,
                     log_training_metrics=not run_evals,
                     seed=seed,
-                    progress_fn=report,
+                    progress_fn=progress,
                     policy_params_fn=on_params,
                     restore_params=params_to_brax(restore["params"]) if restore else None,
                     wrap_env_fn=wrap_env_fn,

@@ -14,8 +14,8 @@ from twowheel import envs
 from twowheel.envs import randomize, task
 from twowheel.envs.config import EnvConfig
 from twowheel.envs.cpu_batch import CpuBatch
-from twowheel.train.metrics import HEARTBEAT_S
-from twowheel.train.scenarios import SUITE_ENV, Episode, Scenario
+from twowheel.train.eval.scenarios import SUITE_ENV, Episode, Scenario
+from twowheel.train.runs.metrics import HEARTBEAT_S
 
 Act = Callable[[np.ndarray], np.ndarray]  # obs [B, OBS_SIZE] -> action [B, 4]
 Reset = Callable[[int], None]  # batch size -> None: a controller's episodes start

@@ -1,4 +1,4 @@
-"""The classical controllers as torch modules, checked against train/lqr.py and train/estimator.py:
+"""The classical controllers as torch modules, checked against control/lqr.py and control/estimator.py:
 LQRModule is `lqr-raw` (LQRPolicy.act), FilteredLQRModule is `lqr` (FilteredLQR.step: Kalman
 filter, LQR, legs held).
 
@@ -18,7 +18,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from twowheel.train.estimator import GATE, RESTART_STEPS, STATE_SIZE
+from twowheel.train.control.estimator import GATE, RESTART_STEPS, STATE_SIZE
 
 
 def _field_starts(fields: list[tuple[str, int]]) -> dict[str, int]:

@@ -47,8 +47,8 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecMonitor
 
 from twowheel.envs.config import EnvConfig
-from twowheel.train import stop
-from twowheel.train.vec_env import BatchVecEnv
+from twowheel.train.agents.vec_env import BatchVecEnv
+from twowheel.train.runs import stop
 
 ProgressCb = Callable[[dict[str, Any]], None]
 CheckpointCb = Callable[[int, bytes], None]

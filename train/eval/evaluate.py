@@ -1,5 +1,5 @@
-"""`twowheel eval`: every controller on the same scenarios (train/scenarios.py), rolled out in MJX or
-C MuJoCo (train/rollout.py), scored here, written by train/report.py."""
+"""`twowheel eval`: every controller on the same scenarios (train/eval/scenarios.py), rolled out in MJX or
+C MuJoCo (train/eval/rollout.py), scored here, written by train/eval/report.py."""
 
 from __future__ import annotations
 
@@ -9,10 +9,10 @@ from pathlib import Path
 
 import numpy as np
 
-from twowheel.train import report
 from twowheel.train.controllers.base import Controller
-from twowheel.train.rollout import run_suite
-from twowheel.train.scenarios import SUITE_OVERRIDES, Scenario, suite
+from twowheel.train.eval import report
+from twowheel.train.eval.rollout import run_suite
+from twowheel.train.eval.scenarios import SUITE_OVERRIDES, Scenario, suite
 
 SETTLE_DEG = 2.0  # settled once |pitch| stays below this
 
@@ -90,7 +90,22 @@ def evaluate(
     video: bool = False,
     seed: int = 0,
 ) -> dict:
-    """Run every controller on the same suite; write report.json, report.md, plots (and MP4s)."""
+    """Run every controller on the same episodes of a suite and write the side-by-side report.
+
+    Args:
+        controllers: Controllers (controllers.load), each run in turn; names must be distinct.
+        suite_name: "balance", "drive", "terrain" or "all" (scenarios.SUITES).
+        sim: "mjx" (MJX, jit) or "mujoco" (C MuJoCo over a numpy batch).
+        episodes: episodes per swept value of each scenario.
+        out: the report directory, created if missing; existing files in it are replaced.
+        video: also render one MP4 per controller (headless; MUJOCO_GL picks the GL backend).
+        seed: draws the episodes (starts, pushes, commands, model draws, noise); the same seed
+            gives every controller, and every later run, the same episodes.
+
+    Returns:
+        results[controller][scenario] -> metrics (success_rate, settling_time_s, ...), as
+        report.json holds them beside the run's meta.
+    """
     out = Path(out)
     scenarios = suite(suite_name, episodes, seed)
     results, traces, seconds = {}, {}, {}

@@ -3,7 +3,7 @@
 A scenario is a list of episodes, each fixed by its start (task.reset_state's uniforms), its model
 draw (randomize's uniforms over the scenario's ranges), a command schedule [T, 3] and an optional
 push (a velocity kick to the base at one step). Both simulators take the same episodes through
-`reset_with` / `reset(options=...)` (train/rollout.py), so the comparison is exact: same torque
+`reset_with` / `reset(options=...)` (train/eval/rollout.py), so the comparison is exact: same torque
 limits, control rate, sensor noise and latency for the LQR and every policy (the env config is the
 scenario's, not the controller's).
 """

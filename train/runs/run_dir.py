@@ -5,7 +5,7 @@
     metrics = run.metrics()                                 # on resume, cut after ckpt.step
     run.save_checkpoint(step, payload_bytes, {"obs_layout": ..., "action_size": 2, "model_sha256": ...})
     metrics.log(step, {"reward": r, "reward/alive": a})
-    plot_curves(run.path)                                   # train/metrics.py
+    plot_curves(run.path)                                   # train/runs/metrics.py
 
     meta, payload = RunDir.open(path).load_checkpoint(expected={"obs_layout": ..., "model_sha256": ...})
 
@@ -14,8 +14,8 @@ Layout:
     ckpt/<step:012d>/      payload.bin (the trainer's bytes) + meta.json (sizes, sha256, layout)
     metrics.jsonl          one JSON object per log step: step (env steps), wall_time, reward, ...
     training_curve.png     reward and each reward/<term> against env steps
-    policy.pt2, eval/       the exported policy and the eval report, written at the end
-    .lock                  while a process trains the run (train/lock.py)
+    policy.pt2, eval/      the exported policy and the eval report, written at the end
+    .lock                  while a process trains the run (train/runs/lock.py)
 
 A checkpoint is written to `ckpt/.tmp-XXXX/`, fsynced, then renamed into place, so a crash leaves
 either a complete checkpoint or a temp dir that is ignored. Complete means its payload matches the
@@ -40,8 +40,8 @@ from typing import Any
 
 from twowheel.envs import robot, task
 from twowheel.train.config import LENGTH_KEYS, Config, ConfigError, load_config, save_config
-from twowheel.train.lock import LOCK
-from twowheel.train.metrics import CURVE, METRICS, MetricsLog, jsonable
+from twowheel.train.runs.lock import LOCK
+from twowheel.train.runs.metrics import CURVE, METRICS, MetricsLog, jsonable
 
 CONFIG = "config.yaml"
 CKPT = "ckpt"
@@ -103,7 +103,12 @@ def _stamp(name: str, stem: str) -> tuple[str, int] | None:
 
 
 class RunDir:
-    """A run directory: its config, checkpoints and metrics (see the module docstring for layout)."""
+    """A run directory: its resolved config, atomic checkpoints, metrics and policy file.
+
+    `create` makes one (RunDirError if it holds a run and `resume` is off, or another config's
+    run), `open` opens one; checkpoints are written atomically and the newest `keep` kept; the
+    module docstring shows the calls and the layout.
+    """
 
     def __init__(self, path: str | Path, config: Config, keep: int = 3):
         self.path = Path(path)

@@ -1,10 +1,9 @@
-"""Shims that let brax 0.14.2 run on jax releases that removed APIs it calls (jax >= 0.10).
+"""The two jax functions brax 0.14.2 calls and jax >= 0.10 removed, for the one `ppo.train` call.
 
 brax 0.14.2 calls `jax.device_put_replicated` (ppo/sac/apg train, training/pmap.py); jax 0.10
-removed it and `jax.device_put_sharded`. Nothing else that brax's PPO, acting or evaluator code
-calls is gone in jax 0.11 (it uses `jax.tree.map`/`jax.tree_util`, `jax.pmap`, `addressable_shards`).
-`patched()` puts them on the `jax` module only for the duration of a call into brax and restores
-what was there before, so the rest of the process sees jax as released.
+removed it and `jax.device_put_sharded`, and brax has no argument to place its training state
+otherwise (docs/brax.md). `patched()` sets each one only where this jax lacks it, for the block,
+and removes it after: on the pinned jax 0.9.2 it does nothing, and no other code sees a change.
 """
 
 from __future__ import annotations
@@ -66,14 +65,14 @@ def _has(name: str) -> bool:
 
 
 @contextlib.contextmanager
-def patched(force: bool = False) -> Iterator[list[str]]:
-    """Within the block, each shim whose jax API is missing (or all, with `force`) is set on `jax`.
+def patched() -> Iterator[list[str]]:
+    """Within the block, each shim whose jax API is missing is set on `jax`; yields the names set.
 
-    Yields the names set; on exit each is put back as it was (removed where jax had none).
+    On exit each is removed again, so jax is as released outside the block.
     """
     saved: dict[str, Any] = {}
     for name, fn in zip(_NAMES, (device_put_replicated, device_put_sharded)):
-        if force or not _has(name):
+        if not _has(name):
             saved[name] = jax.__dict__.get(name, _ABSENT)
             setattr(jax, name, fn)
     try:

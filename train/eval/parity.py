@@ -15,9 +15,9 @@ from typing import NamedTuple
 import numpy as np
 
 from twowheel.train.controllers.base import Controller
-from twowheel.train.evaluate import metrics
-from twowheel.train.runs import Checkpoint, RunDir, checkpoint_meta
-from twowheel.train.scenarios import Scenario, suite
+from twowheel.train.eval.evaluate import metrics
+from twowheel.train.eval.scenarios import Scenario, suite
+from twowheel.train.runs.run_dir import Checkpoint, RunDir, checkpoint_meta
 
 
 class Figures(NamedTuple):

@@ -28,7 +28,7 @@ import torch
 from torch import nn
 
 from twowheel.envs.task import ACTIONS, OBS_FIELDS, OBS_SIZE, TaskSpec
-from twowheel.train import atomic
+from twowheel.train.runs import atomic
 
 FORMAT = "twowheel-policy"
 FORMAT_VERSION = 2  # 1 was TorchScript

@@ -1,33 +1,19 @@
-"""The full classical baseline: a Kalman filter, the scheduled LQR with its own weights, legs held at height.
+"""The full classical baseline `lqr`: a Kalman filter, the gain-scheduled LQR with its own weights, legs held.
 
-Estimator (discrete, at the control period, on the analytic model of envs/dynamics.py):
-- state z = (pos_error, pitch, heading_error, v, pitch_rate, yaw_rate): the LQR's state with
-  position and heading taken from the task's references, which advance by the commands
-  (z_0' = v - v_cmd, z_2' = yaw_rate - yaw_rate_cmd) and stay on the env's `reference_leash`.
-- measurements y (MEASUREMENTS), the ones a policy gets: asin(gravity_x), gyro pitch and yaw rates,
-  both wheel speeds (v / r -+ yaw_rate d / 2r - pitch_rate), position error, heading error.
-- R: diag(obs_noise^2) of the env config, in physical units.
-- Q: process_noise, from the model's own error and the model randomization of the same config.
-- Inputs and latency: the wheel torques the controller commanded (the observation's last action),
-  applied `latency` late: during a period the previous action acts for `latency`, the new one for
-  the rest, so z+ = Ad z + B_now u_k + B_held u_(k-1) (delayed_input), at the mean of the env's
-  latency range. The filter keeps u_(k-1) in its state.
-- Gain-scheduled over leg extension as K is: Ad, B_now, B_held and the Kalman gain L at the same
-  grid of legs, interpolated linearly; at every grid point the estimator is stable
-  (tests/test_estimator.py).
-- (Re)starts: the first step, and any step whose innovation fails the gate (GATE), start from that
-  measurement; the RESTART_STEPS updates after it use the Kalman gains (and the gate the innovation
-  covariances) of a filter started at the measurement's covariance, then the steady-state ones.
-  With the steady gain alone a restart's measurement noise took the slow estimator poles (~0.5 s)
-  to average out.
-Regulator: the LQR of train/lqr.py with FILTERED_DEVIATION / FILTERED_MAX_TORQUE (below) and a
-torque cap at FILTERED_TRACTION_MU, plus the wheel torques the wheels' damping takes at the
-commanded speed and yaw rate (damping_feedforward), so no position or speed error is needed to
-supply them.
-Legs: the servos sag by their load over kp (envs.robot.leg_sag); the target is the command plus
-that sag.
-The law is written once against an array namespace (numpy for C MuJoCo, jax for MJX); the torch
-module in train/lqr_torch.py is checked against it over whole episodes.
+- Estimator: discrete, at the control period, on the analytic model (envs/dynamics.py). State
+  z = (pos_error, pitch, heading_error, v, pitch_rate, yaw_rate); measurements MEASUREMENTS, the
+  ones a policy gets; R from the env config's obs_noise, Q from the model's error and the
+  config's randomization; the commanded torques enter `latency` late (delayed_input); gains
+  scheduled over leg extension; restarts from the measurement on the first step and on a gated
+  innovation (GATE, RESTART_STEPS).
+- Regulator: train/control/lqr.py's LQR with FILTERED_DEVIATION / FILTERED_MAX_TORQUE, a torque cap at
+  FILTERED_TRACTION_MU, and the wheels' damping torque at the commanded speed and yaw rate
+  (damping_feedforward).
+- Legs: the command plus the servos' sag under load (envs.robot.leg_sag).
+
+The law is written once over an array namespace (numpy for C MuJoCo, jax for MJX); the torch
+module (train/control/lqr_torch.py) is checked against it over whole episodes. Design, tuning and the
+ablation: docs/lqr.md.
 """
 
 from __future__ import annotations
@@ -42,7 +28,14 @@ from twowheel.envs import default_config, dynamics, sensors
 from twowheel.envs.config import EnvConfig
 from twowheel.envs.robot import Params, leg_sag, params_at
 from twowheel.envs.task import obs_slices
-from twowheel.train.lqr import MAX_TORQUE, LQRPolicy, discretize, grid_weights, measured_state, weights
+from twowheel.train.control.lqr import (
+    MAX_TORQUE,
+    LQRPolicy,
+    discretize,
+    grid_weights,
+    measured_state,
+    weights,
+)
 
 MEASUREMENTS = ("pitch", "gyro_pitch", "gyro_yaw", "wheel_L", "wheel_R", "pos_error", "heading_error")
 # Innovation gate: the 99.9% point of chi-square with 7 degrees of freedom. A normalized innovation
@@ -53,7 +46,7 @@ STATE_SIZE = 9  # estimate [6], the previous wheel actions [2], updates since th
 # Steps after a (re)start that use the time-varying Kalman gains (design_at) before the steady one.
 RESTART_STEPS = 25
 
-# The LQR of the full controller, Bryson maxima as train/lqr.py's. The raw LQR's weights are set by
+# The LQR of the full controller, Bryson maxima as train/control/lqr.py's. The raw LQR's weights are set by
 # the measurement noise: high gains on speed and pitch pass the 0.2 rad/s wheel-speed noise straight
 # to the motors. On the estimate (on a driving episode pitch ~6x, speed ~2.3x less noisy than the
 # raw reading) the regulator can afford more bandwidth: speed held to 0.1 m/s and pitch to 0.1 rad
