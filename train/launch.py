@@ -17,8 +17,9 @@ from twowheel.train import controllers
 from twowheel.train.config import Config
 from twowheel.train.controllers.export import export
 from twowheel.train.eval.evaluate import evaluate
+from twowheel.train.runs import stop
 from twowheel.train.runs.metrics import plot_curves
-from twowheel.train.runs.run_dir import RunDir, checkpoint_meta, describe_skipped, stop
+from twowheel.train.runs.run_dir import RunDir, checkpoint_meta, describe_skipped
 
 
 def _format_s(s: float | None) -> str:
