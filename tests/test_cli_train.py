@@ -24,9 +24,11 @@ TINY = {
         "checkpoint_every=256",
         "train.net_arch=[16,16]",
         "eval.episodes=1",
+        "eval.sim=mujoco",
     ],
 }
 CONFIG = {"brax_ppo": "configs/balance_quick.yaml", "sb3_ppo": "configs/balance_sb3.yaml"}
+FINAL_EVAL = {"brax_ppo": ["eval.sim=mjx"], "sb3_ppo": []}  # the tiny_run's report: the default's path once
 
 
 def twowheel(*args, timeout=900):
@@ -39,7 +41,7 @@ def twowheel(*args, timeout=900):
 def tiny_run(request, tmp_path_factory):
     algo = request.param
     run = tmp_path_factory.mktemp(algo) / "run"
-    out = twowheel("train", CONFIG[algo], *TINY[algo], "--run-dir", str(run))
+    out = twowheel("train", CONFIG[algo], *TINY[algo], *FINAL_EVAL[algo], "--run-dir", str(run))
     assert out.returncode == 0, out.stderr[-3000:]
     return algo, run, out
 
@@ -64,6 +66,7 @@ def test_tiny_run_leaves_the_full_run_directory(tiny_run):
     assert any("reward/alive" in r for r in rows)  # every reward term is logged
     report = json.loads((run / "eval/report.json").read_text())
     assert set(report["results"]) == {"run", "lqr"}
+    assert report["meta"]["sim"] == ("mjx" if algo == "brax_ppo" else "mujoco")
 
 
 TIMING = {"wall_time", "wall_s", "steps_per_s", "compile_s", "train_jit_s", "train_s"}
@@ -87,7 +90,9 @@ def test_resume_continues_from_the_newest_checkpoint(tiny_run):
     algo, run, _ = tiny_run
     key = "train.num_timesteps=4096" if algo == "brax_ppo" else "train.total_timesteps=1024"
     before = max(int(p.name) for p in (run / "ckpt").iterdir())
-    out = twowheel("train", CONFIG[algo], *TINY[algo], key, "--run-dir", str(run), "--resume")
+    out = twowheel(
+        "train", CONFIG[algo], *TINY[algo], *FINAL_EVAL[algo], key, "--run-dir", str(run), "--resume"
+    )
     assert out.returncode == 0, out.stderr[-3000:]
     assert f"from step {before:,d}" in out.stdout
     after = max(int(p.name) for p in (run / "ckpt").iterdir())

@@ -3,66 +3,73 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from twowheel import envs
 from twowheel.envs import task, transition
 from twowheel.envs.wrappers import ObsHistory, PrivilegedObs, wrap_for_training
 
+EPISODE = 4  # steps: every test below ends an episode
 
-def test_finished_episode_sums_survive_the_redraw_for_one_step():
-    env = wrap_for_training(envs.make("balance"), episode_length=3)
-    step = jax.jit(env.step)
-    state = jax.jit(env.reset)(jax.random.split(jax.random.PRNGKey(0), 2))
+
+@pytest.fixture(scope="module")
+def training():
+    """The training stack (privileged critic over a 3-frame history, our redraw), jitted once."""
+    quiet = {k: 0.0 for k in envs.default_config("balance").obs_noise}
+    inner = ObsHistory(envs.make("balance", obs_noise=quiet), 3)
+    env = wrap_for_training(PrivilegedObs(inner), episode_length=EPISODE)
+    return env, jax.jit(env.reset), jax.jit(env.step)
+
+
+def test_finished_episode_sums_survive_the_redraw_for_one_step(training):
+    env, reset, step = training
+    state = reset(jax.random.split(jax.random.PRNGKey(0), 2))
     rewards = []
-    for _ in range(3):
+    for _ in range(EPISODE):
         state = step(state, jnp.zeros((2, env.action_size)))
         rewards.append(np.asarray(state.reward))
     assert state.done.tolist() == [1.0, 1.0] and state.info["truncation"].tolist() == [1.0, 1.0]
     ep = state.info["episode_metrics"]
-    assert state.info["episode_done"].tolist() == [1.0, 1.0] and ep["length"].tolist() == [3.0, 3.0]
+    assert state.info["episode_done"].tolist() == [1.0, 1.0] and ep["length"].tolist() == [EPISODE] * 2
     np.testing.assert_allclose(ep["sum_reward"], np.sum(rewards, axis=0), rtol=1e-5)
-    np.testing.assert_allclose(ep["reward/alive"], [3.0, 3.0])
+    np.testing.assert_allclose(ep["reward/alive"], [EPISODE] * 2)
     state = step(state, jnp.zeros((2, env.action_size)))
     assert state.info["episode_metrics"]["length"].tolist() == [1.0, 1.0]  # cleared, counting again
     assert state.info["episode_done"].tolist() == [0.0, 0.0]
 
 
-def test_privileged_obs_is_the_noiseless_obs_plus_what_the_sensors_miss():
-    quiet = {k: 0.0 for k in envs.default_config("balance").obs_noise}
-    env = wrap_for_training(PrivilegedObs(envs.make("balance", obs_noise=quiet)), episode_length=1)
-    state = jax.jit(env.reset)(jax.random.split(jax.random.PRNGKey(0), 2))
-    state = jax.jit(env.step)(state, jnp.zeros((2, env.action_size)))  # ends the episodes: redrawn
-    obs, extra = state.obs["state"], state.obs["privileged_state"]
-    assert obs.shape == (2, task.OBS_SIZE) and extra.shape == (2, transition.PRIVILEGED_SIZE)
+def test_privileged_obs_is_the_noiseless_obs_plus_what_the_sensors_miss(training):
+    env, reset, step = training
+    state = reset(jax.random.split(jax.random.PRNGKey(1), 2))
+    for _ in range(EPISODE):  # the last step ends the episodes: redrawn
+        state = step(state, jnp.zeros((2, env.action_size)))
+    obs, extra = state.obs["state"].reshape(2, 3, task.OBS_SIZE)[:, -1], state.obs["privileged_state"]
+    assert extra.shape == (2, transition.PRIVILEGED_SIZE)
     np.testing.assert_allclose(extra[:, : task.OBS_SIZE], obs, atol=1e-6)
     model_u = extra[:, task.OBS_SIZE + 4 : -4]
     np.testing.assert_array_equal(model_u, state.info["model_u"])  # the redrawn episode's own draw
 
 
-def test_obs_history_stacks_the_frames_oldest_first_and_restarts_with_the_episode():
+def test_obs_history_stacks_the_frames_oldest_first_and_restarts_with_the_episode(training):
     """Under the privileged critic and the redraw: the policy's frames shift by one a step, the last
     is this step's observation, a reset fills them all with the first; the critic's obs is unstacked."""
-    quiet = {k: 0.0 for k in envs.default_config("balance").obs_noise}
-    inner = ObsHistory(envs.make("balance", obs_noise=quiet), 3)
-    env = wrap_for_training(PrivilegedObs(inner), episode_length=4)
+    env, reset, step = training
     assert env.observation_size == {
         "state": (3 * task.OBS_SIZE,),
         "privileged_state": (transition.PRIVILEGED_SIZE,),
     }
-    step = jax.jit(env.step)
-    state = jax.jit(env.reset)(jax.random.split(jax.random.PRNGKey(0), 2))
+    state = reset(jax.random.split(jax.random.PRNGKey(0), 2))
     frames = []  # the noiseless observation of each step, as the privileged obs holds it
-    for t in range(5):
+    for t in range(EPISODE + 1):
         if t:
             state = step(state, jnp.full((2, env.action_size), 0.3))
         obs = np.asarray(state.obs["state"]).reshape(2, 3, task.OBS_SIZE)
         frames.append(np.asarray(state.obs["privileged_state"][:, : task.OBS_SIZE]))
-        assert state.obs["privileged_state"].shape == (2, transition.PRIVILEGED_SIZE)
         np.testing.assert_array_equal(obs, np.asarray(state.info["obs_history"]))
-        start = 0 if t < 4 else 4  # step 4 ends the 4-step episodes: redrawn
+        start = 0 if t < EPISODE else EPISODE  # the last step ends the episodes: redrawn
         want = [frames[max(i, start)] for i in range(t - 2, t + 1)]
         np.testing.assert_allclose(obs, np.stack(want, 1), atol=1e-6)
-    assert not np.allclose(frames[3], frames[4])  # the redrawn episode is another start
+    assert not np.allclose(frames[EPISODE - 1], frames[EPISODE])  # the redrawn episode is another start
 
 
 def test_brax_default_wrapping_restarts_every_carried_field_with_the_episode():

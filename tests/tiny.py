@@ -11,6 +11,7 @@ BRAX = [  # overrides of configs/balance_quick.yaml
     "train.policy_hidden=[16,16]",
     "train.value_hidden=[16,16]",
     "eval.episodes=1",
+    "eval.sim=mujoco",  # the final report on C MuJoCo: no MJX eval to compile
 ]
 SB3_STEPPING = [  # overrides of configs/balance_sb3.yaml: short rollouts, for runs that get interrupted
     "train.n_envs=2",
@@ -19,6 +20,7 @@ SB3_STEPPING = [  # overrides of configs/balance_sb3.yaml: short rollouts, for r
     "train.log_every=128",
     "train.net_arch=[16,16]",
     "eval.episodes=1",
+    "eval.sim=mujoco",  # the final report on C MuJoCo: no MJX eval to compile
 ]
 SB3_CHECKPOINTED = [  # configs/balance_sb3.yaml for 512 env steps, a checkpoint every 128 (3 kept)
     *SB3_STEPPING,

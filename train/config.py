@@ -126,6 +126,7 @@ class Eval:
 
     episodes: int = positive(16)  # episodes per scenario
     suite: str = one_of("balance", *SUITES)
+    sim: str = one_of("mjx", "mjx", "mujoco")  # mjx compiles, then runs fast; mujoco (C) needs no compile
 
 
 TRAIN = {"brax_ppo": BraxPPO, "sb3_ppo": SB3PPO}

@@ -208,4 +208,4 @@ def finish(run: RunDir) -> None:
     cfg = run.config
     if run.eval_dir.exists():  # a resumed run re-evaluates: keep the old report beside the new
         run.eval_dir.rename(run.eval_dir.with_name(f"eval-before-{time.strftime('%Y%m%d-%H%M%S')}"))
-    evaluate([policy, controllers.load("lqr")], cfg.eval.suite, "mjx", cfg.eval.episodes, run.eval_dir)
+    evaluate([policy, controllers.load("lqr")], cfg.eval.suite, cfg.eval.sim, cfg.eval.episodes, run.eval_dir)
