@@ -19,6 +19,7 @@ from brax.envs.base import Env, State
 from mujoco import mjx
 
 from twowheel.train.agents import brax_ppo, brax_progress
+from twowheel.train.config import BraxPPO
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -79,7 +80,7 @@ class Pendulum(Env):
 
 EPISODE = 20
 # 2 training epochs of 8 envs x unroll 4 x (8*2/8) scans = 64 env steps each, evals on 4 envs.
-HP = brax_ppo.PPOConfig(
+HP = BraxPPO(
     num_timesteps=128,
     num_envs=8,
     batch_size=8,

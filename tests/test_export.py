@@ -100,10 +100,10 @@ def random_brax_params(hp, obs_size: int) -> dict:
 def brax_case(tmp_path_factory):
     """A brax-initialised policy (random biases and normalizer too) as a controller, exported."""
     pytest.importorskip("jax")
-    from twowheel.train.agents import brax_ppo
+    from twowheel.train.config import BraxPPO
     from twowheel.train.controllers.brax_policy import BraxPolicy
 
-    hp = brax_ppo.PPOConfig(policy_hidden=(32, 32, 32, 32), value_hidden=(16,))
+    hp = BraxPPO(policy_hidden=(32, 32, 32, 32), value_hidden=(16,))
     params = random_brax_params(hp, OBS_SIZE)
     ctrl = BraxPolicy("brax", params, hp, default_config("balance"), step=1234)
     path = tmp_path_factory.mktemp("brax") / "policy.pt2"

@@ -90,6 +90,7 @@ class BraxPPO:
     # false: no evaluator (its episode-long unroll is about a third of a launch's compile); progress
     # then comes from the episodes the training rollouts finished (stochastic policy, as SB3's)
     run_evals: bool = True
+    num_eval_envs: int = positive(128)  # envs of brax's evaluator, one episode each (run_evals)
     # true: an asymmetric actor-critic; the value net sees the true state and the episode's hidden
     # draws (envs.transition.privileged), the policy the noisy sensors as before
     privileged_critic: bool = False

@@ -27,39 +27,11 @@ from brax.training.agents.ppo import train as ppo
 
 from twowheel.train.agents import jax_compat
 from twowheel.train.agents.brax_progress import CompileClock, TrainingEpisodes
+from twowheel.train.config import BraxPPO
 
 Params = dict[str, Any]  # numpy pytree: {'normalizer': {...}, 'policy': {...}, 'value': {...}}
 ProgressCb = Callable[[dict[str, Any]], None]
 CheckpointCb = Callable[[int, Params], None]
-
-
-@dataclasses.dataclass(frozen=True)
-class PPOConfig:
-    """Hyperparameters of one Brax-PPO run (any object with these attributes works too)."""
-
-    num_timesteps: int = 1_000_000
-    num_envs: int = 1024
-    batch_size: int = 256
-    num_minibatches: int = 8
-    unroll_length: int = 20
-    num_updates_per_batch: int = 4
-    learning_rate: float = 3e-4
-    entropy_cost: float = 1e-3
-    discounting: float = 0.97
-    gae_lambda: float = 0.95
-    clipping_epsilon: float = 0.2
-    reward_scaling: float = 1.0
-    normalize_observations: bool = True
-    max_grad_norm: float | None = 1.0
-    policy_hidden: tuple[int, ...] = (32, 32, 32, 32)
-    value_hidden: tuple[int, ...] = (256, 256, 256, 256, 256)
-    num_evals: int = 10
-    action_repeat: int = 1
-    num_eval_envs: int = 128  # optional on other hp objects (default 128, as brax's)
-    deterministic_eval: bool = True  # optional; True judges the policy that gets exported
-    run_evals: bool = True  # optional; False: progress from the training rollouts (see `train`)
-    privileged_critic: bool = False  # optional; True: the value net sees obs['privileged_state']
-    obs_history: int = 1  # optional; frames per policy input (the env stacks them: envs.wrappers.ObsHistory)
 
 
 @dataclasses.dataclass
@@ -76,7 +48,7 @@ class TrainResult:
     make_policy: Callable[..., Any]  # brax's own make_policy(brax_params, deterministic=...)
 
 
-def _check(hp: Any, devices: int) -> None:
+def _check(hp: BraxPPO, devices: int) -> None:
     """Raise ValueError for batch shapes brax would reject with a bare assert (or mis-reshape)."""
     n, b, m = hp.num_envs, hp.batch_size, hp.num_minibatches
     if n % devices:
@@ -87,7 +59,7 @@ def _check(hp: Any, devices: int) -> None:
         raise ValueError(f"batch_size={b} must divide by the device count {devices}")
 
 
-def _network_factory(hp: Any) -> Callable[..., ppo_networks.PPONetworks]:
+def _network_factory(hp: BraxPPO) -> Callable[..., ppo_networks.PPONetworks]:
     """brax's make_ppo_networks with the configured hidden sizes (swish, tanh-normal).
 
     With `privileged_critic` the env's observations are a dict (envs.wrappers.PrivilegedObs): the
@@ -98,11 +70,11 @@ def _network_factory(hp: Any) -> Callable[..., ppo_networks.PPONetworks]:
         ppo_networks.make_ppo_networks,
         policy_hidden_layer_sizes=tuple(hp.policy_hidden),
         value_hidden_layer_sizes=tuple(hp.value_hidden),
-        value_obs_key="privileged_state" if getattr(hp, "privileged_critic", False) else "state",
+        value_obs_key="privileged_state" if hp.privileged_critic else "state",
     )
 
 
-def _networks(obs_size: int, act_size: int, hp: Any) -> ppo_networks.PPONetworks:
+def _networks(obs_size: int, act_size: int, hp: BraxPPO) -> ppo_networks.PPONetworks:
     """The networks `train` builds, rebuilt without the env (brax's checkpoint.load_policy is broken)."""
     normalize = running_statistics.normalize if hp.normalize_observations else (lambda x, _: x)
     return _network_factory(hp)(obs_size, act_size, preprocess_observations_fn=normalize)
@@ -166,7 +138,7 @@ def _floats(metrics: dict[str, Any]) -> dict[str, float]:
 
 def train(
     env: Any,
-    hp: Any,
+    hp: BraxPPO,
     *,
     seed: int,
     episode_length: int,
@@ -203,7 +175,7 @@ def train(
     t0 = time.time()
     clock: dict[str, Any] = {"epoch_end": t0, "walltime": 0.0, "train_s": 0.0, "train_jit_s": 0.0, "last": {}}
     box: dict[str, Any] = {"step": step0}
-    run_evals = bool(getattr(hp, "run_evals", True))
+    run_evals = bool(hp.run_evals)
     # brax rounds the budget up to whole epochs: the progress shows the steps it will really run
     epochs_left = max(num_evals - 1, 1)
     planned = step0 + epochs_left * math.ceil(num_timesteps / (epochs_left * per_step)) * per_step
@@ -295,8 +267,8 @@ def train(
                     normalize_observations=hp.normalize_observations,
                     max_grad_norm=hp.max_grad_norm,
                     network_factory=_network_factory(hp),
-                    num_eval_envs=getattr(hp, "num_eval_envs", 128),
-                    deterministic_eval=getattr(hp, "deterministic_eval", True),
+                    num_eval_envs=hp.num_eval_envs,
+                    deterministic_eval=True,  # judge the policy that gets exported
                     run_evals=run_evals,
                     log_training_metrics=not run_evals,
                     seed=seed,
@@ -323,7 +295,7 @@ def train(
 
 
 def make_inference_fn(
-    obs_size: int, act_size: int, hp: Any, params: Params | tuple[Any, Any, Any]
+    obs_size: int, act_size: int, hp: BraxPPO, params: Params | tuple[Any, Any, Any]
 ) -> Callable[[jax.Array], jax.Array]:
     """Jitted deterministic policy obs[B, obs] -> tanh(loc)[B, act], no env needed.
 
