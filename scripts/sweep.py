@@ -66,14 +66,14 @@ def wait_all(procs: list[subprocess.Popen], stop_at: float) -> list[tuple[int | 
     return [ended[i] for i in range(len(procs))]
 
 
-def scored(task_name: str, act, episodes: int) -> tuple[Figures, str]:
-    """The parity figures (train/eval/parity.py) on MJX, and "drift / sway" [m] over the suite's 30 s
+def scored(task_name: str, act, episodes: int, sim: str = "mjx") -> tuple[Figures, str]:
+    """The parity figures (train/eval/parity.py) on `sim`, and "drift / sway" [m] over the suite's 30 s
     standing scenario (the base's true drift, and its rms distance about its mean place, which tells
     a rocking from a creep; balance's; blank for drive, which has none), from one batch of rollouts:
     one MJX compile, not two."""
     scenarios = parity_scenarios(task_name, episodes)
     standing = [sc for sc in suite(task_name, episodes) if sc.kind == "standing"]
-    traces = run_suite(scenarios + standing, act, "mjx", seed=0)
+    traces = run_suite(scenarios + standing, act, sim, seed=0)
     drift = ""
     if standing:
         row = metrics(standing[0], traces[standing[0].name])
