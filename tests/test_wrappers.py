@@ -62,7 +62,7 @@ def test_obs_history_stacks_the_frames_oldest_first_and_restarts_with_the_episod
     frames = []  # the noiseless observation of each step, as the privileged obs holds it
     for t in range(EPISODE + 1):
         if t:
-            state = step(state, jnp.full((2, env.action_size), 0.3))
+            state = step(state, jnp.full((2, env.action_size), 0.3, jnp.float32))
         obs = np.asarray(state.obs["state"]).reshape(2, 3, task.OBS_SIZE)
         frames.append(np.asarray(state.obs["privileged_state"][:, : task.OBS_SIZE]))
         np.testing.assert_array_equal(obs, np.asarray(state.info["obs_history"]))
