@@ -3,7 +3,7 @@
 A uniform slope of angle a is the flat floor under gravity tilted by a: the physics is exact for
 an incline of any size, costs nothing (one model field per env) and needs no geometry MJX might not
 collide. Driving along the tilt is a ramp (up or down), across it a side slope. Bumps are `bumps`
-parallel capsules lying on the floor (sphere-capsule is an MJX pair, NOTES.md), half-buried so
+parallel capsules lying on the floor (MJX collides spheres with capsules), half-buried so
 `h` of each shows: a washboard whose heading, phase and height are drawn per episode, so a robot
 driving any way meets them at some angle. Only the wheels collide with them (explicit pairs).
 """
