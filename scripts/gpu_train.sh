@@ -9,7 +9,8 @@
 # It installs the carried wheels (.whl/, scripts/gpu_setup.sh) into /tmp/site first.
 # Write nothing else to $OUT: the device returns at most 8 files, and a 9th would push out one of
 # these.
-# Env: DEADLINE_S, BUDGET_S (per training), OVERRIDES (KEY=VALUE ... for every training), SEEDS (more seeds of each config, trained side by side after
+# Env: DEADLINE_S, BUDGET_S (per training), OVERRIDES (KEY=VALUE ... for every training),
+# SEEDS (more seeds of each config, trained side by side after
 # the timed runs, into $OUT/seeds.tgz), EVAL_RUNS (run dirs to report on), BENCH_BATCHES,
 # MEM_ENVS (batch sizes for one balance training update each, to measure peak GPU memory).
 set -uo pipefail

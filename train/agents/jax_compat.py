@@ -68,21 +68,17 @@ def _has(name: str) -> bool:
 def patched() -> Iterator[list[str]]:
     """Within the block, each shim whose jax API is missing is set on `jax`; yields the names set.
 
-    On exit each is removed again, so jax is as released outside the block.
+    On exit each is removed again, so jax is as released outside the block (a name jax lacks is in
+    no module dict: there is nothing of jax's own to put back).
     """
-    saved: dict[str, Any] = {}
-    for name, fn in zip(_NAMES, (device_put_replicated, device_put_sharded)):
-        if not _has(name):
-            saved[name] = jax.__dict__.get(name, _ABSENT)
-            setattr(jax, name, fn)
+    missing = [name for name in _NAMES if not _has(name)]
+    for name in missing:
+        setattr(jax, name, _SHIMS[name])
     try:
-        yield list(saved)
+        yield missing
     finally:
-        for name, old in saved.items():
-            if old is _ABSENT:
-                delattr(jax, name)
-            else:
-                setattr(jax, name, old)
+        for name in missing:
+            delattr(jax, name)
 
 
-_ABSENT = object()
+_SHIMS = {"device_put_replicated": device_put_replicated, "device_put_sharded": device_put_sharded}
