@@ -28,7 +28,6 @@ TINY = {
     ],
 }
 CONFIG = {"brax_ppo": "configs/balance_quick.yaml", "sb3_ppo": "configs/balance_sb3.yaml"}
-FINAL_EVAL = {"brax_ppo": ["eval.sim=mjx"], "sb3_ppo": []}  # the tiny_run's report: the default's path once
 
 
 def twowheel(*args, timeout=900):
@@ -41,7 +40,7 @@ def twowheel(*args, timeout=900):
 def tiny_run(request, tmp_path_factory):
     algo = request.param
     run = tmp_path_factory.mktemp(algo) / "run"
-    out = twowheel("train", CONFIG[algo], *TINY[algo], *FINAL_EVAL[algo], "--run-dir", str(run))
+    out = twowheel("train", CONFIG[algo], *TINY[algo], "--run-dir", str(run))
     assert out.returncode == 0, out.stderr[-3000:]
     return algo, run, out
 
@@ -66,7 +65,7 @@ def test_tiny_run_leaves_the_full_run_directory(tiny_run):
     assert any("reward/alive" in r for r in rows)  # every reward term is logged
     report = json.loads((run / "eval/report.json").read_text())
     assert set(report["results"]) == {"run", "lqr"}
-    assert report["meta"]["sim"] == ("mjx" if algo == "brax_ppo" else "mujoco")
+    assert report["meta"]["sim"] == "mujoco"  # the config's eval.sim (balance_quick's default: mjx)
 
 
 TIMING = {"wall_time", "wall_s", "steps_per_s", "compile_s", "train_jit_s", "train_s"}
@@ -90,9 +89,7 @@ def test_resume_continues_from_the_newest_checkpoint(tiny_run):
     algo, run, _ = tiny_run
     key = "train.num_timesteps=4096" if algo == "brax_ppo" else "train.total_timesteps=1024"
     before = max(int(p.name) for p in (run / "ckpt").iterdir())
-    out = twowheel(
-        "train", CONFIG[algo], *TINY[algo], *FINAL_EVAL[algo], key, "--run-dir", str(run), "--resume"
-    )
+    out = twowheel("train", CONFIG[algo], *TINY[algo], key, "--run-dir", str(run), "--resume")
     assert out.returncode == 0, out.stderr[-3000:]
     assert f"from step {before:,d}" in out.stdout
     after = max(int(p.name) for p in (run / "ckpt").iterdir())
@@ -108,8 +105,9 @@ def test_a_second_run_into_the_same_directory_is_refused(tiny_run):
 
 
 def test_exported_policy_evaluates_in_both_simulators(tiny_run, tmp_path):
-    _, run, _ = tiny_run
-    for sim in ("mujoco", "mjx"):
+    """Both simulators for the brax run's policy, with its history state (MJX: its one MJX eval here)."""
+    algo, run, _ = tiny_run
+    for sim in ("mujoco", "mjx") if algo == "brax_ppo" else ("mujoco",):
         out = twowheel(
             "eval", str(run / "policy.pt2"), "--episodes", "1", "--sim", sim, "--out", str(tmp_path / sim)
         )
@@ -142,21 +140,18 @@ def test_the_compile_cache_defaults_to_the_users_cache_folder(monkeypatch, tmp_p
     assert cli.os.environ[cli.CACHE_ENV] == "/elsewhere"
 
 
-def test_a_history_run_trains_resumes_and_exports_its_frames(tmp_path, monkeypatch):
-    """train.obs_history with the privileged critic through the launcher (in process, no final eval)."""
-    from twowheel.train import controllers, launch
-    from twowheel.train.controllers.export import export
+def test_the_brax_runs_history_policy_exports_with_its_frames(tiny_run, tmp_path):
+    """balance_quick's 4-frame history and privileged critic: the exported program carries the frames."""
+    from twowheel.train import controllers
     from twowheel.train.controllers.exported import ExportedPolicy
 
-    monkeypatch.setattr(launch, "finish", lambda run: None)
-    args = ["train", CONFIG["brax_ppo"], *BRAX, "train.obs_history=3", "train.privileged_critic=true"]
-    assert cli.main([*args, "--run-dir", str(tmp_path / "run")]) == 0
-    assert cli.main([*args, "train.num_timesteps=4096", "--run-dir", str(tmp_path / "run"), "--resume"]) == 0
-    ctrl = controllers.load(str(tmp_path / "run"))
-    assert ctrl.frames == 3 and ctrl.step > 2048  # the resumed checkpoint
-    meta = export(ctrl, tmp_path / "policy.pt2")
-    assert meta["obs_history"] == 3 and meta["state_size"] == 1 + 2 * 21
-    exported = ExportedPolicy(tmp_path / "policy.pt2")
+    algo, run, _ = tiny_run
+    if algo != "brax_ppo":
+        pytest.skip("the history is a brax_ppo option")
+    ctrl = controllers.load(str(run))
+    exported = ExportedPolicy(run / "policy.pt2")
+    assert ctrl.frames == 4 and exported.meta["obs_history"] == 4
+    assert exported.meta["state_size"] == 1 + 3 * 21 and exported.meta["checkpoint_step"] == ctrl.step
     rng = np.random.default_rng(0)
     for c in (ctrl, exported):
         c.reset(4)

@@ -73,6 +73,8 @@ def test_eval_shipped_against_lqr(tmp_path):
             "lqr",
             "--episodes",
             "1",
+            "--sim",
+            "mujoco",  # MJX's eval path: tests/test_cli_train.py
             "--out",
             str(tmp_path / "rep"),
         ],
