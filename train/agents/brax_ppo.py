@@ -246,7 +246,8 @@ def train(
         if num_timesteps == 0:
             params = params_to_brax(restore["params"])  # nothing left to train
         else:
-            with jax_compat.patched():  # sets only what this jax lacks (jax >= 0.10): docs/brax.md
+            # each sets only what this jax needs, for this call alone: docs/brax.md
+            with jax_compat.patched(), jax_compat.matching_pmap():
                 box["make_policy"], params, _ = ppo.train(
                     environment=env,
                     num_timesteps=num_timesteps,

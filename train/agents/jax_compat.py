@@ -1,9 +1,12 @@
-"""The two jax functions brax 0.14.2 calls and jax >= 0.10 removed, for the one `ppo.train` call.
+"""The two jax functions brax 0.14.2 calls and jax >= 0.10 removed, and the pmap that matches them,
+for the one `ppo.train` call.
 
 brax 0.14.2 calls `jax.device_put_replicated` (ppo/sac/apg train, training/pmap.py); jax 0.10
 removed it and `jax.device_put_sharded`, and brax has no argument to place its training state
 otherwise (docs/brax.md). `patched()` sets each one only where this jax lacks it, for the block,
 and removes it after: on the pinned jax 0.9.2 it does nothing, and no other code sees a change.
+`matching_pmap()` picks, through jax's public config, the pmap whose outputs are laid out as the
+training state was placed, so that brax's training epoch compiles once.
 """
 
 from __future__ import annotations
@@ -79,6 +82,33 @@ def patched() -> Iterator[list[str]]:
     finally:
         for name in missing:
             delattr(jax, name)
+
+
+# jax 0.9.2's pmap runs as jit + shard_map under this setting (on by default); off, it is the
+# legacy pmap. Newer jax may drop the setting: then there is one pmap and nothing to choose.
+SHMAP_PMAP = "jax_pmap_shmap_merge"
+
+
+@contextlib.contextmanager
+def matching_pmap() -> Iterator[bool]:
+    """Within the block, the pmap whose outputs jax's own device_put_replicated matches; yields
+    whether a setting changed (restored on exit).
+
+    jax 0.9.2's own device_put_replicated places brax's training state as the legacy pmap returns
+    its outputs, not as the shard_map pmap does, so under the default (shard_map) pmap the training
+    epoch compiles a second time at the second epoch: 2 x 7.8 s on the tests' pendulum, against
+    6.2 s once under the legacy pmap (docs/experiments.md E106). Where jax lacks the function, the
+    shims above place the state as the shard_map pmap returns it, and this changes nothing.
+    """
+    change = all(_has(name) for name in _NAMES) and SHMAP_PMAP in jax.config.values
+    before = jax.config.values.get(SHMAP_PMAP)
+    if change:
+        jax.config.update(SHMAP_PMAP, False)
+    try:
+        yield change
+    finally:
+        if change:
+            jax.config.update(SHMAP_PMAP, before)
 
 
 _SHIMS = {"device_put_replicated": device_put_replicated, "device_put_sharded": device_put_sharded}
