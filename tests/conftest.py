@@ -4,6 +4,8 @@ import os
 
 import pytest
 
+TRAINING_EPISODE = 4  # steps of the `training` fixture's episodes: its tests end one
+
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -25,3 +27,18 @@ def meta(spec) -> dict:
     from twowheel.train.runs import policy_file
 
     return policy_file.make_meta(spec, ctrl_dt=default_config("balance").ctrl_dt, kind="brax_ppo")
+
+
+@pytest.fixture(scope="session")
+def training():
+    """The training stack (privileged critic over a 3-frame history, our redraw, 4-step episodes),
+    quiet sensors, jitted once for the tests that step it (test_wrappers, test_faults)."""
+    import jax
+
+    from twowheel import envs
+    from twowheel.envs.wrappers import ObsHistory, PrivilegedObs, wrap_for_training
+
+    quiet = {k: 0.0 for k in envs.default_config("balance").obs_noise}
+    inner = ObsHistory(envs.make("balance", obs_noise=quiet), 3)
+    env = wrap_for_training(PrivilegedObs(inner), episode_length=TRAINING_EPISODE)
+    return env, jax.jit(env.reset), jax.jit(env.step)

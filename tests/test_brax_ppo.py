@@ -254,7 +254,7 @@ class PrivilegedPendulum(Pendulum):
 
 @pytest.mark.slow
 def test_privileged_critic_trains_resumes_and_acts_on_the_policy_obs_alone() -> None:
-    hp = dataclasses.replace(HP, privileged_critic=True, num_evals=2)
+    hp = dataclasses.replace(HP, privileged_critic=True, num_evals=2, run_evals=False)  # no evaluator
     ckpts: list[tuple[int, dict]] = []
     first = brax_ppo.train(
         PrivilegedPendulum(), hp, seed=0, episode_length=EPISODE,
@@ -289,7 +289,7 @@ class RedrawnPendulum(Pendulum):
 def test_obs_history_trains_resumes_and_acts_on_the_stacked_frames() -> None:
     from twowheel.envs.wrappers import ObsHistory, wrap_for_training
 
-    hp = dataclasses.replace(HP, obs_history=3, num_evals=2)
+    hp = dataclasses.replace(HP, obs_history=3, num_evals=2, run_evals=False)  # no evaluator to compile
     env = ObsHistory(RedrawnPendulum(), 3)
     ckpts: list[tuple[int, dict]] = []
     first = brax_ppo.train(

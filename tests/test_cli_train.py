@@ -68,14 +68,42 @@ def test_tiny_run_leaves_the_full_run_directory(tiny_run):
     assert report["meta"]["sim"] == "mujoco"  # the config's eval.sim (balance_quick's default: mjx)
 
 
+def test_the_brax_runs_history_policy_exports_with_its_frames(tiny_run, tmp_path):
+    """balance_quick's 4-frame history and privileged critic: the exported program carries the frames
+    (before the resume below moves the newest checkpoint past policy.pt2's)."""
+    from twowheel.train import controllers
+    from twowheel.train.controllers.exported import ExportedPolicy
+
+    algo, run, _ = tiny_run
+    if algo != "brax_ppo":
+        pytest.skip("the history is a brax_ppo option")
+    ctrl = controllers.load(str(run))
+    exported = ExportedPolicy(run / "policy.pt2")
+    assert ctrl.frames == 4 and exported.meta["obs_history"] == 4
+    assert exported.meta["state_size"] == 1 + 3 * 21 and exported.meta["checkpoint_step"] == ctrl.step
+    rng = np.random.default_rng(0)
+    for c in (ctrl, exported):
+        c.reset(4)
+    for _ in range(5):
+        obs = rng.normal(size=(4, 21)).astype(np.float32)
+        np.testing.assert_allclose(exported.act(obs), np.clip(ctrl.act(obs), -1, 1), rtol=0, atol=1e-5)
+
+
 TIMING = {"wall_time", "wall_s", "steps_per_s", "compile_s", "train_jit_s", "train_s"}
 
 
-def test_same_config_and_seed_give_the_same_metrics(tiny_run, tmp_path):
+def train_in_process(monkeypatch, *args: str) -> int:
+    """`twowheel train ARGS` in this process, without the final export and report (tiny_run has them)."""
+    from twowheel.train import launch
+
+    monkeypatch.setattr(launch, "finish", lambda run: None)
+    return cli.main(["train", *args])
+
+
+def test_same_config_and_seed_give_the_same_metrics(tiny_run, tmp_path, monkeypatch):
     """Determinism on the CPU: a second run of the same config and seed logs the same numbers."""
     algo, run, _ = tiny_run
-    out = twowheel("train", CONFIG[algo], *TINY[algo], "--run-dir", str(tmp_path / "again"))
-    assert out.returncode == 0, out.stderr[-3000:]
+    assert train_in_process(monkeypatch, CONFIG[algo], *TINY[algo], "--run-dir", str(tmp_path / "again")) == 0
     first = {r["step"]: r for r in read_metrics(run)}
     again = read_metrics(tmp_path / "again")
     assert again and all(r["step"] in first for r in again)
@@ -85,13 +113,13 @@ def test_same_config_and_seed_give_the_same_metrics(tiny_run, tmp_path):
         }
 
 
-def test_resume_continues_from_the_newest_checkpoint(tiny_run):
+def test_resume_continues_from_the_newest_checkpoint(tiny_run, monkeypatch, capsys):
     algo, run, _ = tiny_run
     key = "train.num_timesteps=4096" if algo == "brax_ppo" else "train.total_timesteps=1024"
     before = max(int(p.name) for p in (run / "ckpt").iterdir())
-    out = twowheel("train", CONFIG[algo], *TINY[algo], key, "--run-dir", str(run), "--resume")
-    assert out.returncode == 0, out.stderr[-3000:]
-    assert f"from step {before:,d}" in out.stdout
+    args = [CONFIG[algo], *TINY[algo], key, "--run-dir", str(run), "--resume"]
+    assert train_in_process(monkeypatch, *args) == 0
+    assert f"from step {before:,d}" in capsys.readouterr().out
     after = max(int(p.name) for p in (run / "ckpt").iterdir())
     assert after > before
 
@@ -104,15 +132,14 @@ def test_a_second_run_into_the_same_directory_is_refused(tiny_run):
     assert (run / "config.yaml").stat().st_mtime_ns == stamp
 
 
-def test_exported_policy_evaluates_in_both_simulators(tiny_run, tmp_path):
-    """Both simulators for the brax run's policy, with its history state (MJX: its one MJX eval here)."""
-    algo, run, _ = tiny_run
-    for sim in ("mujoco", "mjx") if algo == "brax_ppo" else ("mujoco",):
-        out = twowheel(
-            "eval", str(run / "policy.pt2"), "--episodes", "1", "--sim", sim, "--out", str(tmp_path / sim)
-        )
-        assert out.returncode == 0, out.stderr[-3000:]
-        assert (tmp_path / sim / "report.md").is_file()
+def test_exported_policy_evaluates(tiny_run, tmp_path):
+    """`twowheel eval policy.pt2` (MJX's rollout of an exported history policy: tests/test_export.py)."""
+    _, run, _ = tiny_run
+    out = twowheel(
+        "eval", str(run / "policy.pt2"), "--episodes", "1", "--sim", "mujoco", "--out", str(tmp_path / "r")
+    )
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert (tmp_path / "r" / "report.md").is_file()
 
 
 @pytest.mark.parametrize(  # the whole list, in process: tests/test_bad_input.py
@@ -138,23 +165,3 @@ def test_the_compile_cache_defaults_to_the_users_cache_folder(monkeypatch, tmp_p
     monkeypatch.setenv(cli.CACHE_ENV, "/elsewhere")  # a choice of the user's stays
     cli.default_compile_cache()
     assert cli.os.environ[cli.CACHE_ENV] == "/elsewhere"
-
-
-def test_the_brax_runs_history_policy_exports_with_its_frames(tiny_run, tmp_path):
-    """balance_quick's 4-frame history and privileged critic: the exported program carries the frames."""
-    from twowheel.train import controllers
-    from twowheel.train.controllers.exported import ExportedPolicy
-
-    algo, run, _ = tiny_run
-    if algo != "brax_ppo":
-        pytest.skip("the history is a brax_ppo option")
-    ctrl = controllers.load(str(run))
-    exported = ExportedPolicy(run / "policy.pt2")
-    assert ctrl.frames == 4 and exported.meta["obs_history"] == 4
-    assert exported.meta["state_size"] == 1 + 3 * 21 and exported.meta["checkpoint_step"] == ctrl.step
-    rng = np.random.default_rng(0)
-    for c in (ctrl, exported):
-        c.reset(4)
-    for _ in range(5):
-        obs = rng.normal(size=(4, 21)).astype(np.float32)
-        np.testing.assert_allclose(exported.act(obs), np.clip(ctrl.act(obs), -1, 1), rtol=0, atol=1e-5)

@@ -13,9 +13,7 @@ import numpy as np
 import torch
 from tiny import BRAX, SB3_STEPPING
 
-from twowheel import envs
 from twowheel.envs.gym_env import TwoWheelGymEnv
-from twowheel.envs.wrappers import wrap_for_training
 from twowheel.train import cli
 from twowheel.train.agents import brax_ppo, sb3_ppo
 from twowheel.train.runs.metrics import read_metrics
@@ -25,16 +23,17 @@ ROOT = Path(__file__).resolve().parents[1]
 SB3 = ["configs/balance_sb3.yaml", *SB3_STEPPING, "checkpoint_every=128"]
 
 
-def test_nonfinite_physics_resets_those_envs_and_is_counted():
-    env = wrap_for_training(envs.make("balance"), episode_length=100)
-    state = jax.jit(env.reset)(jax.random.split(jax.random.PRNGKey(0), 4))
+def test_nonfinite_physics_resets_those_envs_and_is_counted(training):
+    env, reset, step = training  # conftest.py: the training stack, shared with test_wrappers
+    state = reset(jax.random.split(jax.random.PRNGKey(0), 2))
     data = state.pipeline_state
     state = state.replace(pipeline_state=data.replace(qvel=data.qvel.at[1, 0].set(jnp.nan)))  # env 1 blows up
-    state = jax.jit(env.step)(state, jnp.zeros((4, env.action_size)))
-    assert state.metrics["nonfinite"].tolist() == [0.0, 1.0, 0.0, 0.0]
-    assert state.done.tolist() == [0.0, 1.0, 0.0, 0.0]
+    state = step(state, jnp.zeros((2, env.action_size)))
+    assert state.metrics["nonfinite"].tolist() == [0.0, 1.0]
+    assert state.done.tolist() == [0.0, 1.0]
     assert np.isfinite(np.asarray(state.pipeline_state.qvel)).all()  # env 1 was redrawn
-    assert np.isfinite(np.asarray(state.obs)).all() and np.isfinite(np.asarray(state.reward)).all()
+    assert all(np.isfinite(np.asarray(o)).all() for o in state.obs.values())
+    assert np.isfinite(np.asarray(state.reward)).all()
 
 
 def test_nonfinite_physics_ends_the_gym_episode():

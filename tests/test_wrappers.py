@@ -3,22 +3,13 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
-import pytest
+from conftest import TRAINING_EPISODE
 
 from twowheel import envs
 from twowheel.envs import task, transition
-from twowheel.envs.wrappers import ObsHistory, PrivilegedObs, wrap_for_training
+from twowheel.envs.wrappers import ObsHistory
 
-EPISODE = 4  # steps: every test below ends an episode
-
-
-@pytest.fixture(scope="module")
-def training():
-    """The training stack (privileged critic over a 3-frame history, our redraw), jitted once."""
-    quiet = {k: 0.0 for k in envs.default_config("balance").obs_noise}
-    inner = ObsHistory(envs.make("balance", obs_noise=quiet), 3)
-    env = wrap_for_training(PrivilegedObs(inner), episode_length=EPISODE)
-    return env, jax.jit(env.reset), jax.jit(env.step)
+EPISODE = TRAINING_EPISODE  # steps: the `training` fixture (conftest.py) ends an episode in each test
 
 
 def test_finished_episode_sums_survive_the_redraw_for_one_step(training):

@@ -98,6 +98,11 @@ class BraxPPO:
     # observation holds the last action, so the frames are an observation-and-action history; the
     # exported policy keeps it as its state (train/control/mlp_torch.py HistoryMLP). SB3 PPO has no such key.
     obs_history: int = positive(1)
+    # true: the policy also sees `lqr`'s Kalman estimate, filtered with the env (train/control/in_loop.py)
+    estimate_obs: bool = False
+    # > 0: residual PPO on `lqr`: the env gets clip(lqr + residual_scale * policy, -1, 1), and the
+    # policy's output layer starts at zero, so the untrained policy is `lqr` (0: plain PPO)
+    residual_scale: float = nonneg(0.0)
     episode_length: int = positive(1000)  # env steps per episode
     action_repeat: int = positive(1)
 

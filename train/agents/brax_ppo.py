@@ -20,6 +20,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 import numpy as np
+from brax.training import networks as brax_networks
 from brax.training import types as brax_types
 from brax.training.acme import running_statistics
 from brax.training.agents.ppo import networks as ppo_networks
@@ -66,12 +67,33 @@ def _network_factory(hp: BraxPPO) -> Callable[..., ppo_networks.PPONetworks]:
     policy reads 'state', the value net 'privileged_state'. On a flat observation (inference) the
     policy net reads it whole, so one set of policy params serves both.
     """
-    return functools.partial(
+    make = functools.partial(
         ppo_networks.make_ppo_networks,
         policy_hidden_layer_sizes=tuple(hp.policy_hidden),
         value_hidden_layer_sizes=tuple(hp.value_hidden),
         value_obs_key="privileged_state" if hp.privileged_critic else "state",
     )
+    if not getattr(hp, "residual_scale", 0.0):
+        return make
+    return lambda *args, **kwargs: _zero_output_layer(make(*args, **kwargs), len(hp.policy_hidden))
+
+
+def _zero_output_layer(nets: ppo_networks.PPONetworks, hidden: int) -> ppo_networks.PPONetworks:
+    """The networks with the policy's output layer initialised at zero (residual PPO).
+
+    brax's tanh-normal policy then starts at loc = 0: its deterministic action tanh(0) = 0, so the
+    untrained residual policy is `lqr`; its spread starts at softplus(0), as any brax policy's
+    does near init. brax gives every layer one kernel init, hence the wrapped `init`.
+    """
+    init, name = nets.policy_network.init, f"hidden_{hidden}"
+
+    def zero_init(key: jax.Array) -> Any:
+        params = init(key)
+        layers = params["params"]
+        return {**params, "params": {**layers, name: jax.tree.map(jnp.zeros_like, layers[name])}}
+
+    policy = brax_networks.FeedForwardNetwork(init=zero_init, apply=nets.policy_network.apply)
+    return dataclasses.replace(nets, policy_network=policy)
 
 
 def _networks(obs_size: int, act_size: int, hp: BraxPPO) -> ppo_networks.PPONetworks:

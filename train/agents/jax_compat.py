@@ -102,13 +102,15 @@ def matching_pmap() -> Iterator[bool]:
     """
     change = all(_has(name) for name in _NAMES) and SHMAP_PMAP in jax.config.values
     before = jax.config.values.get(SHMAP_PMAP)
-    if change:
-        jax.config.update(SHMAP_PMAP, False)
-    try:
-        yield change
-    finally:
+    with warnings.catch_warnings():  # jax 0.9 deprecates the setting: it is for jax < 0.10 alone
+        warnings.simplefilter("ignore", DeprecationWarning)
         if change:
-            jax.config.update(SHMAP_PMAP, before)
+            jax.config.update(SHMAP_PMAP, False)
+        try:
+            yield change
+        finally:
+            if change:
+                jax.config.update(SHMAP_PMAP, before)
 
 
 _SHIMS = {"device_put_replicated": device_put_replicated, "device_put_sharded": device_put_sharded}

@@ -214,3 +214,29 @@ class FilteredLQRModule(nn.Module):
         cmd = torch.stack([zero, zero, zero, m[:, 7], zero, m[:, 8]], -1)
         action = self.lqr.control(lin, z - cmd, self.leg_offset, torch.matmul(m[:, 7:9], self.ff_t))
         return action, torch.cat([z, m[:, 9:11], count[:, None]], -1)
+
+
+class InLoopModule(nn.Module):
+    """control.in_loop.InLoop with a learned policy: (obs [B, OBS], state [B, STATE_SIZE + policy's])
+    -> (action, next state). The filter's state comes first, then the policy's own (a history's)."""
+
+    def __init__(self, lqr: FilteredLQRModule, policy: nn.Module, loop: Any, z_scale: np.ndarray) -> None:
+        super().__init__()
+        self.lqr, self.policy = lqr, policy
+        self.estimate_obs, self.residual_on = bool(loop.estimate_obs), bool(loop.residual_scale)
+        self.stateful_policy = hasattr(policy, "state_size")
+        self.register_buffer("z_scale", torch.as_tensor(z_scale, dtype=torch.float32))
+        self.register_buffer("residual", torch.as_tensor([loop.residual_scale], dtype=torch.float32))
+
+    def forward(self, obs: torch.Tensor, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        n = self.lqr.state_size
+        lqr, filt = self.lqr(obs, state[:, :n])
+        if self.estimate_obs:
+            obs = torch.cat([obs, filt[:, : self.z_scale.shape[0]] * self.z_scale], -1)
+        if self.stateful_policy:
+            action, own = self.policy(obs, state[:, n:])
+        else:
+            action, own = self.policy(obs), state[:, n:]
+        if self.residual_on:
+            action = torch.clamp(lqr + self.residual * action, -1.0, 1.0)
+        return action, torch.cat([filt, own], -1)

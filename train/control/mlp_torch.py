@@ -89,5 +89,5 @@ def _linear(kernel: np.ndarray, bias: np.ndarray) -> nn.Linear:
     lin = nn.Linear(kernel.shape[0], kernel.shape[1])
     with torch.no_grad():
         lin.weight.copy_(torch.from_numpy(np.ascontiguousarray(kernel.T)))
-        lin.bias.copy_(torch.from_numpy(bias))
+        lin.bias.copy_(torch.from_numpy(np.array(bias)))  # a copy: the params may be read-only
     return lin

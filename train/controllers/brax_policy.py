@@ -8,8 +8,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from twowheel.envs.config import EnvConfig
-from twowheel.envs.task import ACTIONS, OBS_SIZE
+from twowheel.envs.task import ACTIONS, OBS_FIELDS, OBS_SIZE
 from twowheel.train.agents import brax_ppo
+from twowheel.train.control.estimator import STATE_SIZE
+from twowheel.train.control.in_loop import ESTIMATE_SCALE, InLoop
 from twowheel.train.controllers.base import Controller, ControllerError
 
 if TYPE_CHECKING:
@@ -30,26 +32,36 @@ class BraxPolicy(Controller):
         super().__init__(name, "brax_ppo")
         self.params, self.hp, self.env, self.step = params, hp, env, step
         self.frames = int(getattr(hp, "obs_history", 1))
+        self.loop = InLoop.build(env, hp)  # `lqr` in the loop: estimate_obs, residual_scale
+        self.frame_size = OBS_SIZE + (self.loop.extra_obs if self.loop else 0)
         width = np.shape(params["normalizer"]["mean"])[-1]
-        if width != self.frames * OBS_SIZE:  # a config.yaml edited after training, say
+        if width != self.frames * self.frame_size:  # a config.yaml edited after training, say
             raise ControllerError(
-                f"{name}: the policy reads {width} inputs, not obs_history={self.frames} x {OBS_SIZE}"
+                f"{name}: the policy reads {width} inputs, not obs_history={self.frames} x {self.frame_size}"
             )
-        self._act = brax_ppo.make_inference_fn(self.frames * OBS_SIZE, len(ACTIONS), hp, params)
-        self._history: np.ndarray | None = None  # [B, frames, OBS_SIZE], oldest first
+        self._act = brax_ppo.make_inference_fn(self.frames * self.frame_size, len(ACTIONS), hp, params)
+        self._history: np.ndarray | None = None  # [B, frames, frame_size], oldest first
+        self._filter: np.ndarray | None = None  # [B, estimator.STATE_SIZE]
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, np.float32)
+        lqr = None
+        if self.loop is not None:
+            if self._filter is None or self._filter.shape[0] != obs.shape[0]:
+                self._filter = self.loop.initial_state(np, (obs.shape[0],))
+            lqr, self._filter, obs = self.loop.observe(np, obs.astype(np.float64), self._filter)
+            obs = obs.astype(np.float32)
         if self.frames > 1:
             if self._history is None or self._history.shape[0] != obs.shape[0]:
                 self._history = np.repeat(obs[:, None], self.frames, axis=1)
             else:
                 self._history = np.concatenate([self._history[:, 1:], obs[:, None]], axis=1)
             obs = self._history.reshape(obs.shape[0], -1)
-        return np.asarray(self._act(jnp.asarray(obs)))
+        action = np.asarray(self._act(jnp.asarray(obs)))
+        return action if self.loop is None else self.loop.command(np, lqr, action)
 
     def reset(self, batch_size: int) -> None:
-        self._history = None
+        self._history = self._filter = None
 
     def describe(self) -> dict[str, Any]:
         network = {
@@ -57,14 +69,24 @@ class BraxPolicy(Controller):
             "activation": "swish",
             "normalize_observations": bool(self.hp.normalize_observations),
         }
-        if self.frames == 1:
-            return self._description(self.env, network, step=self.step)
-        state_size = 1 + (self.frames - 1) * OBS_SIZE  # mlp_torch.HistoryMLP's state
-        return {**self._description(self.env, network, state_size, self.step), "obs_history": self.frames}
+        if self.loop is not None:
+            network["estimate_obs"] = self.loop.estimate_obs
+            network["residual_scale"] = self.loop.residual_scale
+        # mlp_torch.HistoryMLP's state, after the filter's (lqr_torch.InLoopModule)
+        state_size = (1 + (self.frames - 1) * self.frame_size if self.frames > 1 else 0) + (
+            STATE_SIZE if self.loop is not None else 0
+        )
+        desc = self._description(self.env, network, state_size, self.step)
+        return desc if self.frames == 1 else {**desc, "obs_history": self.frames}
 
     def to_torch(self) -> nn.Module:
         # lazy: torch loads for export only, not for `twowheel eval RUN_DIR`
+        from twowheel.train.control.lqr_torch import FilteredLQRModule, InLoopModule
         from twowheel.train.control.mlp_torch import BraxMLP, HistoryMLP
 
         mlp = BraxMLP(self.params, bool(self.hp.normalize_observations))
-        return mlp if self.frames == 1 else HistoryMLP(mlp, self.frames, OBS_SIZE)
+        policy = mlp if self.frames == 1 else HistoryMLP(mlp, self.frames, self.frame_size)
+        if self.loop is None:
+            return policy
+        fields = [(str(name), int(size)) for name, size in OBS_FIELDS]
+        return InLoopModule(FilteredLQRModule(self.loop.law, fields), policy, self.loop, ESTIMATE_SCALE)
