@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
-from brax.envs.base import Env, State
+from brax.envs.base import Env, State, Wrapper
 from mujoco import mjx
 
 from twowheel.train.agents import brax_ppo, brax_progress
@@ -160,6 +160,8 @@ def test_progress_from_training_rollouts_without_evals() -> None:
     reports = [p for p in progress if not p.get("heartbeat")]  # a slow machine adds 20 s heartbeats
     assert [p["step"] for p in reports] == [64, 128]  # no eval at step 0
     assert not any("eval" in name for name in compiled), compiled
+    # two epochs, one compile of the epoch: the pmap matches the state's placement (jax_compat.matching_pmap)
+    assert len([n for n in compiled if "training_epoch" in n or n.endswith("(_fun)")]) == 1, compiled
     last = reports[-1]
     # every env finishes a 4-step episode every 4 steps: brax's logger has seen them all
     assert last["eval/episode_length"] == pytest.approx(4.0)
@@ -245,38 +247,6 @@ def test_inference_matches_brax(run: dict) -> None:
     np.testing.assert_allclose(ours, theirs, atol=1e-6)
 
 
-class PrivilegedPendulum(Pendulum):
-    """The pendulum with dict observations: the policy's 'state' and a critic's 'privileged_state'."""
-
-    def _obs(self, d: mjx.Data) -> dict[str, jax.Array]:
-        return {"state": super()._obs(d), "privileged_state": jnp.concatenate([d.qpos, d.qvel])}
-
-
-@pytest.mark.slow
-def test_privileged_critic_trains_resumes_and_acts_on_the_policy_obs_alone() -> None:
-    hp = dataclasses.replace(HP, privileged_critic=True, num_evals=2, run_evals=False)  # no evaluator
-    ckpts: list[tuple[int, dict]] = []
-    first = brax_ppo.train(
-        PrivilegedPendulum(), hp, seed=0, episode_length=EPISODE,
-        checkpoint_cb=lambda step, p: ckpts.append((step, p)), progress_cb=None,
-    )  # fmt: skip
-    params = first.params
-    assert params["normalizer"]["mean"].shape == (3,) and params["value_normalizer"]["mean"].shape == (2,)
-    assert params["value"]["params"]["hidden_0"]["kernel"].shape[0] == 2  # the critic reads qpos, qvel
-    obs = np.random.default_rng(0).normal(size=(16, 3)).astype(np.float32)
-    ours = np.asarray(brax_ppo.make_inference_fn(3, 1, hp, params)(jnp.asarray(obs)))
-    policy = first.make_policy(brax_ppo.params_to_brax(params), deterministic=True)
-    both = {"state": jnp.asarray(obs), "privileged_state": jnp.zeros((16, 2))}
-    theirs = policy(both, jax.random.PRNGKey(0))
-    np.testing.assert_allclose(ours, np.asarray(theirs[0]), atol=1e-6)
-    resumed = brax_ppo.train(
-        PrivilegedPendulum(), dataclasses.replace(hp, num_timesteps=256), seed=0, episode_length=EPISODE,
-        restore={"step": ckpts[-1][0], "params": ckpts[-1][1]}, checkpoint_cb=None, progress_cb=None,
-    )  # fmt: skip
-    assert resumed.step > ckpts[-1][0]
-    assert int(resumed.params["value_normalizer"]["count"]) > int(params["value_normalizer"]["count"])
-
-
 class RedrawnPendulum(Pendulum):
     """The pendulum with its rng in state.info, as the twowheel envs: wrappers.wrap_for_training's reset."""
 
@@ -285,12 +255,32 @@ class RedrawnPendulum(Pendulum):
         return state.replace(info={**state.info, "rng": rng})
 
 
+class PrivilegedOverHistory(Wrapper):
+    """Dict observations over a frame history, as envs.wrappers.PrivilegedObs over ObsHistory: the
+    policy's 'state' (the stacked frames) and a critic's 'privileged_state' (qpos, qvel)."""
+
+    @property
+    def observation_size(self) -> dict[str, tuple[int]]:
+        return {"state": (self.env.observation_size,), "privileged_state": (2,)}
+
+    def reset(self, rng: jax.Array) -> State:
+        return self._with_privileged(self.env.reset(rng))
+
+    def step(self, state: State, action: jax.Array) -> State:
+        return self._with_privileged(self.env.step(state.replace(obs=state.obs["state"]), action))
+
+    def _with_privileged(self, state: State) -> State:
+        d = state.pipeline_state
+        return state.replace(obs={"state": state.obs, "privileged_state": jnp.concatenate([d.qpos, d.qvel])})
+
+
 @pytest.mark.slow
-def test_obs_history_trains_resumes_and_acts_on_the_stacked_frames() -> None:
+def test_privileged_critic_over_a_history_trains_resumes_and_acts_on_the_frames_alone() -> None:
     from twowheel.envs.wrappers import ObsHistory, wrap_for_training
 
-    hp = dataclasses.replace(HP, obs_history=3, num_evals=2, run_evals=False)  # no evaluator to compile
-    env = ObsHistory(RedrawnPendulum(), 3)
+    # no evaluator to compile: evals are test_train_reports_and_checkpoints' concern
+    hp = dataclasses.replace(HP, privileged_critic=True, obs_history=3, num_evals=2, run_evals=False)
+    env = PrivilegedOverHistory(ObsHistory(RedrawnPendulum(), 3))
     ckpts: list[tuple[int, dict]] = []
     first = brax_ppo.train(
         env, hp, seed=0, episode_length=EPISODE, wrap_env_fn=wrap_for_training,
@@ -299,12 +289,13 @@ def test_obs_history_trains_resumes_and_acts_on_the_stacked_frames() -> None:
     params = first.params
     assert params["normalizer"]["mean"].shape == (9,)  # 3 frames of 3
     assert params["policy"]["params"]["hidden_0"]["kernel"].shape[0] == 9
+    assert params["value_normalizer"]["mean"].shape == (2,)  # the critic reads qpos, qvel
+    assert params["value"]["params"]["hidden_0"]["kernel"].shape[0] == 2
     obs = np.random.default_rng(0).normal(size=(16, 9)).astype(np.float32)
     ours = np.asarray(brax_ppo.make_inference_fn(9, 1, hp, params)(jnp.asarray(obs)))
     policy = first.make_policy(brax_ppo.params_to_brax(params), deterministic=True)
-    np.testing.assert_allclose(
-        ours, np.asarray(policy(jnp.asarray(obs), jax.random.PRNGKey(0))[0]), atol=1e-6
-    )
+    both = {"state": jnp.asarray(obs), "privileged_state": jnp.zeros((16, 2))}
+    np.testing.assert_allclose(ours, np.asarray(policy(both, jax.random.PRNGKey(0))[0]), atol=1e-6)
     resumed = brax_ppo.train(
         env, dataclasses.replace(hp, num_timesteps=256), seed=0, episode_length=EPISODE,
         wrap_env_fn=wrap_for_training, restore={"step": ckpts[-1][0], "params": ckpts[-1][1]},
@@ -312,6 +303,7 @@ def test_obs_history_trains_resumes_and_acts_on_the_stacked_frames() -> None:
     )  # fmt: skip
     assert resumed.step > ckpts[-1][0]
     assert int(resumed.params["normalizer"]["count"]) > int(params["normalizer"]["count"])
+    assert int(resumed.params["value_normalizer"]["count"]) > int(params["value_normalizer"]["count"])
 
 
 def _python(code: str, **env: str) -> str:
@@ -388,7 +380,7 @@ def test_train_on_two_host_devices() -> None:
         from twowheel.train.agents import brax_ppo
         import dataclasses
         assert jax.local_device_count() == 2
-        hp = dataclasses.replace(HP, num_timesteps=64, num_evals=1)
+        hp = dataclasses.replace(HP, num_timesteps=64, num_evals=1, run_evals=False)
         r = brax_ppo.train(Pendulum(), hp, seed=1, episode_length=EPISODE, checkpoint_cb=None,
                            progress_cb=None)
         print("step", r.step)
