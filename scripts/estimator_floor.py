@@ -17,19 +17,10 @@ import argparse
 import dataclasses
 
 import numpy as np
-import scipy.linalg
 
 from twowheel.envs import default_config, robot
 from twowheel.train.control import estimator
 from twowheel.train.control.lqr import LQRPolicy
-
-
-def speed_ratio(design: dict, q: np.ndarray, r: np.ndarray, raw: float) -> float:
-    """Raw speed error over the steady posterior speed error of the filter with (Q, R)."""
-    ad, c = design["ad"], design["c"]
-    prior = scipy.linalg.solve_discrete_are(ad.T, c.T, q, r)
-    post = prior - prior @ c.T @ np.linalg.solve(c @ prior @ c.T + r, c @ prior)
-    return raw / np.sqrt(post[3, 3])
 
 
 def main() -> None:
@@ -42,18 +33,13 @@ def main() -> None:
     cfg = dataclasses.replace(base, obs_noise=noise)
     model = robot.load_model()
     legs = LQRPolicy.build(model, robot.CONTROL_DT).schedule.legs
-    r = estimator.measurement_noise(cfg)
     print("| leg [m] | unstable pole |z| | design | perfect model |")
     print("|---|---|---|---|")
     for leg in legs:
-        d = estimator.design_at(model, leg, robot.CONTROL_DT, cfg)
-        p = robot.params_at(model, leg)
-        raw = p.wheel_radius * np.sqrt(args.wheel_speed**2 / 2 + args.gyro**2)
-        q = estimator.process_noise(cfg, p, d["b_now"] + d["b_held"], robot.CONTROL_DT)
-        exact = speed_ratio(d, 1e-12 * np.eye(len(q)), r, raw)
-        pole = np.abs(np.linalg.eigvals(d["ad"])).max()
-        print(f"| {leg:.3f} | {pole:.3f} | {speed_ratio(d, q, r, raw):.2f} | {exact:.2f} |")
-
+        pole = np.abs(np.linalg.eigvals(estimator.design_at(model, leg, robot.CONTROL_DT, cfg)["ad"])).max()
+        design = estimator.speed_ceiling(model, leg, robot.CONTROL_DT, cfg)
+        exact = estimator.speed_ceiling(model, leg, robot.CONTROL_DT, cfg, exact=True)
+        print(f"| {leg:.3f} | {pole:.3f} | {design:.2f} | {exact:.2f} |")
 
 if __name__ == "__main__":
     main()

@@ -164,6 +164,25 @@ def design_at(model: mujoco.MjModel, leg: float, dt: float, cfg: EnvConfig) -> d
     }
 
 
+def speed_ceiling(model: mujoco.MjModel, leg: float, dt: float, cfg: EnvConfig, exact: bool = False) -> float:
+    """How many times less the steady filter at `leg` errs in forward speed than the raw reading.
+
+    The raw reading (wheel speeds plus gyro pitch rate) errs by the sensor noise itself; the
+    filter's error is its steady posterior's, from the Riccati solution with this design's Q, or
+    with no process noise at all (`exact`: a model exact to the last bit). Either is a ceiling
+    of what an episode shows: the pendulum's unstable pole amplifies each step's error faster
+    than the noisy readings average it away (scripts/estimator_floor.py prints them per leg).
+    """
+    d, p = design_at(model, leg, dt, cfg), params_at(model, leg)
+    n = cfg.obs_noise
+    raw = p.wheel_radius * np.sqrt(n["wheel_speed"] ** 2 / 2 + n["gyro"] ** 2)
+    q = 1e-12 * np.eye(6) if exact else process_noise(cfg, p, d["b_now"] + d["b_held"], dt)
+    ad, c, r = d["ad"], d["c"], measurement_noise(cfg)
+    prior = scipy.linalg.solve_discrete_are(ad.T, c.T, q, r)
+    post = prior - prior @ c.T @ np.linalg.solve(c @ prior @ c.T + r, c @ prior)
+    return float(raw / np.sqrt(post[3, 3]))
+
+
 @dataclasses.dataclass(frozen=True)
 class FilteredLQR:
     """Estimator + LQR + held legs: obs [..., OBS_SIZE] and filter state [..., STATE_SIZE] ->
