@@ -41,5 +41,6 @@ def main() -> None:
         exact = estimator.speed_ceiling(model, leg, robot.CONTROL_DT, cfg, exact=True)
         print(f"| {leg:.3f} | {pole:.3f} | {design:.2f} | {exact:.2f} |")
 
+
 if __name__ == "__main__":
     main()

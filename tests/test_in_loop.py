@@ -86,18 +86,24 @@ def test_the_filter_in_the_mjx_step_is_the_numpy_one_over_an_episode():
     assert not bool(state.done)
 
 
-def test_the_export_carries_the_filter_and_the_lqr(residual, tmp_path):
-    """policy.pt2 of a residual run: one program, state in and out, equal to the run over an episode."""
+@pytest.mark.parametrize("frames", [1, 3])
+def test_the_export_carries_the_filter_and_the_lqr(frames, tmp_path):
+    """policy.pt2 of a residual run (with a history too): one program, state in and out, equal to the
+    run over an episode."""
+    import dataclasses
+
     from twowheel.train.controllers.export import export
     from twowheel.train.controllers.exported import ExportedPolicy
 
-    wider = untrained_params(HP, OBS_SIZE + ESTIMATE_SIZE)
+    hp = dataclasses.replace(HP, obs_history=frames)
+    wider = untrained_params(hp, frames * (OBS_SIZE + ESTIMATE_SIZE))
     layer = wider["policy"]["params"]["hidden_2"]
     rng = np.random.default_rng(3)  # a policy that acts: the residual's own share is tested too
     layer["kernel"] = rng.normal(scale=0.3, size=layer["kernel"].shape).astype(np.float32)
-    trained = BraxPolicy("trained", wider, HP, default_config("balance"), step=5)
+    trained = BraxPolicy("trained", wider, hp, default_config("balance"), step=5)
     meta = export(trained, tmp_path / "policy.pt2")
-    assert meta["state_size"] == 9 and meta["network"]["residual_scale"] == 0.3
+    history = 1 + (frames - 1) * (OBS_SIZE + ESTIMATE_SIZE) if frames > 1 else 0
+    assert meta["state_size"] == 9 + history and meta["in_loop"]["residual_scale"] == 0.3
     module, _ = policy_file.load(tmp_path / "policy.pt2")
     obs, want = c_mujoco_episode(trained)
     state = torch.zeros(1, meta["state_size"])

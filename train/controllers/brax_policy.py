@@ -69,14 +69,18 @@ class BraxPolicy(Controller):
             "activation": "swish",
             "normalize_observations": bool(self.hp.normalize_observations),
         }
-        if self.loop is not None:
-            network["estimate_obs"] = self.loop.estimate_obs
-            network["residual_scale"] = self.loop.residual_scale
         # mlp_torch.HistoryMLP's state, after the filter's (lqr_torch.InLoopModule)
         state_size = (1 + (self.frames - 1) * self.frame_size if self.frames > 1 else 0) + (
             STATE_SIZE if self.loop is not None else 0
         )
         desc = self._description(self.env, network, state_size, self.step)
+        if self.loop is not None:
+            desc["in_loop"] = {
+                "estimate_obs": self.loop.estimate_obs,
+                "residual_scale": self.loop.residual_scale,
+                "filter_state": STATE_SIZE,
+                "estimate_size": self.loop.extra_obs,
+            }
         return desc if self.frames == 1 else {**desc, "obs_history": self.frames}
 
     def to_torch(self) -> nn.Module:

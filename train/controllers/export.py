@@ -20,6 +20,7 @@ def export(ctrl: Controller, out: str | os.PathLike) -> dict[str, Any]:
     module = ctrl.to_torch()  # ControllerError for what has no torch form of its own (an exported file)
     desc = ctrl.describe()
     spec = TaskSpec.build(desc["env"], robot.load_model())
-    extra = {k: desc[k] for k in ("network", "state_size", "obs_history", "checkpoint_step") if k in desc}
+    keys = ("network", "state_size", "obs_history", "in_loop", "checkpoint_step")
+    extra = {k: desc[k] for k in keys if k in desc}
     meta = policy_file.make_meta(spec, ctrl_dt=desc["ctrl_dt"], kind=ctrl.kind, **extra)
     return policy_file.save(module, meta, out)
