@@ -1,6 +1,9 @@
 """The full classical controller `lqr`: its Kalman filter, its held legs and its torch export."""
 
+import functools
+
 import gymnasium
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -104,36 +107,43 @@ def exported(tmp_path_factory):
     return path, policy_file.load(path)
 
 
-def test_exported_lqr_matches_over_a_whole_episode_in_a_torch_only_process(exported, tmp_path):
-    path, (_, meta) = exported
-    assert meta["network"]["estimator"] is True and meta["state_size"] == estimator.STATE_SIZE
+@pytest.fixture(scope="module")
+def noisy_episode() -> tuple[np.ndarray, np.ndarray]:
+    """(obs [T, OBS] float32, action [T, 4]) of a whole noisy episode under `lqr`."""
     ctrl = StatefulController(POLICY)
     ctrl.reset(1)
-    rows = rollout(lambda obs: ctrl.act(obs[None])[0], 500, seed=2, **QUIET)  # noisy
-    obs = np.stack([r[0] for r in rows]).astype(np.float32)
-    ref = np.stack([r[1] for r in rows])
+    rows = rollout(lambda obs: ctrl.act(obs[None])[0], 500, seed=2, **QUIET)
+    return np.stack([r[0] for r in rows]).astype(np.float32), np.stack([r[1] for r in rows])
+
+
+def test_exported_lqr_matches_over_a_whole_episode_in_a_torch_only_process(exported, noisy_episode, tmp_path):
+    path, (_, meta) = exported
+    assert meta["network"]["estimator"] is True and meta["state_size"] == estimator.STATE_SIZE
+    obs, ref = noisy_episode
     assert np.ptp(ref[:, :2]) > 0.1  # the wheels did work
     commands = run_torch_only([path], obs[:, None], tmp_path)[str(path)][:, 0]  # state passed along
     actions = policy_file.commands_to_actions(meta, commands)
     np.testing.assert_allclose(actions, np.clip(ref, -1, 1), atol=1e-5)
 
 
-def test_exported_lqr_state_persists_and_zeros_reset_it(exported):
+def test_the_law_is_one_on_numpy_jax_and_torch_over_a_whole_episode(exported, noisy_episode):
+    """FilteredLQR.step on numpy (float64), jitted jax and the exported torch program (float32),
+    two episodes at once, action and filter state within 1e-5 at every step; zeros restart it."""
     module, meta = exported[1]
-    ctrl = StatefulController(POLICY)
-    rows = rollout(lambda obs: ctrl.act(obs[None])[0], 60, seed=3, **QUIET)
-    obs = np.stack([r[0] for r in rows]).astype(np.float32)
+    obs = noisy_episode[0]
     batch = np.stack([obs, obs[::-1]], axis=1)  # [T, 2, OBS]: two episodes at once
+    step_jx = jax.jit(functools.partial(POLICY.step, jnp))
     state_np, state_jx = POLICY.initial_state(np, (2,)), POLICY.initial_state(jnp, (2,))
     state_t = torch.zeros(2, meta["state_size"])
     for o in batch:
         a_np, state_np = POLICY.step(np, o.astype(np.float64), state_np)
-        a_jx, state_jx = POLICY.step(jnp, jnp.asarray(o), state_jx)
+        a_jx, state_jx = step_jx(jnp.asarray(o), state_jx)
         with torch.no_grad():
             commands, state_t = module(torch.as_tensor(o), state_t)
         np.testing.assert_allclose(policy_file.commands_to_actions(meta, commands.numpy()), a_np, atol=1e-5)
-        np.testing.assert_allclose(np.asarray(a_jx), a_np, atol=1e-4)  # jax computes in float32
-    np.testing.assert_allclose(state_t.numpy(), state_np, atol=1e-4)
+        np.testing.assert_allclose(np.asarray(a_jx), a_np, atol=1e-5)
+        np.testing.assert_allclose(state_t.numpy(), state_np, atol=1e-5)
+        np.testing.assert_allclose(np.asarray(state_jx), state_np, atol=1e-5)
     with torch.no_grad():  # zeros start afresh: the first action again, not the carried-on one
         first, _ = module(torch.as_tensor(batch[0]), torch.zeros(2, meta["state_size"]))
         carried, _ = module(torch.as_tensor(batch[0]), state_t)

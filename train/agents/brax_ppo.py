@@ -73,7 +73,7 @@ def _network_factory(hp: BraxPPO) -> Callable[..., ppo_networks.PPONetworks]:
         value_hidden_layer_sizes=tuple(hp.value_hidden),
         value_obs_key="privileged_state" if hp.privileged_critic else "state",
     )
-    if not getattr(hp, "residual_scale", 0.0):
+    if not hp.residual_scale:
         return make
     return lambda *args, **kwargs: _zero_output_layer(make(*args, **kwargs), len(hp.policy_hidden))
 

@@ -11,9 +11,8 @@
   (damping_feedforward).
 - Legs: the command plus the servos' sag under load (envs.robot.leg_sag).
 
-The law is written once over an array namespace (numpy for C MuJoCo, jax for MJX); the torch
-module (train/control/lqr_torch.py) is checked against it over whole episodes. Design, tuning and the
-ablation: docs/lqr.md.
+The law is written once over an array namespace: numpy for C MuJoCo, jax for MJX, torch for the
+export (train/control/lqr_torch.py). Design, tuning and the ablation: docs/lqr.md.
 """
 
 from __future__ import annotations
@@ -270,7 +269,7 @@ class FilteredLQR:
         s_inv = (pick[..., None, None] * xp.asarray(self.s_inv, dtype=y.dtype)).sum(axis=-3)
         surprise = ((innovation[..., None, :] @ s_inv)[..., 0, :] * innovation).sum(axis=-1)
         fresh = (count <= 0) | (surprise > GATE)
-        count = xp.where(fresh, 1.0, xp.minimum(count + 1.0, RESTART_STEPS + 1.0))
+        count = xp.where(fresh, 1.0, xp.clip(count + 1.0, None, RESTART_STEPS + 1.0))
         return xp.where(fresh[..., None], first, post), count, raw
 
     def step(self, xp, obs, state):

@@ -8,7 +8,8 @@ Two config keys use it (config.BraxPPO):
   estimator.FilteredLQR on the same observation. A policy whose output is 0 is `lqr` itself.
 
 The law is written once over an array namespace, as the task and the filter are: numpy for a C
-MuJoCo batch (the run's controller), jax inside the MJX step (LQRInLoop, vmapped by brax).
+MuJoCo batch (the run's controller), jax inside the MJX step (LQRInLoop, vmapped by brax), torch
+in the export (lqr_torch.InLoopModule).
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ class InLoop:
     @classmethod
     def build(cls, env_cfg: EnvConfig, hp: Any) -> InLoop | None:
         """For a run's env config and brax_ppo hyperparameters; None where neither key is set."""
-        estimate, scale = bool(getattr(hp, "estimate_obs", False)), float(getattr(hp, "residual_scale", 0.0))
+        estimate, scale = bool(hp.estimate_obs), float(hp.residual_scale)
         if not (estimate or scale):
             return None
         return cls(FilteredLQR.build(robot.load_model(), env_cfg.ctrl_dt, env_cfg), estimate, scale)

@@ -129,7 +129,7 @@ class LQRPolicy:
     legs need track * tan(phi) more difference; an integrator removes LEVEL_RATE of it per step
     outside a LEVEL_DEADBAND_DEG band, so on flat ground sensor noise and push transients leave
     the legs alone: measured, levelling without the band lost pushes the fixed-leg LQR survived).
-    Written against an array namespace, so it runs in numpy (C MuJoCo) and jax (MJX).
+    Written against an array namespace: numpy (C MuJoCo), jax (MJX) and torch (the export).
     """
 
     schedule: GainSchedule
@@ -205,7 +205,7 @@ class LQRPolicy:
         # a bounded rate (a step would jolt the body off the floor). tan(roll) = g_y / g_z.
         last_legs = obs[..., s["last_action"]][..., 2:]
         grav = raw[..., s["gravity"]]
-        tan_roll = xp.clip(grav[..., 1] / xp.minimum(grav[..., 2], -0.1), -1.0, 1.0)
+        tan_roll = xp.clip(grav[..., 1] / xp.clip(grav[..., 2], None, -0.1), -1.0, 1.0)
         tan_roll = tan_roll - xp.clip(tan_roll, -self.level_deadband, self.level_deadband)
         delta = last_legs[..., 1] - last_legs[..., 0] + self.level_gain * tan_roll
         height = cmd[..., 2] + leg_offset
@@ -219,7 +219,7 @@ def grid_weights(xp, grid: np.ndarray, x):
 
     np.interp as hat functions: a table of values at the grid points ([n, k]) interpolates with one
     matmul, for every entry at once, in any array namespace (the gains here, the filter's matrices
-    in train/control/estimator.py; train/control/lqr_torch.py computes the same weights).
+    in train/control/estimator.py).
     """
     step = (grid[-1] - grid[0]) / (len(grid) - 1)
     x = xp.clip(x, grid[0], grid[-1])

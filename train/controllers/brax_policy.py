@@ -8,10 +8,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from twowheel.envs.config import EnvConfig
-from twowheel.envs.task import ACTIONS, OBS_FIELDS, OBS_SIZE
+from twowheel.envs.task import ACTIONS, OBS_SIZE
 from twowheel.train.agents import brax_ppo
 from twowheel.train.control.estimator import STATE_SIZE
-from twowheel.train.control.in_loop import ESTIMATE_SCALE, InLoop
+from twowheel.train.control.in_loop import InLoop
 from twowheel.train.controllers.base import Controller, ControllerError
 
 if TYPE_CHECKING:
@@ -31,7 +31,7 @@ class BraxPolicy(Controller):
     ) -> None:
         super().__init__(name, "brax_ppo")
         self.params, self.hp, self.env, self.step = params, hp, env, step
-        self.frames = int(getattr(hp, "obs_history", 1))
+        self.frames = int(hp.obs_history)
         self.loop = InLoop.build(env, hp)  # `lqr` in the loop: estimate_obs, residual_scale
         self.frame_size = OBS_SIZE + (self.loop.extra_obs if self.loop else 0)
         width = np.shape(params["normalizer"]["mean"])[-1]
@@ -85,12 +85,11 @@ class BraxPolicy(Controller):
 
     def to_torch(self) -> nn.Module:
         # lazy: torch loads for export only, not for `twowheel eval RUN_DIR`
-        from twowheel.train.control.lqr_torch import FilteredLQRModule, InLoopModule
+        from twowheel.train.control.lqr_torch import InLoopModule
         from twowheel.train.control.mlp_torch import BraxMLP, HistoryMLP
 
         mlp = BraxMLP(self.params, bool(self.hp.normalize_observations))
         policy = mlp if self.frames == 1 else HistoryMLP(mlp, self.frames, self.frame_size)
         if self.loop is None:
             return policy
-        fields = [(str(name), int(size)) for name, size in OBS_FIELDS]
-        return InLoopModule(FilteredLQRModule(self.loop.law, fields), policy, self.loop, ESTIMATE_SCALE)
+        return InLoopModule(self.loop, policy)

@@ -8,7 +8,6 @@ import numpy as np
 
 from twowheel import envs
 from twowheel.envs import robot
-from twowheel.envs.task import OBS_FIELDS
 from twowheel.train.control.estimator import STATE_SIZE, FilteredLQR, StatefulController
 from twowheel.train.control.lqr import LQRPolicy
 from twowheel.train.controllers.base import Controller
@@ -58,7 +57,6 @@ class LQR(Controller):
         # lazy: torch loads for export only, not for `twowheel eval lqr`
         from twowheel.train.control import lqr_torch
 
-        fields = [(str(name), int(size)) for name, size in OBS_FIELDS]
         if self.filtered:
-            return lqr_torch.FilteredLQRModule(self.law, fields)
-        return lqr_torch.LQRModule(self.law, fields)
+            return lqr_torch.FilteredLQRModule(self.law)
+        return lqr_torch.LQRModule(self.law)
