@@ -89,11 +89,12 @@ def main(argv: list[str] | None = None) -> None:
         from stable_baselines3 import PPO
 
         from twowheel import envs  # noqa: F401  (registers TwoWheel-*)
+        from twowheel.train.config import SB3PPO
         from twowheel.train.control.lqr import LQRPolicy
 
         sb3 = PPO("MlpPolicy", gymnasium.make("TwoWheel-Balance-v0"), seed=0, device="cpu")
         paths["sb3"] = Path(tmp) / "sb3.pt2"
-        export(SB3Policy("sb3", sb3, cfg), paths["sb3"])
+        export(SB3Policy("sb3", sb3, cfg, SB3PPO()), paths["sb3"])
         paths["lqr"] = Path(tmp) / "lqr.pt2"
         export(LQR(LQRPolicy.build(model, cfg.ctrl_dt)), paths["lqr"])
 

@@ -128,10 +128,11 @@ def sb3_model():
 
 @pytest.fixture(scope="module")
 def sb3_case(sb3_model, tmp_path_factory):
+    from twowheel.train.config import SB3PPO
     from twowheel.train.controllers.sb3_policy import SB3Policy
 
     path = tmp_path_factory.mktemp("sb3") / "policy.pt2"
-    write(SB3Policy("sb3", sb3_model, default_config("balance")), path)
+    write(SB3Policy("sb3", sb3_model, default_config("balance"), SB3PPO()), path)
     return path, sb3_model
 
 

@@ -1,4 +1,7 @@
-"""`lqr` in the policy's loop (train.estimate_obs, train.residual_scale): one law on MJX, numpy, torch."""
+"""`lqr` in the policy's loop (train.estimate_obs, train.residual_scale): one law on MJX, numpy, torch,
+for brax PPO and SB3."""
+
+import dataclasses
 
 import jax
 import jax.numpy as jnp
@@ -10,11 +13,16 @@ from twowheel import envs
 from twowheel.envs import default_config
 from twowheel.envs.gym_env import TwoWheelGymEnv
 from twowheel.envs.task import OBS_SIZE
-from twowheel.train.agents import brax_ppo
-from twowheel.train.config import BraxPPO
-from twowheel.train.control.in_loop import ESTIMATE_SIZE, InLoop, LQRInLoop
+from twowheel.train.agents import brax_ppo, sb3_ppo
+from twowheel.train.agents.brax_in_loop import LQRInLoop
+from twowheel.train.config import SB3PPO, BraxPPO
+from twowheel.train.control.estimator import STATE_SIZE
+from twowheel.train.control.in_loop import ESTIMATE_SIZE, InLoop
 from twowheel.train.controllers.brax_policy import BraxPolicy
+from twowheel.train.controllers.export import export
+from twowheel.train.controllers.exported import ExportedPolicy
 from twowheel.train.controllers.lqr import LQR
+from twowheel.train.controllers.sb3_policy import SB3Policy
 from twowheel.train.runs import policy_file
 
 HP = BraxPPO(policy_hidden=(16, 16), value_hidden=(8,), estimate_obs=True, residual_scale=0.3)
@@ -60,13 +68,17 @@ def c_mujoco_episode(ctrl, seed: int = 4) -> tuple[np.ndarray, np.ndarray]:
     return np.stack(seen), np.stack(acts)
 
 
-def test_the_untrained_residual_policy_is_lqr(residual):
+@pytest.fixture(scope="module")
+def lqr_episode() -> np.ndarray:
+    """`lqr`'s actions [T, 4] on c_mujoco_episode."""
+    return c_mujoco_episode(LQR.build(filtered=True))[1]
+
+
+def test_the_untrained_residual_policy_is_lqr(residual, lqr_episode):
     """Its output layer starts at zero: action = lqr + 0.3 * tanh(0), the `lqr` controller exactly."""
     obs = np.random.default_rng(0).normal(size=(8, residual.frames * residual.frame_size))
     assert np.all(np.asarray(residual._act(jnp.asarray(obs, jnp.float32))) == 0.0)
-    _, ours = c_mujoco_episode(residual)
-    _, lqr = c_mujoco_episode(LQR.build(filtered=True))
-    np.testing.assert_allclose(ours, lqr, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(c_mujoco_episode(residual)[1], lqr_episode, rtol=0, atol=1e-6)
 
 
 def test_the_filter_in_the_mjx_step_is_the_numpy_one_over_an_episode():
@@ -86,31 +98,71 @@ def test_the_filter_in_the_mjx_step_is_the_numpy_one_over_an_episode():
     assert not bool(state.done)
 
 
-@pytest.mark.parametrize("frames", [1, 3])
-def test_the_export_carries_the_filter_and_the_lqr(frames, tmp_path):
-    """policy.pt2 of a residual run (with a history too): one program, state in and out, equal to the
-    run over an episode."""
-    import dataclasses
-
-    from twowheel.train.controllers.export import export
-    from twowheel.train.controllers.exported import ExportedPolicy
-
-    hp = dataclasses.replace(HP, obs_history=frames)
-    wider = untrained_params(hp, frames * (OBS_SIZE + ESTIMATE_SIZE))
-    layer = wider["policy"]["params"]["hidden_2"]
-    rng = np.random.default_rng(3)  # a policy that acts: the residual's own share is tested too
-    layer["kernel"] = rng.normal(scale=0.3, size=layer["kernel"].shape).astype(np.float32)
-    trained = BraxPolicy("trained", wider, hp, default_config("balance"), step=5)
-    meta = export(trained, tmp_path / "policy.pt2")
-    history = 1 + (frames - 1) * (OBS_SIZE + ESTIMATE_SIZE) if frames > 1 else 0
-    assert meta["state_size"] == 9 + history and meta["in_loop"]["residual_scale"] == 0.3
-    module, _ = policy_file.load(tmp_path / "policy.pt2")
-    obs, want = c_mujoco_episode(trained)
+def assert_export_matches(ctrl, path) -> dict:
+    """Export `ctrl`: its torch program (state passed along) and ExportedPolicy equal to it over a
+    C MuJoCo episode within 1e-5. Returns the metadata."""
+    meta = export(ctrl, path)
+    module, _ = policy_file.load(path)
+    obs, want = c_mujoco_episode(ctrl)
     state = torch.zeros(1, meta["state_size"])
-    exported = ExportedPolicy(tmp_path / "policy.pt2")
+    exported = ExportedPolicy(path)
     exported.reset(1)
     for t in range(STEPS):
         commands, state = module(torch.as_tensor(obs[t : t + 1], dtype=torch.float32), state)
         got = policy_file.commands_to_actions(meta, commands.numpy())[0]
         np.testing.assert_allclose(got, want[t], rtol=0, atol=1e-5)
         np.testing.assert_allclose(exported.act(obs[t : t + 1])[0], want[t], rtol=0, atol=1e-5)
+    return meta
+
+
+def test_the_export_carries_the_filter_and_the_lqr(tmp_path):
+    """policy.pt2 of a residual run with a history: one program, state [filter | history] in and
+    out, equal to the run over an episode (the SB3 test below has one without a history)."""
+    frames = 3
+    hp = dataclasses.replace(HP, obs_history=frames)
+    wider = untrained_params(hp, frames * (OBS_SIZE + ESTIMATE_SIZE))
+    layer = wider["policy"]["params"]["hidden_2"]
+    rng = np.random.default_rng(3)  # a policy that acts: the residual's own share is tested too
+    layer["kernel"] = rng.normal(scale=0.3, size=layer["kernel"].shape).astype(np.float32)
+    trained = BraxPolicy("trained", wider, hp, default_config("balance"), step=5)
+    meta = assert_export_matches(trained, tmp_path / "policy.pt2")
+    history = 1 + (frames - 1) * (OBS_SIZE + ESTIMATE_SIZE)
+    assert meta["state_size"] == STATE_SIZE + history and meta["in_loop"]["residual_scale"] == 0.3
+
+
+def test_sb3_residual_is_lqr_untrained_trains_and_exports(lqr_episode, tmp_path):
+    """SB3 PPO with both keys: untrained (action_net at zero) it is `lqr`; it trains on InLoopVecEnv;
+    its export (filter, lqr and the MLP, no history) equals it over an episode."""
+    cfg = default_config("balance")
+    hp = SB3PPO(n_envs=4, n_steps=32, batch_size=64, n_epochs=2, net_arch=(16, 16), total_timesteps=128)
+    hp = dataclasses.replace(hp, estimate_obs=True, residual_scale=0.3)
+    venv = sb3_ppo.make_vec_env(cfg, hp.n_envs, InLoop.build(cfg, hp))
+    assert venv.observation_space.shape == (OBS_SIZE + ESTIMATE_SIZE,)
+    untrained = SB3Policy("untrained", sb3_ppo.new_model(venv, hp, seed=0), cfg, hp)
+    np.testing.assert_allclose(c_mujoco_episode(untrained)[1], lqr_episode, rtol=0, atol=1e-6)
+    model = sb3_ppo.train(cfg, hp, seed=0, checkpoint_every=128, checkpoint_cb=None, progress_cb=None).model
+    with torch.no_grad():  # a policy that acts, as above
+        model.policy.action_net.bias.uniform_(-0.5, 0.5)
+    meta = assert_export_matches(SB3Policy("trained", model, cfg, hp, step=128), tmp_path / "policy.pt2")
+    assert meta["state_size"] == STATE_SIZE and meta["kind"] == "sb3_ppo"
+
+
+def test_sb3_env_restarts_the_filter_with_each_episode():
+    """InLoopVecEnv: an ended episode's terminal observation continues its filter; the next
+    episode's first observation starts a fresh one (one update since the restart)."""
+    still = dict(init_pitch_deg=0.0, init_pitch_rate=0.0, init_speed=0.0, init_yaw_rate=0.0)  # no gate
+    cfg = dataclasses.replace(default_config("balance"), episode_s=0.1, **still)  # 5 steps an episode
+    hp = SB3PPO(estimate_obs=True, residual_scale=0.3)  # zero actions: `lqr` drives
+    venv = sb3_ppo.make_vec_env(cfg, 2, InLoop.build(cfg, hp))
+    venv.reset()
+    looped = venv.venv.looped
+    for _ in range(5):
+        before = looped.state.copy()
+        obs, _, dones, infos = venv.step(np.zeros((2, 4), np.float32))
+    assert dones.all() and obs.shape == (2, OBS_SIZE + ESTIMATE_SIZE)
+    np.testing.assert_array_equal(looped.state[:, 8], 1.0)  # restarted from that observation
+    for i in range(2):
+        last = infos[i]["terminal_observation"]
+        _, after, seen = looped.loop.observe(np, last[None, :OBS_SIZE].astype(np.float64), before[i : i + 1])
+        assert last.shape == (OBS_SIZE + ESTIMATE_SIZE,) and after[0, 8] == 6.0  # its 6th update
+        np.testing.assert_allclose(last, seen[0], atol=1e-6)

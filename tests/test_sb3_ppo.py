@@ -101,7 +101,7 @@ def test_torch_form_matches_predict(tiny_run):
     model = sb3_ppo.load_policy(result.payload)
     rng = np.random.default_rng(0)
     obs = rng.normal(0, 2, (1000, model.observation_space.shape[0])).astype(np.float32)
-    ctrl = SB3Policy("tiny", model, envs.default_config("balance"))
+    ctrl = SB3Policy("tiny", model, envs.default_config("balance"), SB3PPO())
     assert ctrl.describe()["network"] == {"hidden": [16, 16], "activation": ["Tanh"]}
     want = sb3_ppo.deterministic_action(model, obs)
     one = sb3_ppo.deterministic_action(model, obs[0])

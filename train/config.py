@@ -124,6 +124,8 @@ class SB3PPO:
     max_grad_norm: float = positive(0.5)
     net_arch: tuple[int, ...] = positive((64, 64))  # hidden layers of policy and value nets
     log_every: int = positive(10_000)  # env steps between metrics.jsonl lines
+    estimate_obs: bool = False  # as BraxPPO's: `lqr`'s estimate beside the observation
+    residual_scale: float = nonneg(0.0)  # as BraxPPO's: residual PPO on `lqr` (action_net starts at zero)
 
 
 @dataclass(frozen=True)

@@ -153,12 +153,13 @@ def _train_brax(cfg, run, meta, restore, progress):
 
     from twowheel.envs.wrappers import ObsHistory, PrivilegedObs, wrap_for_training  # lazy, as jax
     from twowheel.train.agents import brax_ppo  # lazy, as jax
-    from twowheel.train.control import in_loop  # lazy, as jax
+    from twowheel.train.agents.brax_in_loop import LQRInLoop  # lazy, as jax
+    from twowheel.train.control.in_loop import InLoop
 
     env = envs.make(cfg.env)
-    loop = in_loop.InLoop.build(cfg.env, cfg.train)
+    loop = InLoop.build(cfg.env, cfg.train)
     if loop is not None:  # inside the history: each frame holds its estimate
-        env = in_loop.LQRInLoop(env, loop)
+        env = LQRInLoop(env, loop)
     if cfg.train.obs_history > 1:  # the policy's frames; the critic's privileged obs is not stacked
         env = ObsHistory(env, cfg.train.obs_history)
     if cfg.train.privileged_critic:

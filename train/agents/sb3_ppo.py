@@ -47,7 +47,8 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecMonitor
 
 from twowheel.envs.config import EnvConfig
-from twowheel.train.agents.vec_env import BatchVecEnv
+from twowheel.train.agents.vec_env import BatchVecEnv, InLoopVecEnv
+from twowheel.train.control.in_loop import InLoop
 from twowheel.train.runs import stop
 
 ProgressCb = Callable[[dict[str, Any]], None]
@@ -67,9 +68,11 @@ class TrainResult:
     wall_s: float  # seconds of the whole call, env start-up included
 
 
-def make_vec_env(env_cfg: EnvConfig, n_envs: int) -> VecMonitor:
-    """`n_envs` envs of a resolved env config in a VecMonitor: one train.vec_env.BatchVecEnv (see above)."""
-    return VecMonitor(BatchVecEnv(env_cfg, n_envs))
+def make_vec_env(env_cfg: EnvConfig, n_envs: int, loop: InLoop | None = None) -> VecMonitor:
+    """`n_envs` envs of a resolved env config in a VecMonitor: one train.vec_env.BatchVecEnv (see
+    above), with `lqr` in the loop (InLoopVecEnv) when `loop` is given."""
+    venv = BatchVecEnv(env_cfg, n_envs)
+    return VecMonitor(venv if loop is None else InLoopVecEnv(venv, loop))
 
 
 class _Callback(BaseCallback):
@@ -192,6 +195,33 @@ def _policy_kwargs(hp: Any) -> dict[str, Any]:
     return {"net_arch": {"pi": arch, "vf": list(arch)}, "activation_fn": torch.nn.Tanh}
 
 
+def new_model(venv: VecMonitor, hp: Any, seed: int) -> PPO:
+    """The untrained PPO("MlpPolicy") of hyperparameters `hp` on `venv` (make_vec_env)."""
+    model = PPO(
+        "MlpPolicy",
+        venv,
+        n_steps=int(hp.n_steps),
+        batch_size=int(hp.batch_size),
+        n_epochs=int(hp.n_epochs),
+        learning_rate=float(hp.learning_rate),
+        gamma=float(hp.gamma),
+        gae_lambda=float(hp.gae_lambda),
+        ent_coef=float(hp.ent_coef),
+        clip_range=float(hp.clip_range),
+        max_grad_norm=float(hp.max_grad_norm),
+        use_sde=False,
+        policy_kwargs=_policy_kwargs(hp),
+        seed=int(seed),
+        device="cpu",
+        verbose=0,
+    )
+    if hp.residual_scale:  # residual PPO: a mean action of 0 at init, so the untrained policy is `lqr`
+        with torch.no_grad():
+            model.policy.action_net.weight.zero_()
+            model.policy.action_net.bias.zero_()
+    return model
+
+
 def train(
     env_cfg: EnvConfig,
     hp: Any,
@@ -218,27 +248,10 @@ def train(
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # a 64x64 MLP gains nothing from a pool that fights the env for cores
     t0 = time.time()
-    venv = make_vec_env(env_cfg, int(hp.n_envs))
+    venv = make_vec_env(env_cfg, int(hp.n_envs), InLoop.build(env_cfg, hp))
     try:
         if restore is None:
-            model = PPO(
-                "MlpPolicy",
-                venv,
-                n_steps=int(hp.n_steps),
-                batch_size=int(hp.batch_size),
-                n_epochs=int(hp.n_epochs),
-                learning_rate=float(hp.learning_rate),
-                gamma=float(hp.gamma),
-                gae_lambda=float(hp.gae_lambda),
-                ent_coef=float(hp.ent_coef),
-                clip_range=float(hp.clip_range),
-                max_grad_norm=float(hp.max_grad_norm),
-                use_sde=False,
-                policy_kwargs=_policy_kwargs(hp),
-                seed=int(seed),
-                device="cpu",
-                verbose=0,
-            )
+            model = new_model(venv, hp, seed)
         else:
             model = PPO.load(io.BytesIO(bytes(restore)), env=venv, device="cpu", print_system_info=False)
             # fresh rollouts, not a replay of the first run's (the env resets on the first learn)

@@ -3,7 +3,7 @@
 SB3's semantics, as DummyVecEnv over `TimeLimit(TwoWheelGymEnv)` has them: finished envs reset
 themselves (their last observation in info['terminal_observation']), episodes are cut at the
 config's episode length (info['TimeLimit.truncated'] when the cut, not a fall, ended them), seeds
-and options apply at the next reset().
+and options apply at the next reset(). InLoopVecEnv puts `lqr` in the loop (control/in_loop.py).
 """
 
 from __future__ import annotations
@@ -12,10 +12,16 @@ from typing import Any
 
 import gymnasium
 import numpy as np
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
+from stable_baselines3.common.vec_env.base_vec_env import (
+    VecEnv,
+    VecEnvIndices,
+    VecEnvStepReturn,
+    VecEnvWrapper,
+)
 
 from twowheel.envs.config import EnvConfig
 from twowheel.envs.cpu_batch import PER_ENV, CpuBatch, spaces, split_info
+from twowheel.train.control.in_loop import InLoop, Looped
 
 
 class BatchVecEnv(VecEnv):
@@ -91,3 +97,39 @@ class BatchVecEnv(VecEnv):
     def env_is_wrapped(self, wrapper_class: type[gymnasium.Wrapper], indices: VecEnvIndices = None) -> list:
         """No env is wrapped: the time limit is the VecEnv's own."""
         return [False for _ in self._get_indices(indices)]
+
+
+class InLoopVecEnv(VecEnvWrapper):
+    """A VecEnv with InLoop around it: the policy sees the observation and `lqr`'s estimate (with
+    `estimate_obs`), and its action drives the env as InLoop.command makes it (a residual on `lqr`).
+
+    The filter restarts with each episode; a finished episode's info['terminal_observation'] is seen
+    through the filter state that episode ended with.
+    """
+
+    def __init__(self, venv: VecEnv, loop: InLoop) -> None:
+        space = venv.observation_space
+        wide = loop.extra_obs
+        observation_space = gymnasium.spaces.Box(
+            np.concatenate([space.low, np.full(wide, -np.inf, np.float32)]),
+            np.concatenate([space.high, np.full(wide, np.inf, np.float32)]),
+            dtype=np.float32,
+        )
+        super().__init__(venv, observation_space=observation_space)
+        self.looped = Looped(loop)
+
+    def reset(self) -> np.ndarray:
+        self.looped.reset()
+        return self.looped.observe(self.venv.reset())
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self.venv.step_async(self.looped.command(actions))
+
+    def step_wait(self) -> VecEnvStepReturn:
+        obs, reward, dones, infos = self.venv.step_wait()
+        ended = np.flatnonzero(dones)
+        if ended.size:
+            last = self.looped.peek(np.stack([infos[i]["terminal_observation"] for i in ended]), ended)
+            for i, seen in zip(ended, last):
+                infos[i]["terminal_observation"] = seen
+        return self.looped.observe(obs, fresh=dones), reward, dones, infos

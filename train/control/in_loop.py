@@ -1,15 +1,16 @@
 """`lqr` in the policy's loop: the Kalman filter and the LQR of the Lagrange model run with the env.
 
-Two config keys use it (config.BraxPPO):
+Two config keys use it (config.BraxPPO and config.SB3PPO):
 - `estimate_obs`: the policy sees the env's observation and, after it, the filter's estimate z
   (order dynamics.STATE: position error, pitch, heading error, forward speed, pitch rate, yaw
   rate), scaled as the env scales those readings (ESTIMATE_SCALE), so every input is O(1).
 - `residual_scale` s > 0: the env is driven by clip(lqr + s * action, -1, 1), `lqr` being
   estimator.FilteredLQR on the same observation. A policy whose output is 0 is `lqr` itself.
 
-The law is written once over an array namespace, as the task and the filter are: numpy for a C
-MuJoCo batch (the run's controller), jax inside the MJX step (LQRInLoop, vmapped by brax), torch
-in the export (lqr_torch.InLoopModule).
+Both backends train with it: brax PPO inside the MJX step (agents/brax_in_loop.py), SB3 over the
+C MuJoCo batch (agents/vec_env.py). The law is written once over an array namespace, as the task
+and the filter are: jax in the MJX step, numpy over a C MuJoCo batch (those two and the run's
+controller, `Looped`), torch in the export (lqr_torch.InLoopModule).
 """
 
 from __future__ import annotations
@@ -17,15 +18,11 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-import jax
-import jax.numpy as jnp
 import numpy as np
-from brax.envs.base import Env, State, Wrapper
 
 from twowheel.envs import robot
 from twowheel.envs.config import EnvConfig
-from twowheel.envs.mjx_env import restart_episode
-from twowheel.train.control.estimator import FilteredLQR
+from twowheel.train.control.estimator import STATE_SIZE, FilteredLQR
 
 # z in the env's observation units: position error x2, angles and speed as they are, rates x0.25
 # (envs.task's scales for pos_error and gyro).
@@ -43,7 +40,8 @@ class InLoop:
 
     @classmethod
     def build(cls, env_cfg: EnvConfig, hp: Any) -> InLoop | None:
-        """For a run's env config and brax_ppo hyperparameters; None where neither key is set."""
+        """For a run's env config and training hyperparameters (config.BraxPPO, config.SB3PPO); None
+        where neither key is set."""
         estimate, scale = bool(hp.estimate_obs), float(hp.residual_scale)
         if not (estimate or scale):
             return None
@@ -72,37 +70,45 @@ class InLoop:
             return action
         return xp.clip(lqr_action + self.residual_scale * action, -1.0, 1.0)
 
+    def describe(self) -> dict[str, Any]:
+        """What a policy file's meta['in_loop'] says of it (runs.policy_file.check_meta reads it)."""
+        return {
+            "estimate_obs": self.estimate_obs,
+            "residual_scale": self.residual_scale,
+            "filter_state": STATE_SIZE,
+            "estimate_size": self.extra_obs,
+        }
 
-class LQRInLoop(Wrapper):
-    """A brax env (one env, before batching) with InLoop around it.
 
-    The filter state and `lqr`'s action for the current observation travel in
-    state.info['in_loop']; an episode's first ones are kept in info['first_in_loop'] and taken back
-    on its first step, so brax's own AutoResetWrapper restarts them too (mjx_env.restart_episode).
-    """
+class Looped:
+    """InLoop over a numpy batch, its filter state kept per episode: `observe` each observation,
+    `command` each action. `reset()`, or a batch of another size, starts every episode afresh."""
 
-    def __init__(self, env: Env, loop: InLoop):
-        super().__init__(env)
+    def __init__(self, loop: InLoop) -> None:
         self.loop = loop
-        self._obs_size = env.observation_size
+        self.state: np.ndarray | None = None  # [B, STATE_SIZE]
+        self.lqr: np.ndarray | None = None  # [B, 4]: lqr's action on the last observation
 
-    @property
-    def observation_size(self) -> int:
-        return self._obs_size + self.loop.extra_obs
+    def reset(self) -> None:
+        self.state = None
 
-    def reset(self, rng: jax.Array) -> State:
-        state = self.env.reset(rng)
-        state = self._observed(state, self.loop.initial_state(jnp, ()))
-        return state.replace(info={**state.info, "first_in_loop": {"in_loop": state.info["in_loop"]}})
+    def observe(self, obs: np.ndarray, fresh: np.ndarray | None = None) -> np.ndarray:
+        """The policy's observation [B, OBS + extra] (float32) of obs [B, OBS]; `fresh` [B] marks
+        episodes that start with this observation."""
+        obs = np.asarray(obs, np.float64)
+        if self.state is None or self.state.shape[0] != obs.shape[0]:
+            self.state = self.loop.initial_state(np, (obs.shape[0],))
+        elif fresh is not None and fresh.any():
+            self.state = np.where(fresh[:, None], self.loop.initial_state(np, (obs.shape[0],)), self.state)
+        self.lqr, self.state, seen = self.loop.observe(np, obs, self.state)
+        return seen.astype(np.float32)
 
-    def step(self, state: State, action: jax.Array) -> State:
-        info = restart_episode(state.info, "first_in_loop")
-        drive = self.loop.command(jnp, info["in_loop"]["action"], action)
-        inner = state.replace(obs=state.obs[..., : self._obs_size], info=info)
-        state = self.env.step(inner, drive)
-        return self._observed(state, state.info["in_loop"]["state"])
+    def peek(self, obs: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """The policy's observations [k, OBS + extra] of obs [k, OBS] that continue episodes `rows`
+        [k], the state left as it is (an episode's last observation, for the value of its cut)."""
+        _, _, seen = self.loop.observe(np, np.asarray(obs, np.float64), self.state[rows])
+        return seen.astype(np.float32)
 
-    def _observed(self, state: State, filter_state: jax.Array) -> State:
-        action, nxt, obs = self.loop.observe(jnp, state.obs, filter_state)
-        info = {**state.info, "in_loop": {"action": action, "state": nxt}}
-        return state.replace(obs=obs, info=info)
+    def command(self, action: np.ndarray) -> np.ndarray:
+        """What drives the env for the policy's `action` on the last observation."""
+        return self.loop.command(np, self.lqr, np.asarray(action))

@@ -70,4 +70,4 @@ def _load_run(path: Path) -> Controller:
     from twowheel.train.agents import sb3_ppo  # lazy: torch and SB3, for SB3 runs only
     from twowheel.train.controllers.sb3_policy import SB3Policy
 
-    return SB3Policy(path.name, sb3_ppo.load_policy(payload), cfg.env, ckpt.step)
+    return SB3Policy(path.name, sb3_ppo.load_policy(payload), cfg.env, cfg.train, ckpt.step)

@@ -11,7 +11,7 @@ from twowheel.envs.config import EnvConfig
 from twowheel.envs.task import ACTIONS, OBS_SIZE
 from twowheel.train.agents import brax_ppo
 from twowheel.train.control.estimator import STATE_SIZE
-from twowheel.train.control.in_loop import InLoop
+from twowheel.train.control.in_loop import InLoop, Looped
 from twowheel.train.controllers.base import Controller, ControllerError
 
 if TYPE_CHECKING:
@@ -41,16 +41,12 @@ class BraxPolicy(Controller):
             )
         self._act = brax_ppo.make_inference_fn(self.frames * self.frame_size, len(ACTIONS), hp, params)
         self._history: np.ndarray | None = None  # [B, frames, frame_size], oldest first
-        self._filter: np.ndarray | None = None  # [B, estimator.STATE_SIZE]
+        self._looped = Looped(self.loop) if self.loop is not None else None
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, np.float32)
-        lqr = None
-        if self.loop is not None:
-            if self._filter is None or self._filter.shape[0] != obs.shape[0]:
-                self._filter = self.loop.initial_state(np, (obs.shape[0],))
-            lqr, self._filter, obs = self.loop.observe(np, obs.astype(np.float64), self._filter)
-            obs = obs.astype(np.float32)
+        if self._looped is not None:
+            obs = self._looped.observe(obs)
         if self.frames > 1:
             if self._history is None or self._history.shape[0] != obs.shape[0]:
                 self._history = np.repeat(obs[:, None], self.frames, axis=1)
@@ -58,10 +54,12 @@ class BraxPolicy(Controller):
                 self._history = np.concatenate([self._history[:, 1:], obs[:, None]], axis=1)
             obs = self._history.reshape(obs.shape[0], -1)
         action = np.asarray(self._act(jnp.asarray(obs)))
-        return action if self.loop is None else self.loop.command(np, lqr, action)
+        return action if self._looped is None else self._looped.command(action)
 
     def reset(self, batch_size: int) -> None:
-        self._history = self._filter = None
+        self._history = None
+        if self._looped is not None:
+            self._looped.reset()
 
     def describe(self) -> dict[str, Any]:
         network = {
@@ -75,12 +73,7 @@ class BraxPolicy(Controller):
         )
         desc = self._description(self.env, network, state_size, self.step)
         if self.loop is not None:
-            desc["in_loop"] = {
-                "estimate_obs": self.loop.estimate_obs,
-                "residual_scale": self.loop.residual_scale,
-                "filter_state": STATE_SIZE,
-                "estimate_size": self.loop.extra_obs,
-            }
+            desc["in_loop"] = self.loop.describe()
         return desc if self.frames == 1 else {**desc, "obs_history": self.frames}
 
     def to_torch(self) -> nn.Module:

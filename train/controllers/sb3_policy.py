@@ -10,25 +10,41 @@ from torch import nn
 
 from twowheel.envs.config import EnvConfig
 from twowheel.train.agents import sb3_ppo
+from twowheel.train.control.estimator import STATE_SIZE
+from twowheel.train.control.in_loop import InLoop, Looped
+from twowheel.train.control.lqr_torch import InLoopModule
 from twowheel.train.control.mlp_torch import SB3Actor
 from twowheel.train.controllers.base import Controller
 
 
 class SB3Policy(Controller):
-    """An SB3 PPO model's deterministic action (predict clips it to [-1, 1])."""
+    """An SB3 PPO model's deterministic action (predict clips it to [-1, 1]), with `lqr` in its
+    loop as it trained (`hp`'s estimate_obs, residual_scale; control/in_loop.py)."""
 
-    def __init__(self, name: str, model: PPO, env: EnvConfig, step: int | None = None) -> None:
+    def __init__(self, name: str, model: PPO, env: EnvConfig, hp: Any, step: int | None = None) -> None:
         super().__init__(name, "sb3_ppo")
         self.model, self.env, self.step = model, env, step
+        self.loop = InLoop.build(env, hp)
+        self._looped = Looped(self.loop) if self.loop is not None else None
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        return sb3_ppo.deterministic_action(self.model, obs)
+        if self._looped is None:
+            return sb3_ppo.deterministic_action(self.model, obs)
+        return self._looped.command(sb3_ppo.deterministic_action(self.model, self._looped.observe(obs)))
+
+    def reset(self, batch_size: int) -> None:
+        if self._looped is not None:
+            self._looped.reset()
 
     def describe(self) -> dict[str, Any]:
         actor = SB3Actor(self.model.policy)
         activations = {type(m).__name__ for m in actor.policy_net.modules()} - {"Linear", "Sequential"}
         network = {"hidden": actor.hidden(), "activation": sorted(activations)}
-        return self._description(self.env, network, step=self.step)
+        if self.loop is None:
+            return self._description(self.env, network, step=self.step)
+        desc = self._description(self.env, network, STATE_SIZE, self.step)
+        return {**desc, "in_loop": self.loop.describe()}
 
     def to_torch(self) -> nn.Module:
-        return SB3Actor(self.model.policy)
+        actor = SB3Actor(self.model.policy)
+        return actor if self.loop is None else InLoopModule(self.loop, actor)
