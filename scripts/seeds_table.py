@@ -1,6 +1,11 @@
 """One training seed per column, median (range) across them, the baseline beside: a BENCHMARKS seeds table.
 
     python scripts/seeds_table.py RUN [RUN ...] [--baseline lqr] [--report eval/report.json]
+    python scripts/seeds_table.py --designs REPORT.json "LABEL=NAME,NAME,..." ...
+
+The second form compares designs: one report (`twowheel eval RUN ... lqr lqr-raw --out DIR`) holds
+every seed of every design, and each LABEL's column is the median (range) over its runs NAMEs
+(the report's controller names: the run directories' names), then every classical baseline.
 
 Each RUN is a run directory whose report (`twowheel eval RUN lqr ... --out RUN/eval`) holds that run
 and the baseline on the same episodes (the eval's seed fixes starts, pushes, commands and noise, so
@@ -79,14 +84,63 @@ def table(reports: dict[str, dict], baseline: str) -> list[str]:
     return rows
 
 
+def design_table(report: dict, designs: dict[str, list[str]]) -> list[str]:
+    """Markdown rows: one column per design, median (range) over its runs in `report`, then the
+    report's classical baselines."""
+    results = report["results"]
+    missing = [n for names in designs.values() for n in names if n not in results]
+    if missing:
+        raise ValueError(f"the report has no results for {missing}; it has {list(results)}")
+    bases = [b for b in CLASSICAL if b in results]
+    rows = [
+        f"| scenario | figure | {' | '.join(designs)} | {' | '.join(bases)} |",
+        "| --- | --- |" + " --- |" * (len(designs) + len(bases)),
+    ]
+    for scenario in results[next(iter(designs.values()))[0]]:
+        for key, label, fmt in FIGURES:
+            cells = []
+            for names in designs.values():
+                values = [results[n].get(scenario, {}).get(key) for n in names]
+                cells.append("" if any(v is None for v in values) else spread(values, fmt))
+            if not any(cells):
+                continue
+            refs = [results[b].get(scenario, {}).get(key) for b in bases]
+            shown = ["" if v is None else fmt.format(v) for v in refs]
+            rows.append(f"| {scenario} | {label} | {' | '.join(cells + shown)} |")
+    return rows
+
+
+def designs_main(report_path: Path, specs: list[str]) -> int:
+    """The --designs form: one report, LABEL=NAME,... columns."""
+    if not report_path.is_file():
+        print(f"seeds_table: {report_path}: no report", file=sys.stderr)
+        return 2
+    designs = {}
+    for spec in specs:
+        label, _, names = spec.partition("=")
+        if not label or not names:
+            print(f"seeds_table: {spec!r}: a design is LABEL=NAME,NAME,...", file=sys.stderr)
+            return 2
+        designs[label] = names.split(",")
+    try:
+        print("\n".join(design_table(json.loads(report_path.read_text()), designs)))
+    except ValueError as e:
+        print(f"seeds_table: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("runs", nargs="+", type=Path)
+    ap.add_argument("runs", nargs="+", help="run directories, or with --designs LABEL=NAME,... specs")
     ap.add_argument("--baseline", default="lqr", choices=CLASSICAL)
     ap.add_argument("--report", default="eval/report.json", help="the report's path inside each run")
+    ap.add_argument("--designs", type=Path, metavar="REPORT", help="one report holding every design's runs")
     args = ap.parse_args()
+    if args.designs is not None:
+        return designs_main(args.designs, args.runs)
     reports = {}
-    for run in args.runs:
+    for run in map(Path, args.runs):
         path = run / args.report
         if not path.is_file():
             out = run / Path(args.report).parent

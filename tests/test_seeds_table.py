@@ -70,3 +70,16 @@ def test_cli_prints_the_table_and_a_missing_report_is_one_line_exit_2(tmp_path):
     out = subprocess.run([*run, str(tmp_path / "nope")], capture_output=True, text=True, timeout=60)
     assert out.returncode == 2 and out.stdout == ""
     assert out.stderr.strip().count("\n") == 0 and "no report" in out.stderr
+
+
+def test_designs_share_one_report_each_a_column_of_median_and_range():
+    combined = {"meta": META, "results": {}}
+    for name, drift in [("a-s0", 0.010), ("a-s1", 0.014), ("b-s0", 0.03), ("b-s1", 0.03)]:
+        combined["results"][name] = report(name, drift, 1.0)["results"][name]
+    combined["results"]["lqr"] = report("x", 0, 0)["results"]["lqr"]
+    combined["results"]["lqr-raw"] = report("x", 0, 0, lqr_drift=0.011)["results"]["lqr"]
+    rows = seeds_table.design_table(combined, {"A": ["a-s0", "a-s1"], "B": ["b-s0", "b-s1"]})
+    assert rows[0] == "| scenario | figure | A | B | lqr | lqr-raw |"
+    assert "| standing_30s | drift [m] | 0.012 (0.010-0.014) | 0.030 | 0.020 | 0.011 |" in rows
+    with pytest.raises(ValueError, match="no results for"):
+        seeds_table.design_table(combined, {"A": ["a-s0", "a-s9"]})
