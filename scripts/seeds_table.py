@@ -1,11 +1,12 @@
 """One training seed per column, median (range) across them, the baseline beside: a BENCHMARKS seeds table.
 
     python scripts/seeds_table.py RUN [RUN ...] [--baseline lqr] [--report eval/report.json]
-    python scripts/seeds_table.py --designs REPORT.json "LABEL=NAME,NAME,..." ...
+    python scripts/seeds_table.py --designs REPORT.json[,REPORT.json...] "LABEL=NAME,NAME,..." ...
 
-The second form compares designs: one report (`twowheel eval RUN ... lqr lqr-raw --out DIR`) holds
-every seed of every design, and each LABEL's column is the median (range) over its runs NAMEs
-(the report's controller names: the run directories' names), then every classical baseline.
+The second form compares designs: reports of the same episodes (`twowheel eval RUN ... --out DIR`
+with one suite, sim, episode count and seed; `lqr lqr-raw` in one of them) hold every seed of
+every design, and each LABEL's column is the median (range) over its runs NAMEs (the reports'
+controller names: the run directories' names), then every classical baseline.
 
 Each RUN is a run directory whose report (`twowheel eval RUN lqr ... --out RUN/eval`) holds that run
 and the baseline on the same episodes (the eval's seed fixes starts, pushes, commands and noise, so
@@ -110,10 +111,25 @@ def design_table(report: dict, designs: dict[str, list[str]]) -> list[str]:
     return rows
 
 
-def designs_main(report_path: Path, specs: list[str]) -> int:
-    """The --designs form: one report, LABEL=NAME,... columns."""
-    if not report_path.is_file():
-        print(f"seeds_table: {report_path}: no report", file=sys.stderr)
+def merged(reports: list[dict]) -> dict:
+    """One report of several made on the same episodes: their results side by side."""
+    for key in ("suite", "sim", "episodes", "seed"):
+        seen = sorted({str(r["meta"].get(key)) for r in reports})
+        if len(seen) > 1:
+            raise ValueError(f"the reports differ in {key}: {seen}; evaluate every run alike")
+    results: dict = {}
+    for r in reports:
+        if twice := set(results) & set(r["results"]):
+            raise ValueError(f"{sorted(twice)} appear in two reports")
+        results.update(r["results"])
+    return {"meta": reports[0]["meta"], "results": results}
+
+
+def designs_main(report_paths: str, specs: list[str]) -> int:
+    """The --designs form: reports of the same episodes, LABEL=NAME,... columns."""
+    paths = [Path(p) for p in report_paths.split(",")]
+    if missing := [str(p) for p in paths if not p.is_file()]:
+        print(f"seeds_table: no report at {', '.join(missing)}", file=sys.stderr)
         return 2
     designs = {}
     for spec in specs:
@@ -123,7 +139,8 @@ def designs_main(report_path: Path, specs: list[str]) -> int:
             return 2
         designs[label] = names.split(",")
     try:
-        print("\n".join(design_table(json.loads(report_path.read_text()), designs)))
+        report = merged([json.loads(p.read_text()) for p in paths])
+        print("\n".join(design_table(report, designs)))
     except ValueError as e:
         print(f"seeds_table: {e}", file=sys.stderr)
         return 2
@@ -135,7 +152,7 @@ def main() -> int:
     ap.add_argument("runs", nargs="+", help="run directories, or with --designs LABEL=NAME,... specs")
     ap.add_argument("--baseline", default="lqr", choices=CLASSICAL)
     ap.add_argument("--report", default="eval/report.json", help="the report's path inside each run")
-    ap.add_argument("--designs", type=Path, metavar="REPORT", help="one report holding every design's runs")
+    ap.add_argument("--designs", metavar="REPORTS", help="comma-separated report.json files")
     args = ap.parse_args()
     if args.designs is not None:
         return designs_main(args.designs, args.runs)

@@ -83,3 +83,7 @@ def test_designs_share_one_report_each_a_column_of_median_and_range():
     assert "| standing_30s | drift [m] | 0.012 (0.010-0.014) | 0.030 | 0.020 | 0.011 |" in rows
     with pytest.raises(ValueError, match="no results for"):
         seeds_table.design_table(combined, {"A": ["a-s0", "a-s9"]})
+    parts = [{"meta": META, "results": {k: v}} for k, v in combined["results"].items()]
+    assert seeds_table.merged(parts)["results"] == combined["results"]  # one report per eval
+    with pytest.raises(ValueError, match="differ in episodes"):
+        seeds_table.merged([parts[0], {**parts[1], "meta": {**META, "episodes": 8}}])
