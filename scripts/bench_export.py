@@ -3,8 +3,9 @@
     .venv/bin/python scripts/bench_export.py [--calls 10000] [--warmup 1000] [--hidden 128,128,128,128]
 
 Exports a Brax-PPO MLP (random weights of brax's shapes: 21 -> hidden -> 2 * 4, swish), an SB3
-PPO 'MlpPolicy' (SB3's defaults, untrained) and the LQR, loads each file back with
-torch.export.load and times `module(obs)` on a [1, 21] float32 observation, as a robot would call it.
+PPO 'MlpPolicy' (SB3's defaults, untrained), `lqr` (Kalman filter and LQR, its state in and out)
+and `lqr-raw`, loads each file back with torch.export.load and times one call on a [1, 21] float32
+observation (and a [1, 9] state for `lqr`), as a robot would call it.
 Prints `| metric | value | unit |`.
 """
 
@@ -52,15 +53,15 @@ def brax_params(hidden: tuple[int, ...], seed: int = 0) -> dict:
 
 def latency_us(path: Path, calls: int, warmup: int, obs: torch.Tensor) -> float:
     """Median wall time of one call of the exported file, in microseconds."""
-    with open(path, "rb") as f:
-        module = torch.export.load(f).module()
+    module, meta = policy_file.load(path)
+    inputs = (obs, torch.zeros(1, meta["state_size"])) if meta["state_size"] else (obs,)
     times = []
     with torch.no_grad():
         for _ in range(warmup):  # caches and allocator settle over the first calls
-            module(obs)
+            module(*inputs)
         for _ in range(calls):
             t0 = time.perf_counter_ns()
-            module(obs)
+            module(*inputs)
             times.append(time.perf_counter_ns() - t0)
     return statistics.median(times) / 1e3
 
@@ -90,17 +91,20 @@ def main(argv: list[str] | None = None) -> None:
 
         from twowheel import envs  # noqa: F401  (registers TwoWheel-*)
         from twowheel.train.config import SB3PPO
+        from twowheel.train.control.estimator import FilteredLQR
         from twowheel.train.control.lqr import LQRPolicy
 
         sb3 = PPO("MlpPolicy", gymnasium.make("TwoWheel-Balance-v0"), seed=0, device="cpu")
         paths["sb3"] = Path(tmp) / "sb3.pt2"
         export(SB3Policy("sb3", sb3, cfg, SB3PPO()), paths["sb3"])
         paths["lqr"] = Path(tmp) / "lqr.pt2"
-        export(LQR(LQRPolicy.build(model, cfg.ctrl_dt)), paths["lqr"])
+        export(LQR(FilteredLQR.build(model, cfg.ctrl_dt)), paths["lqr"])
+        paths["lqr_raw"] = Path(tmp) / "lqr_raw.pt2"
+        export(LQR(LQRPolicy.build(model, cfg.ctrl_dt)), paths["lqr_raw"])
 
         obs = torch.zeros(1, OBS_SIZE)
         obs[0, 2] = -1.0  # upright gravity
-        for key in ("policy", "lqr", "sb3"):
+        for key in ("policy", "lqr", "lqr_raw", "sb3"):
             rows.append((f"export_{key}_latency_us", latency_us(paths[key], args.calls, args.warmup, obs)))
 
     print(
