@@ -36,7 +36,6 @@ REWARD_SCALES = {
     "height": 0.5,
     "pitch": 1.0,
     "pitch_rate": 0.05,
-    "still": 0.0,  # exp(-(pitch_rate / 0.1 rad/s)^2): standing without jitter (envs/task.py)
     "roll": 5.0,
     "slip": 0.0,  # drive 1.0, balance 0.3 (envs/tasks/): a big tilt is won at the traction limit
     "torque": 0.05,

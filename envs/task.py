@@ -312,9 +312,6 @@ def fallen(xp, spec: TaskSpec, s: sensors.Reading) -> Array:
     return (xp.abs(s.pitch) > limit) | (xp.abs(s.roll) > limit)
 
 
-STILL_WIDTH = 0.1  # rad/s: standing, `lqr` holds ~0.04 rad/s RMS of pitch rate, learned policies 0.06-0.10
-
-
 def reward_terms(
     xp, spec: TaskSpec, s: sensors.Reading, qpos, qvel, command, travel_err, yaw_ref, action,
     last_action, fell,
@@ -338,9 +335,6 @@ def reward_terms(
         "height": xp.exp(-(((leg - command[..., 2]) / 0.02) ** 2)),
         "pitch": -(pitch**2),
         "pitch_rate": -(qvel[..., 4] ** 2),
-        # A kernel where pitch_rate is a square: it pays for the last few hundredths of a rad/s, the
-        # sensor-noise jitter a policy passes to the wheels, which a square leaves almost free.
-        "still": xp.exp(-((qvel[..., 4] / STILL_WIDTH) ** 2)),
         "roll": -(s.roll**2),
         # Encoder speed (mean of both wheels) minus the axle's true speed: wheels slipping or spun in
         # the air. The odometry counts them as progress, and a drive policy bought position reward so.
