@@ -1,4 +1,6 @@
-# Drive with Brax PPO on MJX, sized for one GPU: track commanded speed, yaw rate and height.
+# Drive with Brax PPO on MJX, sized for one GPU: track commanded speed, yaw rate and height. A
+# residual on `lqr` with its estimate in view: speed RMSE 0.111 / 0.059 / 0.030 / 0.068 m/s on the
+# four tracking scenarios (plain PPO 0.130 / 0.096 / 0.063 / 0.108; lqr 0.105 / 0.070 / 0.018 / 0.063).
 #   twowheel train configs/drive.yaml [KEY=VALUE ...]
 # Every key is checked before anything compiles; defaults live in train/config.py.
 task: drive            # envs/tasks/drive.py: commands resampled every few seconds, a fifth say "stand still"
@@ -28,6 +30,8 @@ train:
   value_hidden: [256, 256, 256, 256, 256]
   num_evals: 20                # progress points (metrics.jsonl lines, checkpoints)
   run_evals: false             # progress from the training episodes: no evaluator to compile (~1/3 of the JIT)
+  estimate_obs: true           # the policy also sees `lqr`'s Kalman estimate (docs/in_loop.md)
+  residual_scale: 0.3          # residual PPO: the env gets clip(lqr + 0.3 * policy); untrained, it is lqr
   episode_length: 600          # env steps (12 s at 50 Hz)
   action_repeat: 1
 

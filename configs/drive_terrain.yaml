@@ -1,4 +1,6 @@
-# Drive over terrain (side slopes, ramps, bumps) with Brax PPO on MJX, sized for one GPU.
+# Drive over terrain (side slopes, ramps, bumps) with Brax PPO on MJX, sized for one GPU. A
+# residual on `lqr` with its estimate in view: speed RMSE 0.05-0.15 m/s (the CPU run: 0.25-0.67;
+# lqr 0.05-0.14), 4 cm bumps 94% (docs/in_loop.md).
 #   twowheel train configs/drive_terrain.yaml [KEY=VALUE ...]
 # Every key is checked before anything compiles; defaults live in train/config.py.
 task: drive            # envs/tasks/drive.py: commands resampled every few seconds, a fifth say "stand still"
@@ -31,6 +33,8 @@ train:
   value_hidden: [256, 256, 256, 256, 256]
   num_evals: 12                # progress points (metrics.jsonl lines, checkpoints)
   run_evals: false             # progress from the training episodes: no evaluator to compile (~1/3 of the JIT)
+  estimate_obs: true           # the policy also sees `lqr`'s Kalman estimate (docs/in_loop.md)
+  residual_scale: 0.3          # residual PPO: the env gets clip(lqr + 0.3 * policy); untrained, it is lqr
   episode_length: 600          # env steps (12 s at 50 Hz)
   action_repeat: 1
 

@@ -4,9 +4,9 @@
     python scripts/seeds_table.py --designs REPORT.json[,REPORT.json...] "LABEL=NAME,NAME,..." ...
 
 The second form compares designs: reports of the same episodes (`twowheel eval RUN ... --out DIR`
-with one suite, sim, episode count and seed; `lqr lqr-raw` in one of them) hold every seed of
-every design, and each LABEL's column is the median (range) over its runs NAMEs (the reports'
-controller names: the run directories' names), then every classical baseline.
+with one suite, sim, episode count and seed; `lqr lqr-raw` in at least one, equal wherever twice)
+hold every seed of every design, and each LABEL's column is the median (range) over its runs
+NAMEs (the reports' controller names: the run directories' names), then every classical baseline.
 
 Each RUN is a run directory whose report (`twowheel eval RUN lqr ... --out RUN/eval`) holds that run
 and the baseline on the same episodes (the eval's seed fixes starts, pushes, commands and noise, so
@@ -35,6 +35,7 @@ TARGET_FIGURES = (
     "drift_m",
     "sway_m",
     "pitch_rms_deg",
+    "roll_rmse_deg",
     "speed_rmse_m_s",
     "yaw_rate_rmse_rad_s",
     "height_rmse_m",
@@ -118,9 +119,9 @@ def merged(reports: list[dict]) -> dict:
         if len(seen) > 1:
             raise ValueError(f"the reports differ in {key}: {seen}; evaluate every run alike")
     results: dict = {}
-    for r in reports:
-        if twice := set(results) & set(r["results"]):
-            raise ValueError(f"{sorted(twice)} appear in two reports")
+    for r in reports:  # a controller in two reports (lqr beside each run) must agree: same episodes
+        if differ := [k for k in set(results) & set(r["results"]) if results[k] != r["results"][k]]:
+            raise ValueError(f"{sorted(differ)} differ between two reports")
         results.update(r["results"])
     return {"meta": reports[0]["meta"], "results": results}
 

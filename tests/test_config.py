@@ -267,8 +267,10 @@ def test_config_is_frozen(write):
 
 
 # Each shipped run was trained from its config in configs/ (keep_checkpoints aside: the GPU runs
-# keep every eval's checkpoint for the parity benchmark). shipped-drive-terrain-cpu predates the
-# terrain config's current reward and is kept for its figures (checkpoints/README.md).
+# keep every eval's checkpoint for the parity benchmark; and eval, which sets only the report at the
+# run's end: a shipped run's report is remade at 16 episodes on C MuJoCo, BENCHMARKS `cmd-c-report`).
+# shipped-drive-terrain-cpu predates the terrain config's current reward and is kept for its figures
+# (checkpoints/README.md).
 SHIPPED_FROM = {
     "shipped-balance": "balance",
     "shipped-balance-cpu": "balance_quick",
@@ -282,5 +284,6 @@ def test_shipped_runs_were_trained_from_their_configs(run, config):
     root = CONFIGS[0].parent.parent
     ran = load_config(root / "checkpoints" / run / "config.yaml").to_dict()
     ours = load_config(root / "configs" / f"{config}.yaml").to_dict()
-    ran.pop("keep_checkpoints"), ours.pop("keep_checkpoints")
+    for key in ("keep_checkpoints", "eval"):
+        ran.pop(key), ours.pop(key)
     assert ran == ours

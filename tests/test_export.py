@@ -263,11 +263,30 @@ def test_exported_files_load_with_torch_alone(spec, lqr_case, sb3_case, brax_cas
 SHIPPED = sorted((Path(__file__).resolve().parents[1] / "checkpoints").glob("shipped-*/policy.pt2"))
 
 
+def lqr_episodes(steps: int, batch: int) -> np.ndarray:
+    """[steps, batch, OBS] float32: C MuJoCo balance episodes under `lqr`, noise and pushes included.
+
+    Independent random observations would be no trajectory for a policy that filters its inputs
+    (`lqr` in its loop): its filter would restart on every one.
+    """
+    from twowheel.envs.cpu_batch import CpuBatch
+    from twowheel.train import controllers
+
+    env, ctrl = CpuBatch(default_config("balance"), batch), controllers.load("lqr")
+    env.rngs = [np.random.default_rng(i) for i in range(batch)]
+    obs, seen = env.reset(range(batch)), []
+    ctrl.reset(batch)
+    for _ in range(steps):
+        seen.append(obs.astype(np.float32))
+        obs = env.step(ctrl.act(obs))[0]
+    return np.stack(seen)
+
+
 @pytest.mark.parametrize("policy", SHIPPED, ids=[p.parent.name for p in SHIPPED])
 def test_shipped_policy_loads_with_torch_alone_and_matches_its_run(spec, policy, tmp_path):
     from twowheel.train import controllers
 
-    obs = realistic_obs(spec, np.random.default_rng(9), 16 * 32).reshape(16, 32, OBS_SIZE)  # [T, B, OBS]
+    obs = lqr_episodes(steps=16, batch=32)  # [T, B, OBS]: what a policy with a filter or history follows
     commands = run_torch_only([policy], obs, tmp_path)[str(policy)]
     run = controllers.load(str(policy.parent))
     meta = export.load(policy)[1]

@@ -85,5 +85,10 @@ def test_designs_share_one_report_each_a_column_of_median_and_range():
         seeds_table.design_table(combined, {"A": ["a-s0", "a-s9"]})
     parts = [{"meta": META, "results": {k: v}} for k, v in combined["results"].items()]
     assert seeds_table.merged(parts)["results"] == combined["results"]  # one report per eval
+    lqr_twice = {"meta": META, "results": {"lqr": combined["results"]["lqr"]}}
+    assert seeds_table.merged([*parts, lqr_twice])["results"] == combined["results"]  # agreeing: one
+    other = {"meta": META, "results": {"lqr": combined["results"]["lqr-raw"]}}
+    with pytest.raises(ValueError, match="differ between two reports"):
+        seeds_table.merged([*parts, other])
     with pytest.raises(ValueError, match="differ in episodes"):
         seeds_table.merged([parts[0], {**parts[1], "meta": {**META, "episodes": 8}}])

@@ -19,6 +19,7 @@ env:
   command_resample_s: 4.0
   reference_leash: [0.25, 3.141592653589793]
   tracking_width: [0.25, 0.25]
+  position_width: 0.1
   push_interval_s: 3.0
   push_speed: 0.4
   latency_substeps_max: 1
@@ -73,10 +74,16 @@ train:
   value_hidden: [256, 256, 256, 256, 256]
   num_evals: 20
   run_evals: false
+  num_eval_envs: 128
+  privileged_critic: false
+  obs_history: 1
+  estimate_obs: true
+  residual_scale: 0.3
   episode_length: 600
   action_repeat: 1
 eval:
-  episodes: 16
+  episodes: 1
   suite: drive
+  sim: mujoco
 checkpoint_every: 5000000
-keep_checkpoints: 100
+keep_checkpoints: 3
