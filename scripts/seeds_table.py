@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import statistics
 import sys
 from pathlib import Path
@@ -112,6 +113,19 @@ def design_table(report: dict, designs: dict[str, list[str]]) -> list[str]:
     return rows
 
 
+def agree(a, b) -> bool:
+    """One controller's results in two reports, equal up to float rounding: reports made at other
+    commits sum the same episodes in another order, and an episode that loses its balance grows
+    that to ~1e-5 (another set of episodes differs in the first digits)."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(agree(a[k], b[k]) for k in a)
+    if isinstance(a, list) and isinstance(b, list):
+        return len(a) == len(b) and all(agree(x, y) for x, y in zip(a, b))
+    if isinstance(a, int | float) and isinstance(b, int | float):
+        return math.isclose(a, b, rel_tol=1e-3, abs_tol=1e-9)
+    return a == b
+
+
 def merged(reports: list[dict]) -> dict:
     """One report of several made on the same episodes: their results side by side."""
     for key in ("suite", "sim", "episodes", "seed"):
@@ -120,7 +134,8 @@ def merged(reports: list[dict]) -> dict:
             raise ValueError(f"the reports differ in {key}: {seen}; evaluate every run alike")
     results: dict = {}
     for r in reports:  # a controller in two reports (lqr beside each run) must agree: same episodes
-        if differ := [k for k in set(results) & set(r["results"]) if results[k] != r["results"][k]]:
+        twice = set(results) & set(r["results"])
+        if differ := [k for k in twice if not agree(results[k], r["results"][k])]:
             raise ValueError(f"{sorted(differ)} differ between two reports")
         results.update(r["results"])
     return {"meta": reports[0]["meta"], "results": results}
