@@ -60,12 +60,18 @@ def spread(values: list[float], fmt: str) -> str:
     return f"{fmt.format(mid)} ({fmt.format(lo)}-{fmt.format(hi)})"
 
 
-def table(reports: dict[str, dict], baseline: str) -> list[str]:
-    """Markdown rows: one column per named report, median (range), the first report's baseline."""
-    for key in ("suite", "sim", "episodes", "seed"):  # a table across sims or episode sets compares nothing
-        seen = sorted({str(r["meta"].get(key)) for r in reports.values()})
+def same_episodes(reports: list[dict]) -> None:
+    """ValueError unless every report ran one suite, sim, episode count and seed: a table across
+    sims or episode sets compares nothing."""
+    for key in ("suite", "sim", "episodes", "seed"):
+        seen = sorted({str(r["meta"].get(key)) for r in reports})
         if len(seen) > 1:
             raise ValueError(f"the reports differ in {key}: {seen}; evaluate every run alike")
+
+
+def table(reports: dict[str, dict], baseline: str) -> list[str]:
+    """Markdown rows: one column per named report, median (range), the first report's baseline."""
+    same_episodes(list(reports.values()))
     first = next(iter(reports))
     if baseline not in reports[first]["results"]:
         raise ValueError(f"{first}: no {baseline} results to compare against")
@@ -128,10 +134,7 @@ def agree(a, b) -> bool:
 
 def merged(reports: list[dict]) -> dict:
     """One report of several made on the same episodes: their results side by side."""
-    for key in ("suite", "sim", "episodes", "seed"):
-        seen = sorted({str(r["meta"].get(key)) for r in reports})
-        if len(seen) > 1:
-            raise ValueError(f"the reports differ in {key}: {seen}; evaluate every run alike")
+    same_episodes(reports)
     results: dict = {}
     for r in reports:  # a controller in two reports (lqr beside each run) must agree: same episodes
         twice = set(results) & set(r["results"])
