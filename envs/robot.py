@@ -148,6 +148,71 @@ def params_at(model: mujoco.MjModel, leg: float) -> Params:
     )
 
 
+@dataclasses.dataclass(frozen=True)
+class LeggedParams:
+    """Parameters of the full model (envs/full_dynamics.py): base, legs and wheels apart. SI units."""
+
+    g: float  # gravity [m/s^2]
+    wheel_radius: float  # r [m]
+    track_width: float  # d, distance between the wheel centres along the base's y axis [m]
+    hip_to_axle: float  # c, axle below the base origin with the legs at 0 [m]
+    wheel_mass: float  # m_w, each wheel [kg]
+    wheel_inertia_axle: float  # about the axle [kg m^2]
+    wheel_inertia_diam: float  # about a diameter [kg m^2]
+    wheel_damping: float  # b, viscous friction of each wheel joint [N m s/rad]
+    base_mass: float  # m_b [kg]
+    base_inertia: tuple[float, float, float]  # about its COM (the base origin), base frame [kg m^2]
+    leg_mass: float  # m_l, each leg [kg]
+    leg_inertia: tuple[float, float, float]  # about its COM, base frame [kg m^2]
+    leg_com_above_axle: float  # e_l [m]
+    leg_kp: float  # leg servo stiffness [N/m]
+    leg_kv: float  # leg servo damping plus the slide joint's own [N s/m]
+    leg_force_limit: float  # leg servo peak force [N]
+    torque_limit: float  # wheel motor peak torque [N m]
+
+
+def legged_params(model: mujoco.MjModel) -> LeggedParams:
+    """The full model's parameters, read from the compiled MJCF.
+
+    The model assumes the MJCF's layout: base COM at its origin, legs sliding along the base's -z
+    with their COM and wheel on the slide axis, wheels at the legs' ends, at +-y symmetric.
+    """
+    base, leg, wheel = (model.body(n).id for n in ("base", LEG_JOINTS[0], WHEEL_JOINTS[0]))
+    leg_jnt, wheel_jnt = model.joint(LEG_JOINTS[0]).id, model.joint(WHEEL_JOINTS[0]).id
+    leg_act, wheel_act = model.actuator(LEG_ACTUATORS[0]).id, model.actuator(WHEEL_ACTUATORS[0]).id
+    for what, vec in [
+        ("base COM", model.body_ipos[base]),
+        ("leg COM", model.body_ipos[leg][:2]),
+        ("wheel on the leg axis", model.body_pos[wheel][:2]),
+        ("wheel COM", model.body_ipos[wheel]),
+        ("leg slide axis", model.jnt_axis[leg_jnt] - (0, 0, -1)),
+        ("wheel axle", model.jnt_axis[wheel_jnt] - (0, 1, 0)),
+        ("hip in x", model.body_pos[leg][:1]),
+        ("inertia axes", model.body_iquat[[base, leg, wheel]] - (1, 0, 0, 0)),
+    ]:
+        if np.abs(vec).max() > 1e-9:
+            raise ValueError(f"the full model assumes a zero {what} offset; the MJCF has {vec}")
+    return LeggedParams(
+        g=float(-model.opt.gravity[2]),
+        wheel_radius=float(model.geom_size[model.geom(WHEEL_JOINTS[0]).id, 0]),
+        track_width=float(2 * abs(model.body_pos[leg][1])),
+        hip_to_axle=float(-(model.body_pos[leg][2] + model.body_pos[wheel][2])),
+        wheel_mass=float(model.body_mass[wheel]),
+        wheel_inertia_axle=float(model.body_inertia[wheel][1]),
+        wheel_inertia_diam=float(model.body_inertia[wheel][0]),
+        wheel_damping=float(model.dof_damping[model.jnt_dofadr[wheel_jnt]]),
+        base_mass=float(model.body_mass[base]),
+        base_inertia=tuple(float(i) for i in model.body_inertia[base]),
+        leg_mass=float(model.body_mass[leg]),
+        leg_inertia=tuple(float(i) for i in model.body_inertia[leg]),
+        leg_com_above_axle=float(model.body_ipos[leg][2] - model.body_pos[wheel][2]),
+        leg_kp=float(model.actuator_gainprm[leg_act, 0]),
+        leg_kv=float(-model.actuator_biasprm[leg_act, 2] + model.dof_damping[model.jnt_dofadr[leg_jnt]]),
+        leg_force_limit=float(model.actuator_forcerange[leg_act, 1]),
+        torque_limit=float(model.actuator_ctrlrange[wheel_act, 1] * model.actuator_gear[wheel_act, 0]),
+    )
+
+
 def leg_sag(model: mujoco.MjModel) -> float:
     """How far each leg servo sits short of its target standing still [m]: its static load over kp.
 
