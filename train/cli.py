@@ -46,8 +46,8 @@ def _import_mjx_quietly() -> None:
 
 def _model(args: argparse.Namespace) -> None:
     # lazy: sympy's derivation and scipy's Riccati solvers load for `model` only
-    from twowheel.envs import default_config, dynamics, robot
-    from twowheel.train.control import estimator, lqr
+    from twowheel.envs import default_config, dynamics, full_dynamics, robot
+    from twowheel.train.control import estimator, full_lqr, lqr
 
     model = robot.load_model()
     lo, hi = robot.leg_range(model)
@@ -76,6 +76,17 @@ def _model(args: argparse.Namespace) -> None:
         "estimator_poles": [[float(z.real), float(z.imag)] for z in est_poles],
         "measurements": list(estimator.MEASUREMENTS),
     }
+    # The full model (legs and roll free) at that height, and `lqr`'s one law on it.
+    full = full_lqr.joint_design(robot.legged_params(model), leg, dt)
+    out["full"] = {
+        "state": [*full_dynamics.STATE, "height_integral"],
+        "inputs": list(full_dynamics.INPUTS),
+        "A": full["A"].tolist(),
+        "B": full["B"].tolist(),
+        "K": full["K"].tolist(),
+        "poles": [[float(z.real), float(z.imag)] for z in full["poles"]],
+        "L": est["gain"].tolist(),  # the wheels' Kalman filter; the legs read encoders and the IMU's roll
+    }
     if args.json:
         print(json.dumps(out))
         return
@@ -92,6 +103,12 @@ def _model(args: argparse.Namespace) -> None:
     print(f"L (steady-state Kalman gain, z = z_prior + L (y - C z_prior)) =\n{est['gain']}")
     print(f"\nestimator poles (z-plane): {np.round(est_poles, 4)}")
     print(f"  |z| max = {np.abs(est_poles).max():.4f} (stable if < 1)")
+    f = out["full"]
+    print(f"\nfull model (legs and roll free): state {', '.join(f['state'][:10])}")
+    print(f"inputs {', '.join(f['inputs'])}\nA =\n{full['A']}\n\nB =\n{full['B']}")
+    print(f"\nK (lqr: the planar LQR on the wheels, the legs' LQR; + height_integral) =\n{full['K']}")
+    print(f"\nclosed-loop poles (z-plane): {np.round(full['poles'], 4)}")
+    print(f"  |z| max = {np.abs(full['poles']).max():.4f} (stable if < 1)")
 
 
 def _train(args: argparse.Namespace) -> int:

@@ -198,6 +198,7 @@ class FilteredLQR:
     leg_offset: float  # leg action added to the height command: the servos' sag over leg_half
     ctrl_dt: float
     feedforward: np.ndarray  # [2, 2] wheel torques per (speed, yaw rate) command: damping_feedforward
+    state_size: int = STATE_SIZE
 
     @classmethod
     def build(cls, model: mujoco.MjModel, ctrl_dt: float, cfg: EnvConfig | None = None) -> FilteredLQR:

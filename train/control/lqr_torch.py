@@ -1,5 +1,5 @@
 """The classical laws as torch modules for torch.export: `lqr-raw` (LQRPolicy.act), `lqr`
-(FilteredLQR.step) and a learned policy in `lqr`'s loop (InLoop).
+(FullLQR.step), `lqr-planar` (FilteredLQR.step) and a learned policy in `lqr-planar`'s loop (InLoop).
 
 No second writing of the math: the laws are written over an array namespace, and torch's own
 functions take numpy's names and keywords (arcsin, concatenate, clip, axis=), so each module calls
@@ -23,6 +23,7 @@ import torch
 from torch import nn
 
 from twowheel.train.control.estimator import STATE_SIZE, FilteredLQR
+from twowheel.train.control.full_lqr import FullLQR
 from twowheel.train.control.lqr import LQRPolicy
 
 if TYPE_CHECKING:
@@ -58,13 +59,13 @@ class LQRModule(nn.Module):
 
 
 class FilteredLQRModule(nn.Module):
-    """`lqr`: (obs [B, OBS], state [B, STATE_SIZE]) -> (action [B, 4], next state)."""
+    """`lqr` (FullLQR) or `lqr-planar` (FilteredLQR): (obs [B, OBS], state [B, state_size]) ->
+    (action [B, 4], next state)."""
 
-    state_size = STATE_SIZE
-
-    def __init__(self, law: FilteredLQR) -> None:
+    def __init__(self, law: FullLQR | FilteredLQR) -> None:
         super().__init__()
         self.law = on_torch(law)
+        self.state_size = law.state_size
 
     def forward(self, obs: torch.Tensor, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         return self.law.step(torch, obs, state)

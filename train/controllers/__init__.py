@@ -11,7 +11,7 @@ from twowheel.train.runs.run_dir import RunDir, RunDirError, checkpoint_meta, de
 
 __all__ = ["CLASSICAL", "Controller", "ControllerError", "load"]
 
-CLASSICAL = ("lqr", "lqr-raw")  # estimator + LQR + held legs; the same LQR on the raw measurements
+CLASSICAL = ("lqr", "lqr-planar", "lqr-raw")  # full-model legs; estimator + LQR + held legs; on raw readings
 
 
 def load(arg: str) -> Controller:
@@ -33,7 +33,7 @@ def load(arg: str) -> Controller:
         # lazy, as below: each kind loads its own libraries (scipy; jax; torch), none the others'
         from twowheel.train.controllers.lqr import LQR
 
-        return LQR.build(filtered=arg == "lqr")
+        return LQR.build(arg)
     path = Path(arg)
     if path.is_dir():
         return _load_run(path)

@@ -1,4 +1,5 @@
-"""The classical controllers: `lqr` (estimator + gain-scheduled LQR + held legs) and `lqr-raw`."""
+"""The classical controllers: `lqr` (the planar one's wheels + the full model's LQR on the legs),
+`lqr-planar` (estimator + gain-scheduled LQR + held legs) and `lqr-raw` (that LQR on raw readings)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,8 @@ import numpy as np
 
 from twowheel import envs
 from twowheel.envs import robot
-from twowheel.train.control.estimator import STATE_SIZE, FilteredLQR, StatefulController
+from twowheel.train.control.estimator import FilteredLQR, StatefulController
+from twowheel.train.control.full_lqr import FullLQR
 from twowheel.train.control.lqr import LQRPolicy
 from twowheel.train.controllers.base import Controller
 
@@ -17,19 +19,21 @@ if TYPE_CHECKING:
 
 
 class LQR(Controller):
-    """FilteredLQR (`lqr`: its filter state kept between steps) or LQRPolicy (`lqr-raw`: stateless)."""
+    """FullLQR (`lqr`), FilteredLQR (`lqr-planar`), their filter state kept between steps, or
+    LQRPolicy (`lqr-raw`: stateless)."""
 
-    def __init__(self, law: FilteredLQR | LQRPolicy) -> None:
+    LAWS = {"lqr": FullLQR, "lqr-planar": FilteredLQR, "lqr-raw": LQRPolicy}
+
+    def __init__(self, law: FullLQR | FilteredLQR | LQRPolicy) -> None:
         self.law = law
-        self.filtered = isinstance(law, FilteredLQR)
+        self.filtered = not isinstance(law, LQRPolicy)
         self._stateful = StatefulController(law) if self.filtered else None
-        super().__init__("lqr" if self.filtered else "lqr-raw", "lqr")
+        super().__init__(next(n for n, t in self.LAWS.items() if isinstance(law, t)), "lqr")
 
     @classmethod
-    def build(cls, filtered: bool) -> LQR:
-        """The controller designed on the robot's MJCF at its control rate."""
-        law = FilteredLQR if filtered else LQRPolicy
-        return cls(law.build(robot.load_model(), robot.CONTROL_DT))
+    def build(cls, name: str) -> LQR:
+        """The controller `name` (a key of LAWS) designed on the robot's MJCF at its control rate."""
+        return cls(cls.LAWS[name].build(robot.load_model(), robot.CONTROL_DT))
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         if self._stateful is not None:
@@ -41,7 +45,8 @@ class LQR(Controller):
             self._stateful.reset(batch_size)
 
     def describe(self) -> dict[str, Any]:
-        lqr = self.law.lqr if self.filtered else self.law
+        planar = self.law.planar if isinstance(self.law, FullLQR) else self.law
+        lqr = planar.lqr if self.filtered else self.law
         network = {
             "legs": [float(v) for v in lqr.schedule.legs],
             "gains": np.asarray(lqr.schedule.gains).tolist(),
@@ -50,8 +55,11 @@ class LQR(Controller):
             "estimator": self.filtered,
         }
         if self.filtered:
-            network["leg_offset"] = float(self.law.leg_offset)
-        return self._description(envs.default_config("balance"), network, STATE_SIZE if self.filtered else 0)
+            network["leg_offset"] = float(planar.leg_offset)
+        if isinstance(self.law, FullLQR):
+            network["leg_lqr"] = np.asarray(self.law.table).tolist()  # per height: K [2, 5], feedforward (4)
+        state = self.law.state_size if self.filtered else 0
+        return self._description(envs.default_config("balance"), network, state)
 
     def to_torch(self) -> nn.Module:
         # lazy: torch loads for export only, not for `twowheel eval lqr`

@@ -15,6 +15,7 @@ from twowheel.train.eval.rollout import run_suite
 from twowheel.train.eval.scenarios import SUITE_OVERRIDES, Scenario, suite
 
 SETTLE_DEG = 2.0  # settled once |pitch| stays below this
+G = 9.81  # m/s^2, for the balanced lean of a turn
 
 
 def _rms(x: np.ndarray, axis: int | None = None) -> np.ndarray:
@@ -54,9 +55,13 @@ def metrics(scenario: Scenario, tr: dict) -> dict:
         away = np.linalg.norm(xy - xy.mean(axis=0), axis=-1)
         out["sway_m"] = float(_rms(away, axis=0).mean())
         out["pitch_rms_deg"] = float(np.rad2deg(_rms(tr["pitch"][:, ok])))
+    if scenario.kind in ("terrain", "tracking") and ok.any():
+        # Roll against the lean at which gravity and the centrifugal force of the motion sum along
+        # the body (left side up > 0, turning left > 0): -atan(v w / g); on a straight line, level.
+        lean = -np.arctan(tr["speed"][:, ok] * tr["yaw_rate"][:, ok] / G)
+        out["roll_rmse_deg"] = float(np.rad2deg(_rms(tr["roll"][:, ok] - lean)))
     if scenario.kind == "terrain" and ok.any():
         cmd = tr["commands"][:, ok]
-        out["roll_rmse_deg"] = float(np.rad2deg(_rms(tr["roll"][:, ok])))
         out["speed_rmse_m_s"] = float(_rms(tr["speed"][:, ok] - cmd[..., 0]))
     if scenario.kind == "tracking" and ok.any():
         cmd = tr["commands"][:, ok]

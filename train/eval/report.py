@@ -22,7 +22,7 @@ ROWS = (
     ("speed_rmse_m_s", "speed RMSE [m/s]", "{:.3f}"),
     ("yaw_rate_rmse_rad_s", "yaw-rate RMSE [rad/s]", "{:.3f}"),
     ("height_rmse_m", "height RMSE [m]", "{:.4f}"),
-    ("roll_rmse_deg", "roll RMSE [deg] (against gravity)", "{:.2f}"),
+    ("roll_rmse_deg", "roll RMSE [deg] (against gravity and a turn's lean)", "{:.2f}"),
     ("speed_overshoot", "speed overshoot", "{:.0%}"),
     ("control_effort", "effort ∫τ² [N²m²s]", "{:.1f}"),
     ("peak_torque", "peak torque [N m]", "{:.2f}"),

@@ -74,6 +74,9 @@ def _start(pitch_deg=0.0, pitch_rate=0.0, leg=0.08, seed_u=0.5) -> np.ndarray:
 def suite(name: str, episodes: int, seed: int = 0) -> list[Scenario]:
     """The scenarios of `name` (balance | drive | all), `episodes` per swept value."""
     rng = np.random.default_rng(seed)
+    # Scenarios added to a suite draw from a stream of their own, so every earlier scenario keeps
+    # its episodes and earlier reports stay comparable with new ones.
+    later = np.random.default_rng([seed, 1])
     neutral = NEUTRAL
     leg = 0.08
 
@@ -139,31 +142,35 @@ def suite(name: str, episodes: int, seed: int = 0) -> list[Scenario]:
         )
         out.append(Scenario("standing_30s", "standing", eps(0.0, episodes, commands=hold(30))))
     if name in ("drive", "all"):
-        out += _tracking(episodes, rng, leg, neutral)
+        out += _tracking(episodes, rng, later, leg, neutral)
     if name in ("terrain", "all"):
-        out += _terrain(episodes, rng, leg, neutral)
+        out += _terrain(episodes, rng, later, leg, neutral)
     return out
 
 
-def _terrain(episodes: int, rng, leg: float, neutral: np.ndarray) -> list[Scenario]:
+def _terrain(episodes: int, rng, later, leg: float, neutral: np.ndarray) -> list[Scenario]:
     """Side slope, ramp up and down, a washboard of bumps: driving forward at `speed` over 8 s.
 
     Slopes and bumps are laid out relative to each episode's random heading (start uniform 3).
     """
     t = np.arange(round(8 / 0.02)) * 0.02
     out = []
-    for name, speed, slope, downhill, bump in [
-        ("side_slope_10deg", 0.3, 10.0, 0.5, 0.0),  # downhill to the left of the heading
-        ("side_slope_15deg", 0.3, 15.0, -0.5, 0.0),  # ... to the right
-        ("ramp_up_10deg", 0.3, 10.0, 1.0, 0.0),
-        ("ramp_down_10deg", 0.3, 10.0, 0.0, 0.0),
-        ("bumps_2cm", 0.5, 0.0, 0.0, 0.02),
-        ("bumps_4cm", 0.5, 0.0, 0.0, 0.04),
+    for name, speed, turn, slope, downhill, bump in [
+        ("side_slope_10deg", 0.3, 0.0, 10.0, 0.5, 0.0),  # downhill to the left of the heading
+        ("side_slope_15deg", 0.3, 0.0, 15.0, -0.5, 0.0),  # ... to the right
+        ("ramp_up_10deg", 0.3, 0.0, 10.0, 1.0, 0.0),
+        ("ramp_down_10deg", 0.3, 0.0, 10.0, 0.0, 0.0),
+        ("bumps_2cm", 0.5, 0.0, 0.0, 0.0, 0.02),
+        ("bumps_4cm", 0.5, 0.0, 0.0, 0.0, 0.04),
+        # circles on a slope: the slope turns under the robot, once every 6.3 s
+        ("turn_on_slope_10deg", 0.5, 1.0, 10.0, 0.5, 0.0),
     ]:
-        cmd = np.stack([np.clip(t - 0.5, 0, 1) * speed, 0 * t, leg + 0 * t], 1)  # speed ramps up in 1 s
+        # speed ramps up in 1 s; a turn starts at 2 s
+        cmd = np.stack([np.clip(t - 0.5, 0, 1) * speed, np.where(t > 2, turn, 0.0), leg + 0 * t], 1)
         eps = []
+        draw = later if turn else rng
         for _ in range(episodes):
-            start = _start(0.0, 0.0, leg, rng.uniform())
+            start = _start(0.0, 0.0, leg, draw.uniform())
             heading = np.pi * (2 * start[3] - 1)  # task.reset_state's yaw
             model_u = neutral.copy()
             model_u[6] = slope / SUITE_ENV.slope_deg
@@ -175,7 +182,7 @@ def _terrain(episodes: int, rng, leg: float, neutral: np.ndarray) -> list[Scenar
     return out
 
 
-def _tracking(episodes: int, rng, leg: float, neutral: np.ndarray) -> list[Scenario]:
+def _tracking(episodes: int, rng, later, leg: float, neutral: np.ndarray) -> list[Scenario]:
     t = np.arange(round(10 / 0.02)) * 0.02
     lo, hi = envs.default_config("drive").leg_range
     profiles = {
@@ -186,11 +193,13 @@ def _tracking(episodes: int, rng, leg: float, neutral: np.ndarray) -> list[Scena
             [np.where(t > 1, 0.3, 0.0), 0 * t, np.where(t > 3, hi, np.where(t > 1, lo, leg))], 1
         ),
     }
+    # a turn at speed (lateral acceleration 0.5 m/s^2): roll is scored against its lean
+    turn = np.stack([np.where(t > 1, 0.5, 0.0), np.where(t > 3, 1.0, 0.0), leg + 0 * t], 1)
     return [
         Scenario(
             f"track_{name}",
             "tracking",
-            [Episode(0.0, _start(0.0, 0.0, leg, rng.uniform()), neutral, cmd) for _ in range(episodes)],
+            [Episode(0.0, _start(0.0, 0.0, leg, draw.uniform()), neutral, cmd) for _ in range(episodes)],
         )
-        for name, cmd in profiles.items()
+        for name, cmd, draw in [*((n, c, rng) for n, c in profiles.items()), ("turn_at_speed", turn, later)]
     ]
