@@ -244,7 +244,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = _command(
         sub, common, "eval", help="run controllers on the same scenarios; writes a side-by-side report"
     )
-    p.add_argument("controllers", nargs="+", metavar="CONTROLLER", help="run directory, policy.pt2, or lqr")
+    p.add_argument(
+        "controllers",
+        nargs="+",
+        metavar="CONTROLLER",
+        help="run directory, policy.pt2, lqr, lqr-planar or lqr-raw",
+    )
     p.add_argument("--suite", choices=("balance", "drive", "terrain", "all"), default="balance")
     p.add_argument("--sim", choices=("mjx", "mujoco"), default="mjx")
     p.add_argument("--episodes", type=int, default=8, help="episodes per swept value (default 8)")
@@ -260,7 +265,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_eval)
 
     p = _command(sub, common, "export", help="write a torch policy that needs nothing but torch")
-    p.add_argument("run_dir", metavar="RUN_DIR", help="run directory (or lqr)")
+    p.add_argument("run_dir", metavar="RUN_DIR", help="run directory (or lqr, lqr-planar, lqr-raw)")
     p.add_argument("--out", help="output path (default: RUN_DIR/policy.pt2)")
     p.add_argument("--force", action="store_true", help="replace an existing --out file")
     p.set_defaults(func=_export)

@@ -55,10 +55,11 @@ BRAKE_MARGIN = 0.8  # share of the braking bound a shaped reference plans with (
 ROLL_BLEND = 0.04  # least share of the gravity roll in each step's roll estimate (~0.5 s at 50 Hz)
 # The floor's roll is latched: held until the roll estimate strays from it (and the legs' roll)
 # by more than FLOOR_BAND, or by 3 standard deviations of the estimate while it is young; then it
-# follows at FLOOR_BLEND a step (~0.2 s) until within FLOOR_SETTLED, and is held again. The
-# estimate's noise (0.26 deg at the IMU's 0.02 gravity noise and 0.05 rad/s gyro noise) then
-# leaves the legs alone on flat ground, where held legs are exact, while a slope is levelled.
-FLOOR_BAND = float(np.deg2rad(1.5))
+# follows at FLOOR_BLEND a step (~0.2 s) until within FLOOR_SETTLED, and is held again. The noise
+# of estimate and encoders (0.28 deg: the IMU's 0.02 gravity and 0.05 rad/s gyro noise, 0.75 mm
+# per leg) then leaves the legs alone on flat ground, where held legs are exact (at 1.5 deg,
+# level driving still set it off now and then), while a slope is levelled.
+FLOOR_BAND = float(np.deg2rad(2.0))
 FLOOR_SETTLED = float(np.deg2rad(0.1))
 FLOOR_BLEND = 0.1
 INTEGRAL_LIMIT = 0.05  # [m s] bound of the height error's integral
@@ -190,14 +191,18 @@ class FullLQR:
         fresh = state[..., PLANAR_STATE_SIZE - 1] <= 0  # the planar filter's first update
         own = state[..., PLANAR_STATE_SIZE:]
         raw = lqr.raw(xp, obs)
-        grav, roll_rate = raw[..., s["gravity"]], raw[..., s["gyro"]][..., 0]
+        grav, gyro = raw[..., s["gravity"]], raw[..., s["gyro"]]
         legs = lqr.leg_mid + lqr.leg_half * raw[..., s["leg_pos"]]
         height, height_rate = legs.mean(axis=-1), raw[..., s["leg_vel"]].mean(axis=-1)
         # Roll: the floor's (latched; from gravity, the gyro between its noisy readings, less the
         # legs') plus the legs' own, tan = (d_L - d_R) / d (from the encoders, fast and exact).
         seen = xp.arctan2(-grav[..., 1], -grav[..., 2])
         count = xp.where(fresh, 1.0, xp.clip(own[..., 1] + 1.0, None, 1 / ROLL_BLEND))
-        roll_est = own[..., 0] + roll_rate * dt
+        # The roll rate from the body rates (ZYX angles): in a turn the gyro's x alone misses
+        # yaw rate x sin(pitch).
+        pitch, last = planar_state[..., 1], own[..., 0]
+        roll_rate = gyro[..., 0] + (gyro[..., 1] * xp.sin(last) + gyro[..., 2] * xp.cos(last)) * xp.tan(pitch)
+        roll_est = last + roll_rate * dt
         roll_est = xp.where(fresh, seen, roll_est + (seen - roll_est) / count)
         leg_roll = xp.arctan((legs[..., 0] - legs[..., 1]) / self.track_width)
         floor = xp.where(fresh, 0.0 * seen, own[..., 2])  # an episode starts on level ground

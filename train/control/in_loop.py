@@ -1,11 +1,11 @@
-"""`lqr` in the policy's loop: the Kalman filter and the LQR of the Lagrange model run with the env.
+"""`lqr-planar` in the policy's loop: the Kalman filter and the LQR of the Lagrange model run with the env.
 
 Two config keys use it (config.BraxPPO and config.SB3PPO):
 - `estimate_obs`: the policy sees the env's observation and, after it, the filter's estimate z
   (order dynamics.STATE: position error, pitch, heading error, forward speed, pitch rate, yaw
   rate), scaled as the env scales those readings (ESTIMATE_SCALE), so every input is O(1).
-- `residual_scale` s > 0: the env is driven by clip(lqr + s * action, -1, 1), `lqr` being
-  estimator.FilteredLQR on the same observation. A policy whose output is 0 is `lqr` itself.
+- `residual_scale` s > 0: the env is driven by clip(lqr + s * action, -1, 1), lqr the action of
+  estimator.FilteredLQR on the same observation. A policy whose output is 0 is `lqr-planar` itself.
 
 Both backends train with it: brax PPO inside the MJX step (agents/brax_in_loop.py), SB3 over the
 C MuJoCo batch (agents/vec_env.py). The law is written once over an array namespace, as the task

@@ -18,9 +18,10 @@ def load(arg: str) -> Controller:
     """The controller a CONTROLLER argument names.
 
     Args:
-        arg: "lqr" (Kalman filter + gain-scheduled LQR + held legs) or "lqr-raw" (the same LQR on
-            the raw measurements); a run directory (its newest complete checkpoint); or an
-            exported policy file (policy.pt2, or an older .pt).
+        arg: "lqr" (Kalman filter + gain-scheduled LQR on the wheels, the full model's LQR on the
+            legs), "lqr-planar" (the same with held legs) or "lqr-raw" (its LQR on the raw
+            measurements); a run directory (its newest complete checkpoint); or an exported
+            policy file (policy.pt2, or an older .pt).
 
     Returns:
         A Controller: `reset(batch)`, `act(obs [B, OBS_SIZE]) -> actions [B, 4] in [-1, 1]`,
@@ -41,7 +42,8 @@ def load(arg: str) -> Controller:
         from twowheel.train.controllers.exported import ExportedPolicy
 
         return ExportedPolicy(path)
-    raise ControllerError(f"{arg}: not 'lqr', 'lqr-raw', a run directory or an exported policy file")
+    words = ", ".join(f"'{w}'" for w in CLASSICAL)
+    raise ControllerError(f"{arg}: not {words}, a run directory or an exported policy file")
 
 
 def _load_run(path: Path) -> Controller:
