@@ -3,9 +3,10 @@
     .venv/bin/python scripts/bench_export.py [--calls 10000] [--warmup 1000] [--hidden 128,128,128,128]
 
 Exports a Brax-PPO MLP (random weights of brax's shapes: 21 -> hidden -> 2 * 4, swish), an SB3
-PPO 'MlpPolicy' (SB3's defaults, untrained), `lqr` (Kalman filter and LQR, its state in and out)
-and `lqr-raw`, loads each file back with torch.export.load and times one call on a [1, 21] float32
-observation (and a [1, 9] state for `lqr`), as a robot would call it.
+PPO 'MlpPolicy' (SB3's defaults, untrained), `lqr` (the full model's legs beside `lqr-planar`'s
+wheels), `lqr-planar` (Kalman filter and LQR) and `lqr-raw`, loads each file back with
+torch.export.load and times one call on a [1, 21] float32 observation (and its state for the
+filtered two, in and out), as a robot would call it.
 Prints `| metric | value | unit |`.
 """
 
@@ -91,21 +92,19 @@ def main(argv: list[str] | None = None) -> None:
 
         from twowheel import envs  # noqa: F401  (registers TwoWheel-*)
         from twowheel.train.config import SB3PPO
-        from twowheel.train.control.estimator import FilteredLQR
-        from twowheel.train.control.lqr import LQRPolicy
 
         sb3 = PPO("MlpPolicy", gymnasium.make("TwoWheel-Balance-v0"), seed=0, device="cpu")
         paths["sb3"] = Path(tmp) / "sb3.pt2"
         export(SB3Policy("sb3", sb3, cfg, SB3PPO()), paths["sb3"])
-        paths["lqr"] = Path(tmp) / "lqr.pt2"
-        export(LQR(FilteredLQR.build(model, cfg.ctrl_dt)), paths["lqr"])
-        paths["lqr_raw"] = Path(tmp) / "lqr_raw.pt2"
-        export(LQR(LQRPolicy.build(model, cfg.ctrl_dt)), paths["lqr_raw"])
+        for name in LQR.LAWS:
+            paths[name] = Path(tmp) / f"{name}.pt2"
+            export(LQR(LQR.LAWS[name].build(model, cfg.ctrl_dt)), paths[name])
 
         obs = torch.zeros(1, OBS_SIZE)
         obs[0, 2] = -1.0  # upright gravity
-        for key in ("policy", "lqr", "lqr_raw", "sb3"):
-            rows.append((f"export_{key}_latency_us", latency_us(paths[key], args.calls, args.warmup, obs)))
+        for key in ("policy", *LQR.LAWS, "sb3"):
+            name = f"export_{key.replace('-', '_')}_latency_us"
+            rows.append((name, latency_us(paths[key], args.calls, args.warmup, obs)))
 
     print(
         f"<!-- torch {torch.__version__}, 1 thread, [1, {OBS_SIZE}] obs, median of {args.calls} calls; "

@@ -70,12 +70,12 @@ def c_mujoco_episode(ctrl, seed: int = 4) -> tuple[np.ndarray, np.ndarray]:
 
 @pytest.fixture(scope="module")
 def lqr_episode() -> np.ndarray:
-    """`lqr`'s actions [T, 4] on c_mujoco_episode."""
-    return c_mujoco_episode(LQR.build(filtered=True))[1]
+    """`lqr-planar`'s actions [T, 4] on c_mujoco_episode."""
+    return c_mujoco_episode(LQR.build("lqr-planar"))[1]
 
 
 def test_the_untrained_residual_policy_is_lqr(residual, lqr_episode):
-    """Its output layer starts at zero: action = lqr + 0.3 * tanh(0), the `lqr` controller exactly."""
+    """Its output layer starts at zero: action = lqr + 0.3 * tanh(0), the `lqr-planar` controller exactly."""
     obs = np.random.default_rng(0).normal(size=(8, residual.frames * residual.frame_size))
     assert np.all(np.asarray(residual._act(jnp.asarray(obs, jnp.float32))) == 0.0)
     np.testing.assert_allclose(c_mujoco_episode(residual)[1], lqr_episode, rtol=0, atol=1e-6)

@@ -54,12 +54,14 @@ HEIGHT_ACCEL_DOWN = 4.0  # m/s^2, largest downward one: at 6 the unloaded wheels
 BRAKE_MARGIN = 0.8  # share of the braking bound a shaped reference plans with (the steps are discrete)
 ROLL_BLEND = 0.04  # least share of the gravity roll in each step's roll estimate (~0.5 s at 50 Hz)
 # The floor's roll is latched: held until the roll estimate strays from it (and the legs' roll)
-# by more than FLOOR_BAND, or by 3 standard deviations of the estimate while it is young; then it
+# by more than FLOOR_BAND, or by FLOOR_YOUNG_SIGMAS standard deviations of the estimate while it
+# is young (at 3, one episode in ~30 latched a noise sample of its first steps); then it
 # follows at FLOOR_BLEND a step (~0.2 s) until within FLOOR_SETTLED, and is held again. The noise
 # of estimate and encoders (0.28 deg: the IMU's 0.02 gravity and 0.05 rad/s gyro noise, 0.75 mm
 # per leg) then leaves the legs alone on flat ground, where held legs are exact (at 1.5 deg,
 # level driving still set it off now and then), while a slope is levelled.
 FLOOR_BAND = float(np.deg2rad(2.0))
+FLOOR_YOUNG_SIGMAS = 5.0
 FLOOR_SETTLED = float(np.deg2rad(0.1))
 FLOOR_BLEND = 0.1
 INTEGRAL_LIMIT = 0.05  # [m s] bound of the height error's integral
@@ -207,7 +209,7 @@ class FullLQR:
         leg_roll = xp.arctan((legs[..., 0] - legs[..., 1]) / self.track_width)
         floor = xp.where(fresh, 0.0 * seen, own[..., 2])  # an episode starts on level ground
         surprise = roll_est - leg_roll - floor
-        band = xp.clip(3 * self.roll_noise / xp.sqrt(count), FLOOR_BAND, None)
+        band = xp.clip(FLOOR_YOUNG_SIGMAS * self.roll_noise / xp.sqrt(count), FLOOR_BAND, None)
         follow = ((own[..., 3] > 0) & ~fresh) | (xp.abs(surprise) > band)
         follow = follow & (xp.abs(surprise) > FLOOR_SETTLED)
         floor = floor + xp.where(follow, FLOOR_BLEND * surprise, 0.0 * surprise)
