@@ -64,4 +64,4 @@ def test_the_lqr_meets_the_sweeps_holds_its_ground_and_drive_has_no_drift():
     drift_m, sway_m = (float(v) for v in drift.split(" / "))
     assert 0.0 <= drift_m < 0.1 and 0.0 <= sway_m < 0.05  # the LQR: ~0.01 m each; a rocking policy ~0.3
     figures, drift = scored("drive", lqr, 1, sim="mujoco")
-    assert len(figures.rmse) == 4 and np.isfinite(figures.error) and drift == ""  # no standing scenario
+    assert len(figures.rmse) == 5 and np.isfinite(figures.error) and drift == ""  # 5 tracking, no standing
