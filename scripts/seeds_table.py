@@ -122,9 +122,11 @@ def design_table(report: dict, designs: dict[str, list[str]]) -> list[str]:
 def agree(a, b) -> bool:
     """One controller's results in two reports, equal up to float rounding: reports made at other
     commits sum the same episodes in another order, and an episode that loses its balance grows
-    that to ~1e-5 (another set of episodes differs in the first digits)."""
+    that to ~1e-5 (another set of episodes differs in the first digits). A report of a suite that
+    has since grown lacks the newer scenarios and figures: they agree on what both hold."""
     if isinstance(a, dict) and isinstance(b, dict):
-        return a.keys() == b.keys() and all(agree(a[k], b[k]) for k in a)
+        common = a.keys() & b.keys()
+        return bool(common) and all(agree(a[k], b[k]) for k in common)
     if isinstance(a, list) and isinstance(b, list):
         return len(a) == len(b) and all(agree(x, y) for x, y in zip(a, b))
     if isinstance(a, int | float) and isinstance(b, int | float):
@@ -140,7 +142,10 @@ def merged(reports: list[dict]) -> dict:
         twice = set(results) & set(r["results"])
         if differ := [k for k in twice if not agree(results[k], r["results"][k])]:
             raise ValueError(f"{sorted(differ)} differ between two reports")
-        results.update(r["results"])
+        for name, scenarios in r["results"].items():  # what either holds, per scenario and figure
+            mine = results.setdefault(name, {})
+            for scenario, figures in scenarios.items():
+                mine[scenario] = {**figures, **mine.get(scenario, {})}
     return {"meta": reports[0]["meta"], "results": results}
 
 

@@ -87,6 +87,9 @@ def test_designs_share_one_report_each_a_column_of_median_and_range():
     assert seeds_table.merged(parts)["results"] == combined["results"]  # one report per eval
     lqr_twice = {"meta": META, "results": {"lqr": combined["results"]["lqr"]}}
     assert seeds_table.merged([*parts, lqr_twice])["results"] == combined["results"]  # agreeing: one
+    grown = {"meta": META, "results": {"lqr": {**combined["results"]["lqr"], "turn": {"success_rate": 1.0}}}}
+    both = seeds_table.merged([*parts, grown])["results"]["lqr"]  # an older report lacks a newer scenario
+    assert both == {**combined["results"]["lqr"], "turn": {"success_rate": 1.0}}
     other = {"meta": META, "results": {"lqr": combined["results"]["lqr-raw"]}}
     with pytest.raises(ValueError, match="differ between two reports"):
         seeds_table.merged([*parts, other])
