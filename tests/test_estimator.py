@@ -1,13 +1,10 @@
-"""The full classical controller `lqr`: its Kalman filter, its held legs and its torch export."""
-
-import functools
+"""The planar classical controller `lqr-planar`: its Kalman filter, its held legs and its torch export."""
 
 import gymnasium
-import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 import torch
+from one_law import step_three_backends
 from torch_only import run_torch_only
 
 from twowheel import envs  # noqa: F401  (registers the envs)
@@ -132,18 +129,8 @@ def test_the_law_is_one_on_numpy_jax_and_torch_over_a_whole_episode(exported, no
     module, meta = exported[1]
     obs = noisy_episode[0]
     batch = np.stack([obs, obs[::-1]], axis=1)  # [T, 2, OBS]: two episodes at once
-    step_jx = jax.jit(functools.partial(POLICY.step, jnp))
-    state_np, state_jx = POLICY.initial_state(np, (2,)), POLICY.initial_state(jnp, (2,))
-    state_t = torch.zeros(2, meta["state_size"])
-    for o in batch:
-        a_np, state_np = POLICY.step(np, o.astype(np.float64), state_np)
-        a_jx, state_jx = step_jx(jnp.asarray(o), state_jx)
-        with torch.no_grad():
-            commands, state_t = module(torch.as_tensor(o), state_t)
-        np.testing.assert_allclose(policy_file.commands_to_actions(meta, commands.numpy()), a_np, atol=1e-5)
-        np.testing.assert_allclose(np.asarray(a_jx), a_np, atol=1e-5)
-        np.testing.assert_allclose(state_t.numpy(), state_np, atol=1e-5)
-        np.testing.assert_allclose(np.asarray(state_jx), state_np, atol=1e-5)
+    states, state_t = step_three_backends(POLICY, module, meta, batch)
+    state_np = states[-1]
     with torch.no_grad():  # zeros start afresh: the first action again, not the carried-on one
         first, _ = module(torch.as_tensor(batch[0]), torch.zeros(2, meta["state_size"]))
         carried, _ = module(torch.as_tensor(batch[0]), state_t)

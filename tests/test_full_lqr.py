@@ -2,11 +2,9 @@
 
 import functools
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
-import torch
+from one_law import step_three_backends
 from torch_only import run_torch_only
 
 from twowheel.envs import robot
@@ -82,24 +80,10 @@ def exported(tmp_path_factory):
 def test_the_law_is_one_on_numpy_jax_and_torch_over_a_whole_episode(exported):
     """FullLQR.step on numpy (float64), jitted jax and the exported torch program (float32) over
     circles on a slope (the floor followed, the lean, the legs' feedback), within 1e-5."""
-    law = controllers.load("lqr").law
     module, meta = exported[1]
     obs = episode("terrain_turn_on_slope_10deg")[1][:, None]  # [T, 1, OBS]
-    step_jx = jax.jit(functools.partial(law.step, jnp))
-    state_np, state_jx = law.initial_state(np, (1,)), law.initial_state(jnp, (1,))
-    state_t = torch.zeros(1, meta["state_size"])
-    followed = 0
-    for o in obs:
-        a_np, state_np = law.step(np, o.astype(np.float64), state_np)
-        a_jx, state_jx = step_jx(jnp.asarray(o), state_jx)
-        with torch.no_grad():
-            commands, state_t = module(torch.as_tensor(o), state_t)
-        np.testing.assert_allclose(policy_file.commands_to_actions(meta, commands.numpy()), a_np, atol=1e-5)
-        np.testing.assert_allclose(np.asarray(a_jx), a_np, atol=1e-5)
-        np.testing.assert_allclose(state_t.numpy(), state_np, atol=1e-5)
-        np.testing.assert_allclose(np.asarray(state_jx), state_np, atol=1e-5)
-        followed += int(state_np[0, -6] > 0)
-    assert followed > 10  # the slope turning under the robot was followed
+    states, _ = step_three_backends(controllers.load("lqr").law, module, meta, obs)
+    assert (states[:, 0, -6] > 0).sum() > 10  # the slope turning under the robot was followed
 
 
 def test_the_export_matches_in_a_torch_only_process(exported, tmp_path):
