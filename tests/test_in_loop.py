@@ -1,5 +1,5 @@
-"""`lqr` in the policy's loop (train.estimate_obs, train.residual_scale): one law on MJX, numpy, torch,
-for brax PPO and SB3."""
+"""A classical law in the policy's loop (train.estimate_obs, train.residual_scale, train.in_loop_law):
+one law on MJX, numpy, torch, for brax PPO and SB3; `lqr-planar` and `lqr` alike."""
 
 import dataclasses
 
@@ -16,7 +16,7 @@ from twowheel.envs.task import OBS_SIZE
 from twowheel.train.agents import brax_ppo, sb3_ppo
 from twowheel.train.agents.brax_in_loop import LQRInLoop
 from twowheel.train.config import SB3PPO, BraxPPO
-from twowheel.train.control.estimator import STATE_SIZE
+from twowheel.train.control import estimator, full_lqr
 from twowheel.train.control.in_loop import ESTIMATE_SIZE, InLoop
 from twowheel.train.controllers.brax_policy import BraxPolicy
 from twowheel.train.controllers.export import export
@@ -26,6 +26,7 @@ from twowheel.train.controllers.sb3_policy import SB3Policy
 from twowheel.train.runs import policy_file
 
 HP = BraxPPO(policy_hidden=(16, 16), value_hidden=(8,), estimate_obs=True, residual_scale=0.3)
+LAWS = ("lqr-planar", "lqr")  # config.IN_LOOP_LAWS
 STEPS = 150  # 3 s: a tilt caught and settled
 
 
@@ -46,10 +47,16 @@ def untrained_params(hp: BraxPPO, obs_size: int) -> dict:
     }
 
 
+@pytest.fixture(scope="module", params=LAWS)
+def law(request) -> str:
+    return request.param
+
+
 @pytest.fixture(scope="module")
-def residual() -> BraxPolicy:
-    cfg = default_config("balance")
-    return BraxPolicy("residual", untrained_params(HP, OBS_SIZE + ESTIMATE_SIZE), HP, cfg, step=0)
+def residual(law) -> BraxPolicy:
+    hp = dataclasses.replace(HP, in_loop_law=law)
+    params = untrained_params(hp, OBS_SIZE + ESTIMATE_SIZE)
+    return BraxPolicy("residual", params, hp, default_config("balance"), step=0)
 
 
 def c_mujoco_episode(ctrl, seed: int = 4) -> tuple[np.ndarray, np.ndarray]:
@@ -69,22 +76,24 @@ def c_mujoco_episode(ctrl, seed: int = 4) -> tuple[np.ndarray, np.ndarray]:
 
 
 @pytest.fixture(scope="module")
-def lqr_episode() -> np.ndarray:
-    """`lqr-planar`'s actions [T, 4] on c_mujoco_episode."""
-    return c_mujoco_episode(LQR.build("lqr-planar"))[1]
+def lqr_episode(law) -> np.ndarray:
+    """The law's actions [T, 4] on c_mujoco_episode."""
+    return c_mujoco_episode(LQR.build(law))[1]
 
 
 def test_the_untrained_residual_policy_is_lqr(residual, lqr_episode):
-    """Its output layer starts at zero: action = lqr + 0.3 * tanh(0), the `lqr-planar` controller exactly."""
+    """Its output layer starts at zero: action = lqr + 0.3 * tanh(0), the classical controller exactly."""
     obs = np.random.default_rng(0).normal(size=(8, residual.frames * residual.frame_size))
     assert np.all(np.asarray(residual._act(jnp.asarray(obs, jnp.float32))) == 0.0)
     np.testing.assert_allclose(c_mujoco_episode(residual)[1], lqr_episode, rtol=0, atol=1e-6)
 
 
-def test_the_filter_in_the_mjx_step_is_the_numpy_one_over_an_episode():
+@pytest.mark.parametrize("name", LAWS)
+def test_the_filter_in_the_mjx_step_is_the_numpy_one_over_an_episode(name):
     """LQRInLoop (jax, float32, inside the jitted step) against InLoop on numpy over the same obs."""
     cfg = default_config("balance")
-    loop = InLoop.build(cfg, HP)
+    loop = InLoop.build(cfg, dataclasses.replace(HP, in_loop_law=name))
+    assert loop.name == name
     env = LQRInLoop(envs.make(cfg), loop)
     reset, step = jax.jit(env.reset), jax.jit(env.step)
     state = reset(jax.random.PRNGKey(2))
@@ -116,10 +125,11 @@ def assert_export_matches(ctrl, path) -> dict:
 
 
 def test_the_export_carries_the_filter_and_the_lqr(tmp_path):
-    """policy.pt2 of a residual run with a history: one program, state [filter | history] in and
-    out, equal to the run over an episode (the SB3 test below has one without a history)."""
+    """policy.pt2 of a residual run on `lqr` with a history: one program, state [filter | history]
+    in and out, equal to the run over an episode (the SB3 test below has one on `lqr-planar`
+    without a history)."""
     frames = 3
-    hp = dataclasses.replace(HP, obs_history=frames)
+    hp = dataclasses.replace(HP, obs_history=frames, in_loop_law="lqr")
     wider = untrained_params(hp, frames * (OBS_SIZE + ESTIMATE_SIZE))
     layer = wider["policy"]["params"]["hidden_2"]
     rng = np.random.default_rng(3)  # a policy that acts: the residual's own share is tested too
@@ -127,13 +137,14 @@ def test_the_export_carries_the_filter_and_the_lqr(tmp_path):
     trained = BraxPolicy("trained", wider, hp, default_config("balance"), step=5)
     meta = assert_export_matches(trained, tmp_path / "policy.pt2")
     history = 1 + (frames - 1) * (OBS_SIZE + ESTIMATE_SIZE)
-    assert meta["state_size"] == STATE_SIZE + history and meta["in_loop"]["residual_scale"] == 0.3
+    assert meta["state_size"] == full_lqr.STATE_SIZE + history and meta["in_loop"]["law"] == "lqr"
 
 
-def test_sb3_residual_is_lqr_untrained_trains_and_exports(lqr_episode, tmp_path):
-    """SB3 PPO with both keys: untrained (action_net at zero) it is `lqr`; it trains on InLoopVecEnv;
-    its export (filter, lqr and the MLP, no history) equals it over an episode."""
+def test_sb3_residual_is_lqr_untrained_trains_and_exports(tmp_path):
+    """SB3 PPO with both keys: untrained (action_net at zero) it is `lqr-planar`; it trains on
+    InLoopVecEnv; its export (filter, lqr and the MLP, no history) equals it over an episode."""
     cfg = default_config("balance")
+    lqr_episode = c_mujoco_episode(LQR.build("lqr-planar"))[1]
     hp = SB3PPO(n_envs=4, n_steps=32, batch_size=64, n_epochs=2, net_arch=(16, 16), total_timesteps=128)
     hp = dataclasses.replace(hp, estimate_obs=True, residual_scale=0.3)
     venv = sb3_ppo.make_vec_env(cfg, hp.n_envs, InLoop.build(cfg, hp))
@@ -144,7 +155,7 @@ def test_sb3_residual_is_lqr_untrained_trains_and_exports(lqr_episode, tmp_path)
     with torch.no_grad():  # a policy that acts, as above
         model.policy.action_net.bias.uniform_(-0.5, 0.5)
     meta = assert_export_matches(SB3Policy("trained", model, cfg, hp, step=128), tmp_path / "policy.pt2")
-    assert meta["state_size"] == STATE_SIZE and meta["kind"] == "sb3_ppo"
+    assert meta["state_size"] == estimator.STATE_SIZE and meta["kind"] == "sb3_ppo"
 
 
 def test_sb3_env_restarts_the_filter_with_each_episode():

@@ -41,6 +41,7 @@ from twowheel.train.validate import (
 TASKS = ("balance", "drive")
 ALGOS = ("brax_ppo", "sb3_ppo")
 SUITES = ("balance", "drive", "terrain", "all")
+IN_LOOP_LAWS = ("lqr-planar", "lqr")  # train/control/in_loop.py
 LENGTH_KEYS = ("train.num_timesteps", "train.total_timesteps")  # the keys --resume may change
 MAX_OBS_HISTORY = 50  # frames: one second of control steps at 50 Hz
 
@@ -103,6 +104,9 @@ class BraxPPO:
     # > 0: residual PPO on `lqr`: the env gets clip(lqr + residual_scale * policy, -1, 1), and the
     # policy's output layer starts at zero, so the untrained policy is `lqr` (0: plain PPO)
     residual_scale: float = nonneg(0.0)
+    # the classical law in the loop of estimate_obs and residual_scale: the planar one (its legs
+    # held), or the full model's (its legs hold roll and height too)
+    in_loop_law: str = one_of("lqr-planar", *IN_LOOP_LAWS)
     episode_length: int = positive(1000)  # env steps per episode
     action_repeat: int = positive(1)
 
@@ -126,6 +130,7 @@ class SB3PPO:
     log_every: int = positive(10_000)  # env steps between metrics.jsonl lines
     estimate_obs: bool = False  # as BraxPPO's: `lqr`'s estimate beside the observation
     residual_scale: float = nonneg(0.0)  # as BraxPPO's: residual PPO on `lqr` (action_net starts at zero)
+    in_loop_law: str = one_of("lqr-planar", *IN_LOOP_LAWS)  # as BraxPPO's
 
 
 @dataclass(frozen=True)

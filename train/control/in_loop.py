@@ -1,11 +1,15 @@
-"""`lqr-planar` in the policy's loop: the Kalman filter and the LQR of the Lagrange model run with the env.
+"""A classical law in the policy's loop: the Kalman filter and the LQR of the Lagrange model run with the env.
 
-Two config keys use it (config.BraxPPO and config.SB3PPO):
+Three config keys use it (config.BraxPPO and config.SB3PPO):
+- `in_loop_law`: which law, `lqr-planar` (estimator.FilteredLQR: the planar filter and LQR on the
+  wheels, the legs held at the command) or `lqr` (full_lqr.FullLQR: the same wheels, and the full
+  model's LQR on the legs, which holds roll and height). Both filter states start with the planar
+  filter's, so the estimate below is the same for both.
 - `estimate_obs`: the policy sees the env's observation and, after it, the filter's estimate z
   (order dynamics.STATE: position error, pitch, heading error, forward speed, pitch rate, yaw
   rate), scaled as the env scales those readings (ESTIMATE_SCALE), so every input is O(1).
 - `residual_scale` s > 0: the env is driven by clip(lqr + s * action, -1, 1), lqr the action of
-  estimator.FilteredLQR on the same observation. A policy whose output is 0 is `lqr-planar` itself.
+  the law on the same observation. A policy whose output is 0 is the law itself.
 
 Both backends train with it: brax PPO inside the MJX step (agents/brax_in_loop.py), SB3 over the
 C MuJoCo batch (agents/vec_env.py). The law is written once over an array namespace, as the task
@@ -22,19 +26,21 @@ import numpy as np
 
 from twowheel.envs import robot
 from twowheel.envs.config import EnvConfig
-from twowheel.train.control.estimator import STATE_SIZE, FilteredLQR
+from twowheel.train.control.estimator import FilteredLQR
+from twowheel.train.control.full_lqr import FullLQR
 
 # z in the env's observation units: position error x2, angles and speed as they are, rates x0.25
 # (envs.task's scales for pos_error and gyro).
 ESTIMATE_SCALE = np.array([2.0, 1.0, 1.0, 1.0, 0.25, 0.25])
 ESTIMATE_SIZE = len(ESTIMATE_SCALE)
+LAWS = {"lqr-planar": FilteredLQR, "lqr": FullLQR}  # config.IN_LOOP_LAWS
 
 
 @dataclasses.dataclass(frozen=True)
 class InLoop:
     """The filter, the LQR and how the policy's output combines with them."""
 
-    law: FilteredLQR
+    law: FilteredLQR | FullLQR
     estimate_obs: bool
     residual_scale: float  # 0: the policy's output drives the env alone
 
@@ -45,7 +51,18 @@ class InLoop:
         estimate, scale = bool(hp.estimate_obs), float(hp.residual_scale)
         if not (estimate or scale):
             return None
-        return cls(FilteredLQR.build(robot.load_model(), env_cfg.ctrl_dt, env_cfg), estimate, scale)
+        law = LAWS[hp.in_loop_law]
+        return cls(law.build(robot.load_model(), env_cfg.ctrl_dt, env_cfg), estimate, scale)
+
+    @property
+    def name(self) -> str:
+        """The law's controller name (`lqr-planar` or `lqr`)."""
+        return next(n for n, t in LAWS.items() if isinstance(self.law, t))
+
+    @property
+    def state_size(self) -> int:
+        """Entries of the law's filter state."""
+        return self.law.state_size
 
     @property
     def extra_obs(self) -> int:
@@ -57,7 +74,7 @@ class InLoop:
         return self.law.initial_state(xp, batch_shape)
 
     def observe(self, xp, obs, state) -> tuple[Any, Any, Any]:
-        """(lqr action [..., 4], next filter state [..., STATE_SIZE], policy obs) for one observation."""
+        """(lqr action [..., 4], next filter state [..., state_size], policy obs) for one observation."""
         action, nxt = self.law.step(xp, obs, state)
         if not self.estimate_obs:
             return action, nxt, obs
@@ -73,9 +90,10 @@ class InLoop:
     def describe(self) -> dict[str, Any]:
         """What a policy file's meta['in_loop'] says of it (runs.policy_file.check_meta reads it)."""
         return {
+            "law": self.name,
             "estimate_obs": self.estimate_obs,
             "residual_scale": self.residual_scale,
-            "filter_state": STATE_SIZE,
+            "filter_state": self.state_size,
             "estimate_size": self.extra_obs,
         }
 
@@ -86,7 +104,7 @@ class Looped:
 
     def __init__(self, loop: InLoop) -> None:
         self.loop = loop
-        self.state: np.ndarray | None = None  # [B, STATE_SIZE]
+        self.state: np.ndarray | None = None  # [B, loop.state_size]
         self.lqr: np.ndarray | None = None  # [B, 4]: lqr's action on the last observation
 
     def reset(self) -> None:

@@ -1,5 +1,5 @@
 """The classical laws as torch modules for torch.export: `lqr-raw` (LQRPolicy.act), `lqr`
-(FullLQR.step), `lqr-planar` (FilteredLQR.step) and a learned policy in `lqr-planar`'s loop (InLoop).
+(FullLQR.step), `lqr-planar` (FilteredLQR.step) and a learned policy in either one's loop (InLoop).
 
 No second writing of the math: the laws are written over an array namespace, and torch's own
 functions take numpy's names and keywords (arcsin, concatenate, clip, axis=), so each module calls
@@ -22,7 +22,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from twowheel.train.control.estimator import STATE_SIZE, FilteredLQR
+from twowheel.train.control.estimator import FilteredLQR
 from twowheel.train.control.full_lqr import FullLQR
 from twowheel.train.control.lqr import LQRPolicy
 
@@ -72,18 +72,20 @@ class FilteredLQRModule(nn.Module):
 
 
 class InLoopModule(nn.Module):
-    """A learned policy in `lqr`'s loop: (obs [B, OBS], state [B, STATE_SIZE + the policy's]) ->
-    (action, next state). The filter's state comes first, then the policy's own (a history's)."""
+    """A learned policy in a classical law's loop: (obs [B, OBS], state [B, filter + the policy's])
+    -> (action, next state). The filter's state comes first, then the policy's own (a history's)."""
 
     def __init__(self, loop: InLoop, policy: nn.Module) -> None:
         super().__init__()
         self.loop, self.policy = on_torch(loop), policy
         self.stateful_policy = hasattr(policy, "state_size")
+        self.filter_size = loop.state_size
 
     def forward(self, obs: torch.Tensor, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        lqr, filt, seen = self.loop.observe(torch, obs, state[:, :STATE_SIZE])
+        n = self.filter_size
+        lqr, filt, seen = self.loop.observe(torch, obs, state[:, :n])
         if self.stateful_policy:
-            action, own = self.policy(seen, state[:, STATE_SIZE:])
+            action, own = self.policy(seen, state[:, n:])
         else:
-            action, own = self.policy(seen), state[:, STATE_SIZE:]
+            action, own = self.policy(seen), state[:, n:]
         return self.loop.command(torch, lqr, action), torch.cat([filt, own], -1)

@@ -10,7 +10,6 @@ import numpy as np
 from twowheel.envs.config import EnvConfig
 from twowheel.envs.task import ACTIONS, OBS_SIZE
 from twowheel.train.agents import brax_ppo
-from twowheel.train.control.estimator import STATE_SIZE
 from twowheel.train.control.in_loop import InLoop, Looped
 from twowheel.train.controllers.base import Controller, ControllerError
 
@@ -32,7 +31,7 @@ class BraxPolicy(Controller):
         super().__init__(name, "brax_ppo")
         self.params, self.hp, self.env, self.step = params, hp, env, step
         self.frames = int(hp.obs_history)
-        self.loop = InLoop.build(env, hp)  # `lqr` in the loop: estimate_obs, residual_scale
+        self.loop = InLoop.build(env, hp)  # a classical law in the loop: estimate_obs, residual_scale
         self.frame_size = OBS_SIZE + (self.loop.extra_obs if self.loop else 0)
         width = np.shape(params["normalizer"]["mean"])[-1]
         if width != self.frames * self.frame_size:  # a config.yaml edited after training, say
@@ -69,7 +68,7 @@ class BraxPolicy(Controller):
         }
         # mlp_torch.HistoryMLP's state, after the filter's (lqr_torch.InLoopModule)
         state_size = (1 + (self.frames - 1) * self.frame_size if self.frames > 1 else 0) + (
-            STATE_SIZE if self.loop is not None else 0
+            self.loop.state_size if self.loop is not None else 0
         )
         desc = self._description(self.env, network, state_size, self.step)
         if self.loop is not None:

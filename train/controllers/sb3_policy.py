@@ -10,7 +10,6 @@ from torch import nn
 
 from twowheel.envs.config import EnvConfig
 from twowheel.train.agents import sb3_ppo
-from twowheel.train.control.estimator import STATE_SIZE
 from twowheel.train.control.in_loop import InLoop, Looped
 from twowheel.train.control.lqr_torch import InLoopModule
 from twowheel.train.control.mlp_torch import SB3Actor
@@ -18,7 +17,7 @@ from twowheel.train.controllers.base import Controller
 
 
 class SB3Policy(Controller):
-    """An SB3 PPO model's deterministic action (predict clips it to [-1, 1]), with `lqr` in its
+    """An SB3 PPO model's deterministic action (predict clips it to [-1, 1]), with a classical law in its
     loop as it trained (`hp`'s estimate_obs, residual_scale; control/in_loop.py)."""
 
     def __init__(self, name: str, model: PPO, env: EnvConfig, hp: Any, step: int | None = None) -> None:
@@ -42,7 +41,7 @@ class SB3Policy(Controller):
         network = {"hidden": actor.hidden(), "activation": sorted(activations)}
         if self.loop is None:
             return self._description(self.env, network, step=self.step)
-        desc = self._description(self.env, network, STATE_SIZE, self.step)
+        desc = self._description(self.env, network, self.loop.state_size, self.step)
         return {**desc, "in_loop": self.loop.describe()}
 
     def to_torch(self) -> nn.Module:
