@@ -1,6 +1,8 @@
 # Drive with Brax PPO on MJX, sized for one GPU: track commanded speed, yaw rate and height. A
-# residual on `lqr` with its estimate in view: speed RMSE 0.111 / 0.059 / 0.030 / 0.068 m/s on the
-# four tracking scenarios (plain PPO 0.130 / 0.096 / 0.063 / 0.108; lqr 0.105 / 0.070 / 0.018 / 0.063).
+# residual on `lqr` (its legs hold roll and height) with its estimate in view: speed RMSE 0.108 /
+# 0.060 / 0.020 / 0.066 m/s on the four tracking scenarios, median of seeds 0-2 (on `lqr-planar`:
+# 0.111 / 0.059 / 0.030 / 0.068 and 0.6-3.1 deg of roll; plain PPO 0.130 / 0.096 / 0.063 / 0.108;
+# lqr 0.105 / 0.070 / 0.018 / 0.064; docs/in_loop.md).
 #   twowheel train configs/drive.yaml [KEY=VALUE ...]
 # Every key is checked before anything compiles; defaults live in train/config.py.
 task: drive            # envs/tasks/drive.py: commands resampled every few seconds, a fifth say "stand still"
@@ -32,6 +34,7 @@ train:
   run_evals: false             # progress from the training episodes: no evaluator to compile (~1/3 of the JIT)
   estimate_obs: true           # the policy also sees `lqr`'s Kalman estimate (docs/in_loop.md)
   residual_scale: 0.3          # residual PPO: the env gets clip(lqr + 0.3 * policy); untrained, it is lqr
+  in_loop_law: lqr             # the full model's: its legs hold roll (lqr-planar's leave it to the policy)
   episode_length: 600          # env steps (12 s at 50 Hz)
   action_repeat: 1
 

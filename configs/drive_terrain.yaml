@@ -1,6 +1,7 @@
 # Drive over terrain (side slopes, ramps, bumps) with Brax PPO on MJX, sized for one GPU. A
-# residual on `lqr` with its estimate in view: speed RMSE 0.05-0.15 m/s (the CPU run: 0.25-0.67;
-# lqr 0.05-0.14), 4 cm bumps 94% (docs/in_loop.md).
+# residual on `lqr` (its legs level the body) with its estimate in view, median of seeds 0-2:
+# speed RMSE 0.07-0.15 m/s (the CPU plain PPO run: 0.25-0.67; lqr 0.06-0.14), side-slope roll
+# 1.2 / 1.8 deg (on `lqr-planar`: 4.1 / 3.2; lqr 1.1 / 1.7), 4 cm bumps 94% (docs/in_loop.md).
 #   twowheel train configs/drive_terrain.yaml [KEY=VALUE ...]
 # Every key is checked before anything compiles; defaults live in train/config.py.
 task: drive            # envs/tasks/drive.py: commands resampled every few seconds, a fifth say "stand still"
@@ -35,6 +36,7 @@ train:
   run_evals: false             # progress from the training episodes: no evaluator to compile (~1/3 of the JIT)
   estimate_obs: true           # the policy also sees `lqr`'s Kalman estimate (docs/in_loop.md)
   residual_scale: 0.3          # residual PPO: the env gets clip(lqr + 0.3 * policy); untrained, it is lqr
+  in_loop_law: lqr             # the full model's: its legs hold roll (lqr-planar's leave it to the policy)
   episode_length: 600          # env steps (12 s at 50 Hz)
   action_repeat: 1
 

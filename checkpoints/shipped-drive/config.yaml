@@ -79,6 +79,7 @@ train:
   obs_history: 1
   estimate_obs: true
   residual_scale: 0.3
+  in_loop_law: lqr
   episode_length: 600
   action_repeat: 1
 eval:
