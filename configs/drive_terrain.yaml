@@ -34,7 +34,7 @@ train:
   value_hidden: [256, 256, 256, 256, 256]
   num_evals: 12                # progress points (metrics.jsonl lines, checkpoints)
   run_evals: false             # progress from the training episodes: no evaluator to compile (~1/3 of the JIT)
-  estimate_obs: true           # the policy also sees `lqr`'s Kalman estimate (docs/in_loop.md)
+  estimate_obs: true           # the policy also sees the Kalman estimate (docs/in_loop.md)
   residual_scale: 0.3          # residual PPO: the env gets clip(lqr + 0.3 * policy); untrained, it is lqr
   in_loop_law: lqr             # the full model's: its legs hold roll (lqr-planar's leave it to the policy)
   episode_length: 600          # env steps (12 s at 50 Hz)

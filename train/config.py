@@ -99,10 +99,10 @@ class BraxPPO:
     # observation holds the last action, so the frames are an observation-and-action history; the
     # exported policy keeps it as its state (train/control/mlp_torch.py HistoryMLP). SB3 PPO has no such key.
     obs_history: int = positive(1)
-    # true: the policy also sees `lqr`'s Kalman estimate, filtered with the env (train/control/in_loop.py)
+    # true: the policy also sees in_loop_law's Kalman estimate, filtered with the env (control/in_loop.py)
     estimate_obs: bool = False
-    # > 0: residual PPO on `lqr`: the env gets clip(lqr + residual_scale * policy, -1, 1), and the
-    # policy's output layer starts at zero, so the untrained policy is `lqr` (0: plain PPO)
+    # > 0: residual PPO on in_loop_law: the env gets clip(law + residual_scale * policy, -1, 1), and
+    # the policy's output layer starts at zero, so the untrained policy is the law (0: plain PPO)
     residual_scale: float = nonneg(0.0)
     # the classical law in the loop of estimate_obs and residual_scale: the planar one (its legs
     # held), or the full model's (its legs hold roll and height too)
@@ -128,8 +128,8 @@ class SB3PPO:
     max_grad_norm: float = positive(0.5)
     net_arch: tuple[int, ...] = positive((64, 64))  # hidden layers of policy and value nets
     log_every: int = positive(10_000)  # env steps between metrics.jsonl lines
-    estimate_obs: bool = False  # as BraxPPO's: `lqr`'s estimate beside the observation
-    residual_scale: float = nonneg(0.0)  # as BraxPPO's: residual PPO on `lqr` (action_net starts at zero)
+    estimate_obs: bool = False  # as BraxPPO's: the law's estimate beside the observation
+    residual_scale: float = nonneg(0.0)  # as BraxPPO's: residual PPO on the law (action_net starts at zero)
     in_loop_law: str = one_of("lqr-planar", *IN_LOOP_LAWS)  # as BraxPPO's
 
 
