@@ -276,6 +276,7 @@ SHIPPED_FROM = {
     "shipped-balance-cpu": "balance_quick",
     "shipped-drive": "drive",
     "shipped-drive-cpu": "drive_quick",
+    "shipped-drive-terrain": "drive_terrain",
 }
 
 
