@@ -59,6 +59,8 @@ BAD_FILES = [
     (BRAX + "train: {obs_history: 0}", ["train.obs_history", "positive int, got 0"]),
     (BRAX + "train: {obs_history: 2.5}", ["train.obs_history", "int, got 2.5"]),
     (BRAX + "train: {obs_history: 51}", ["train.obs_history: must be at most 50, got 51"]),
+    (BRAX + "train: {in_loop_law: lqr}", ["train.in_loop_law: has no use without train.estimate_obs"]),
+    (BRAX + "train: {in_loop_law: lqr-full}", ["train.in_loop_law: must be one of lqr-planar, lqr"]),
     (
         SB3 + "train: {obs_history: 4}",
         ["train.obs_history: unknown key for algo sb3_ppo (a key of algo brax_ppo)"],

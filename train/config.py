@@ -261,7 +261,7 @@ def _build_config(raw: dict, ctx: Context) -> Config:
     scalars = ("task", "algo", "seed", "checkpoint_every", "keep_checkpoints")
     values = {k: check_field(Config, top[k], raw[k], (k,), ctx) for k in scalars if k in raw}
     train = _section(TRAIN[values["algo"]], raw.get("train"), ("train",), ctx)
-    _check_batches(train, ctx)
+    _check_train(train, ctx)
     evaluation = _section(Eval, raw.get("eval"), ("eval",), ctx)
     env = _resolve_env(values["task"], raw.get("env"), ctx)
     return Config(**values, env=env, train=train, eval=evaluation)
@@ -304,12 +304,15 @@ def _section(cls, raw: Any, path: tuple[str, ...], ctx: Context):
     return cls(**{k: check_field(cls, known[k], v, (*path, k), ctx) for k, v in raw.items()})
 
 
-def _check_batches(train: BraxPPO | SB3PPO, ctx: Context) -> None:
-    """The batch arithmetic each trainer asserts, checked here so it fails in a second, not a compile."""
+def _check_train(train: BraxPPO | SB3PPO, ctx: Context) -> None:
+    """What each trainer asserts (batch arithmetic) or would silently ignore, checked here so it
+    fails in a second, not a compile."""
     if isinstance(train, SB3PPO) and train.batch_size < 2:  # SB3 normalizes advantages per minibatch
         ctx.fail(("train", "batch_size"), f"must be at least 2 (SB3 asserts it), got {train.batch_size}")
     if isinstance(train, BraxPPO) and train.obs_history > MAX_OBS_HISTORY:
         ctx.fail(("train", "obs_history"), f"must be at most {MAX_OBS_HISTORY}, got {train.obs_history}")
+    if train.in_loop_law != "lqr-planar" and not (train.estimate_obs or train.residual_scale):
+        ctx.fail(("train", "in_loop_law"), "has no use without train.estimate_obs or train.residual_scale")
     if isinstance(train, BraxPPO):
         keys = ("batch_size", "num_minibatches", "num_envs")
         b, m, n = (getattr(train, k) for k in keys)
