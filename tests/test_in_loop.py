@@ -15,8 +15,8 @@ from twowheel.envs.gym_env import TwoWheelGymEnv
 from twowheel.envs.task import OBS_SIZE
 from twowheel.train.agents import brax_ppo, sb3_ppo
 from twowheel.train.agents.brax_in_loop import LQRInLoop
-from twowheel.train.config import SB3PPO, BraxPPO
-from twowheel.train.control import estimator, full_lqr
+from twowheel.train.config import IN_LOOP_LAWS, SB3PPO, BraxPPO
+from twowheel.train.control import estimator, full_lqr, in_loop
 from twowheel.train.control.in_loop import ESTIMATE_SIZE, InLoop
 from twowheel.train.controllers.brax_policy import BraxPolicy
 from twowheel.train.controllers.export import export
@@ -26,7 +26,7 @@ from twowheel.train.controllers.sb3_policy import SB3Policy
 from twowheel.train.runs import policy_file
 
 HP = BraxPPO(policy_hidden=(16, 16), value_hidden=(8,), estimate_obs=True, residual_scale=0.3)
-LAWS = ("lqr-planar", "lqr")  # config.IN_LOOP_LAWS
+LAWS = IN_LOOP_LAWS
 STEPS = 150  # 3 s: a tilt caught and settled
 
 
@@ -79,6 +79,11 @@ def c_mujoco_episode(ctrl, seed: int = 4) -> tuple[np.ndarray, np.ndarray]:
 def lqr_episode(law) -> np.ndarray:
     """The law's actions [T, 4] on c_mujoco_episode."""
     return c_mujoco_episode(LQR.build(law))[1]
+
+
+def test_the_config_names_the_laws_in_loop_has():
+    """config.py keeps its own list (it imports nothing heavy): the two agree."""
+    assert tuple(in_loop.LAWS) == IN_LOOP_LAWS
 
 
 def test_the_untrained_residual_policy_is_lqr(residual, lqr_episode):
