@@ -2,6 +2,7 @@
 one law on MJX, numpy, torch, for brax PPO and SB3; `lqr-planar` and `lqr` alike."""
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -26,7 +27,6 @@ from twowheel.train.controllers.sb3_policy import SB3Policy
 from twowheel.train.runs import policy_file
 
 HP = BraxPPO(policy_hidden=(16, 16), value_hidden=(8,), estimate_obs=True, residual_scale=0.3)
-LAWS = IN_LOOP_LAWS
 STEPS = 150  # 3 s: a tilt caught and settled
 
 
@@ -47,7 +47,7 @@ def untrained_params(hp: BraxPPO, obs_size: int) -> dict:
     }
 
 
-@pytest.fixture(scope="module", params=LAWS)
+@pytest.fixture(scope="module", params=IN_LOOP_LAWS)
 def law(request) -> str:
     return request.param
 
@@ -75,10 +75,15 @@ def c_mujoco_episode(ctrl, seed: int = 4) -> tuple[np.ndarray, np.ndarray]:
     return np.stack(seen), np.stack(acts)
 
 
+@functools.cache
+def law_episode(name: str) -> np.ndarray:
+    """The classical controller `name`'s actions [T, 4] on c_mujoco_episode (once per law)."""
+    return c_mujoco_episode(LQR.build(name))[1]
+
+
 @pytest.fixture(scope="module")
 def lqr_episode(law) -> np.ndarray:
-    """The law's actions [T, 4] on c_mujoco_episode."""
-    return c_mujoco_episode(LQR.build(law))[1]
+    return law_episode(law)
 
 
 def test_the_config_names_the_laws_in_loop_has():
@@ -93,7 +98,7 @@ def test_the_untrained_residual_policy_is_lqr(residual, lqr_episode):
     np.testing.assert_allclose(c_mujoco_episode(residual)[1], lqr_episode, rtol=0, atol=1e-6)
 
 
-@pytest.mark.parametrize("name", LAWS)
+@pytest.mark.parametrize("name", IN_LOOP_LAWS)
 def test_the_filter_in_the_mjx_step_is_the_numpy_one_over_an_episode(name):
     """LQRInLoop (jax, float32, inside the jitted step) against InLoop on numpy over the same obs."""
     cfg = default_config("balance")
@@ -149,7 +154,7 @@ def test_sb3_residual_is_lqr_untrained_trains_and_exports(tmp_path):
     """SB3 PPO with both keys: untrained (action_net at zero) it is `lqr-planar`; it trains on
     InLoopVecEnv; its export (filter, lqr and the MLP, no history) equals it over an episode."""
     cfg = default_config("balance")
-    lqr_episode = c_mujoco_episode(LQR.build("lqr-planar"))[1]
+    lqr_episode = law_episode("lqr-planar")
     hp = SB3PPO(n_envs=4, n_steps=32, batch_size=64, n_epochs=2, net_arch=(16, 16), total_timesteps=128)
     hp = dataclasses.replace(hp, estimate_obs=True, residual_scale=0.3)
     venv = sb3_ppo.make_vec_env(cfg, hp.n_envs, InLoop.build(cfg, hp))

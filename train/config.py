@@ -41,7 +41,7 @@ from twowheel.train.validate import (
 TASKS = ("balance", "drive")
 ALGOS = ("brax_ppo", "sb3_ppo")
 SUITES = ("balance", "drive", "terrain", "all")
-IN_LOOP_LAWS = ("lqr-planar", "lqr")  # train/control/in_loop.py
+IN_LOOP_LAWS = ("lqr-planar", "lqr")  # train/control/in_loop.py; the first is the default
 LENGTH_KEYS = ("train.num_timesteps", "train.total_timesteps")  # the keys --resume may change
 MAX_OBS_HISTORY = 50  # frames: one second of control steps at 50 Hz
 
@@ -106,7 +106,7 @@ class BraxPPO:
     residual_scale: float = nonneg(0.0)
     # the classical law in the loop of estimate_obs and residual_scale: the planar one (its legs
     # held), or the full model's (its legs hold roll and height too)
-    in_loop_law: str = one_of("lqr-planar", *IN_LOOP_LAWS)
+    in_loop_law: str = one_of(IN_LOOP_LAWS[0], *IN_LOOP_LAWS)
     episode_length: int = positive(1000)  # env steps per episode
     action_repeat: int = positive(1)
 
@@ -130,7 +130,7 @@ class SB3PPO:
     log_every: int = positive(10_000)  # env steps between metrics.jsonl lines
     estimate_obs: bool = False  # as BraxPPO's: the law's estimate beside the observation
     residual_scale: float = nonneg(0.0)  # as BraxPPO's: residual PPO on the law (action_net starts at zero)
-    in_loop_law: str = one_of("lqr-planar", *IN_LOOP_LAWS)  # as BraxPPO's
+    in_loop_law: str = one_of(IN_LOOP_LAWS[0], *IN_LOOP_LAWS)  # as BraxPPO's
 
 
 @dataclass(frozen=True)
@@ -311,7 +311,7 @@ def _check_train(train: BraxPPO | SB3PPO, ctx: Context) -> None:
         ctx.fail(("train", "batch_size"), f"must be at least 2 (SB3 asserts it), got {train.batch_size}")
     if isinstance(train, BraxPPO) and train.obs_history > MAX_OBS_HISTORY:
         ctx.fail(("train", "obs_history"), f"must be at most {MAX_OBS_HISTORY}, got {train.obs_history}")
-    if train.in_loop_law != "lqr-planar" and not (train.estimate_obs or train.residual_scale):
+    if train.in_loop_law != IN_LOOP_LAWS[0] and not (train.estimate_obs or train.residual_scale):
         ctx.fail(("train", "in_loop_law"), "has no use without train.estimate_obs or train.residual_scale")
     if isinstance(train, BraxPPO):
         keys = ("batch_size", "num_minibatches", "num_envs")
