@@ -105,6 +105,11 @@ def leg_range(model: mujoco.MjModel) -> tuple[float, float]:
     return float(lo), float(hi)
 
 
+def gravity(model: mujoco.MjModel) -> float:
+    """|g| of the MJCF [m/s^2] (a slope tilts its direction, envs/terrain.py, not its size)."""
+    return float(np.linalg.norm(model.opt.gravity))
+
+
 def params_at(model: mujoco.MjModel, leg: float) -> Params:
     """Lumped parameters of the model with both legs at slide position `leg` [m]."""
     lo, hi = leg_range(model)
@@ -133,7 +138,7 @@ def params_at(model: mujoco.MjModel, leg: float) -> Params:
     act = model.actuator(WHEEL_ACTUATORS[0]).id
     return Params(
         leg=float(leg),
-        g=float(-model.opt.gravity[2]),
+        g=gravity(model),
         wheel_radius=float(model.geom_size[model.geom(WHEEL_JOINTS[0]).id, 0]),
         track_width=float(np.ptp(data.xpos[layout.wheel_bodies, 1])),
         wheel_mass=float(model.body_mass[wheel]),
@@ -193,7 +198,7 @@ def legged_params(model: mujoco.MjModel) -> LeggedParams:
         if np.abs(vec).max() > 1e-9:
             raise ValueError(f"the full model assumes a zero {what} offset; the MJCF has {vec}")
     return LeggedParams(
-        g=float(-model.opt.gravity[2]),
+        g=gravity(model),
         wheel_radius=float(model.geom_size[model.geom(WHEEL_JOINTS[0]).id, 0]),
         track_width=float(2 * abs(model.body_pos[leg][1])),
         hip_to_axle=float(-(model.body_pos[leg][2] + model.body_pos[wheel][2])),

@@ -27,6 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from twowheel.envs import default_config  # noqa: E402
 from twowheel.envs.robot import load_model  # noqa: E402
 from twowheel.envs.task import ACTIONS, OBS_SIZE, TaskSpec  # noqa: E402
+from twowheel.train.control.laws import LAWS  # noqa: E402
 from twowheel.train.control.mlp_torch import BraxMLP  # noqa: E402
 from twowheel.train.controllers.export import export  # noqa: E402
 from twowheel.train.controllers.lqr import LQR  # noqa: E402
@@ -96,13 +97,13 @@ def main(argv: list[str] | None = None) -> None:
         sb3 = PPO("MlpPolicy", gymnasium.make("TwoWheel-Balance-v0"), seed=0, device="cpu")
         paths["sb3"] = Path(tmp) / "sb3.pt2"
         export(SB3Policy("sb3", sb3, cfg, SB3PPO()), paths["sb3"])
-        for name in LQR.LAWS:
+        for name in LAWS:
             paths[name] = Path(tmp) / f"{name}.pt2"
-            export(LQR(LQR.LAWS[name].build(model, cfg.ctrl_dt)), paths[name])
+            export(LQR(LAWS[name].build(model, cfg.ctrl_dt)), paths[name])
 
         obs = torch.zeros(1, OBS_SIZE)
         obs[0, 2] = -1.0  # upright gravity
-        for key in ("policy", *LQR.LAWS, "sb3"):
+        for key in ("policy", *LAWS, "sb3"):
             name = f"export_{key.replace('-', '_')}_latency_us"
             rows.append((name, latency_us(paths[key], args.calls, args.warmup, obs)))
 

@@ -17,8 +17,9 @@ from twowheel.envs.task import OBS_SIZE
 from twowheel.train.agents import brax_ppo, sb3_ppo
 from twowheel.train.agents.brax_in_loop import LQRInLoop
 from twowheel.train.config import IN_LOOP_LAWS, SB3PPO, BraxPPO
-from twowheel.train.control import estimator, full_lqr, in_loop
+from twowheel.train.control import estimator, full_lqr
 from twowheel.train.control.in_loop import ESTIMATE_SIZE, InLoop
+from twowheel.train.control.laws import LAWS
 from twowheel.train.controllers.brax_policy import BraxPolicy
 from twowheel.train.controllers.export import export
 from twowheel.train.controllers.exported import ExportedPolicy
@@ -86,9 +87,9 @@ def lqr_episode(law) -> np.ndarray:
     return law_episode(law)
 
 
-def test_the_config_names_the_laws_in_loop_has():
-    """config.py keeps its own list (it imports nothing heavy): the two agree."""
-    assert tuple(in_loop.LAWS) == IN_LOOP_LAWS
+def test_the_config_names_the_filtered_laws():
+    """config.py keeps its own list (it imports nothing heavy): the laws with a filter state."""
+    assert {n for n, law in LAWS.items() if hasattr(law, "state_size")} == set(IN_LOOP_LAWS)
 
 
 def test_the_untrained_residual_policy_is_lqr(residual, lqr_episode):

@@ -28,12 +28,12 @@ from twowheel.envs import robot
 from twowheel.envs.config import EnvConfig
 from twowheel.train.control.estimator import FilteredLQR
 from twowheel.train.control.full_lqr import FullLQR
+from twowheel.train.control.laws import LAWS, law_name
 
 # z in the env's observation units: position error x2, angles and speed as they are, rates x0.25
 # (envs.task's scales for pos_error and gyro).
 ESTIMATE_SCALE = np.array([2.0, 1.0, 1.0, 1.0, 0.25, 0.25])
 ESTIMATE_SIZE = len(ESTIMATE_SCALE)
-LAWS = {"lqr-planar": FilteredLQR, "lqr": FullLQR}  # config.IN_LOOP_LAWS
 
 
 @dataclasses.dataclass(frozen=True)
@@ -51,13 +51,13 @@ class InLoop:
         estimate, scale = bool(hp.estimate_obs), float(hp.residual_scale)
         if not (estimate or scale):
             return None
-        law = LAWS[hp.in_loop_law]
+        law = LAWS[hp.in_loop_law]  # one of config.IN_LOOP_LAWS, the filtered laws
         return cls(law.build(robot.load_model(), env_cfg.ctrl_dt, env_cfg), estimate, scale)
 
     @property
     def name(self) -> str:
         """The law's controller name (`lqr-planar` or `lqr`)."""
-        return next(n for n, t in LAWS.items() if isinstance(self.law, t))
+        return law_name(self.law)
 
     @property
     def state_size(self) -> int:

@@ -9,8 +9,9 @@ import numpy as np
 
 from twowheel import envs
 from twowheel.envs import robot
-from twowheel.train.control.estimator import FilteredLQR, StatefulController
+from twowheel.train.control.estimator import StatefulController
 from twowheel.train.control.full_lqr import FullLQR
+from twowheel.train.control.laws import LAWS, Law, law_name
 from twowheel.train.control.lqr import LQRPolicy
 from twowheel.train.controllers.base import Controller
 
@@ -22,18 +23,16 @@ class LQR(Controller):
     """FullLQR (`lqr`), FilteredLQR (`lqr-planar`), their filter state kept between steps, or
     LQRPolicy (`lqr-raw`: stateless)."""
 
-    LAWS = {"lqr": FullLQR, "lqr-planar": FilteredLQR, "lqr-raw": LQRPolicy}
-
-    def __init__(self, law: FullLQR | FilteredLQR | LQRPolicy) -> None:
+    def __init__(self, law: Law) -> None:
         self.law = law
         self.filtered = not isinstance(law, LQRPolicy)
         self._stateful = StatefulController(law) if self.filtered else None
-        super().__init__(next(n for n, t in self.LAWS.items() if isinstance(law, t)), "lqr")
+        super().__init__(law_name(law), "lqr")
 
     @classmethod
     def build(cls, name: str) -> LQR:
         """The controller `name` (a key of LAWS) designed on the robot's MJCF at its control rate."""
-        return cls(cls.LAWS[name].build(robot.load_model(), robot.CONTROL_DT))
+        return cls(LAWS[name].build(robot.load_model(), robot.CONTROL_DT))
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         if self._stateful is not None:

@@ -9,13 +9,13 @@ from pathlib import Path
 
 import numpy as np
 
+from twowheel.envs import robot
 from twowheel.train.controllers.base import Controller
 from twowheel.train.eval import report
 from twowheel.train.eval.rollout import run_suite
 from twowheel.train.eval.scenarios import SUITE_OVERRIDES, Scenario, suite
 
 SETTLE_DEG = 2.0  # settled once |pitch| stays below this
-G = 9.81  # m/s^2, for the balanced lean of a turn
 
 
 def _rms(x: np.ndarray, axis: int | None = None) -> np.ndarray:
@@ -58,7 +58,8 @@ def metrics(scenario: Scenario, tr: dict) -> dict:
     if scenario.kind in ("terrain", "tracking") and ok.any():
         # Roll against the lean at which gravity and the centrifugal force of the motion sum along
         # the body (left side up > 0, turning left > 0): -atan(v w / g); on a straight line, level.
-        lean = -np.arctan(tr["speed"][:, ok] * tr["yaw_rate"][:, ok] / G)
+        g = robot.gravity(robot.load_model())
+        lean = -np.arctan(tr["speed"][:, ok] * tr["yaw_rate"][:, ok] / g)
         out["roll_rmse_deg"] = float(np.rad2deg(_rms(tr["roll"][:, ok] - lean)))
     if scenario.kind == "terrain" and ok.any():
         cmd = tr["commands"][:, ok]

@@ -1,0 +1,16 @@
+"""The classical laws by controller name, one mapping for the eval controllers (controllers/lqr.py)
+and the law in a policy's loop (control/in_loop.py, which takes the filtered ones: config.IN_LOOP_LAWS)."""
+
+from __future__ import annotations
+
+from twowheel.train.control.estimator import FilteredLQR
+from twowheel.train.control.full_lqr import FullLQR
+from twowheel.train.control.lqr import LQRPolicy
+
+Law = FullLQR | FilteredLQR | LQRPolicy
+LAWS: dict[str, type[Law]] = {"lqr": FullLQR, "lqr-planar": FilteredLQR, "lqr-raw": LQRPolicy}
+
+
+def law_name(law: Law) -> str:
+    """The controller name of a built law (a key of LAWS)."""
+    return next(n for n, t in LAWS.items() if isinstance(law, t))
