@@ -275,8 +275,9 @@ def build_parser() -> argparse.ArgumentParser:
 def default_compile_cache() -> None:
     """Give JAX's persistent compilation cache the user's cache folder, unless one is chosen already.
 
-    Every repeat launch of the same shapes then loads its programs instead of compiling them: on an
-    H100 the training step's JIT goes from ~29 s to ~9 s (BENCHMARKS.md, ppo_train_jit_seconds*).
+    A repeat launch of the same shapes then loads its programs instead of compiling them; with
+    `run_evals: false` brax's training-episode logger is a host callback, which JAX does not persist,
+    so the training step itself compiles each launch (docs/perf.md, "Repeat launches").
     JAX_COMPILATION_CACHE_DIR moves it; JAX_ENABLE_COMPILATION_CACHE=false turns it off. Set before
     jax is imported, which reads it then.
     """
