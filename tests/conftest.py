@@ -29,6 +29,21 @@ def meta(spec) -> dict:
     return policy_file.make_meta(spec, ctrl_dt=default_config("balance").ctrl_dt, kind="brax_ppo")
 
 
+@pytest.fixture(scope="module")
+def lqr_case(tmp_path_factory):
+    """The raw LQR (LQRPolicy) exported to a policy file: (path, the law) (test_export, test_policy_file)."""
+    from twowheel.envs import default_config
+    from twowheel.envs.robot import load_model
+    from twowheel.train.control.lqr import LQRPolicy
+    from twowheel.train.controllers.export import export
+    from twowheel.train.controllers.lqr import LQR
+
+    policy = LQRPolicy.build(load_model(), default_config("balance").ctrl_dt)
+    path = tmp_path_factory.mktemp("lqr") / "lqr.pt2"
+    export(LQR(policy), path)
+    return path, policy
+
+
 @pytest.fixture(scope="session")
 def training():
     """The training stack (privileged critic over a 3-frame history, our redraw, 4-step episodes),

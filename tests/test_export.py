@@ -13,11 +13,9 @@ import torch
 from torch_only import run_torch_only
 
 from twowheel.envs import default_config
-from twowheel.envs.robot import load_model
 from twowheel.envs.task import ACTIONS, OBS_FIELDS, OBS_SIZE, TaskSpec, action_to_ctrl, obs_slices
 from twowheel.train.controllers import ControllerError
 from twowheel.train.controllers.export import export as write
-from twowheel.train.controllers.lqr import LQR
 from twowheel.train.runs import policy_file as export
 
 N_OBS = 1000
@@ -134,16 +132,6 @@ def sb3_case(sb3_model, tmp_path_factory):
     path = tmp_path_factory.mktemp("sb3") / "policy.pt2"
     write(SB3Policy("sb3", sb3_model, default_config("balance"), SB3PPO()), path)
     return path, sb3_model
-
-
-@pytest.fixture(scope="module")
-def lqr_case(tmp_path_factory):
-    from twowheel.train.control.lqr import LQRPolicy
-
-    policy = LQRPolicy.build(load_model(), default_config("balance").ctrl_dt)
-    path = tmp_path_factory.mktemp("lqr") / "lqr.pt2"
-    write(LQR(policy), path)
-    return path, policy
 
 
 # ------------------------------------------------------------------------------------ parity

@@ -8,22 +8,9 @@ import zipfile
 import pytest
 import torch
 
-from twowheel.envs import default_config
-from twowheel.envs.robot import load_model
 from twowheel.train.controllers import ControllerError
 from twowheel.train.controllers.export import export as write
-from twowheel.train.controllers.lqr import LQR
 from twowheel.train.runs import policy_file as export
-
-
-@pytest.fixture(scope="module")
-def lqr_case(tmp_path_factory):
-    from twowheel.train.control.lqr import LQRPolicy
-
-    policy = LQRPolicy.build(load_model(), default_config("balance").ctrl_dt)
-    path = tmp_path_factory.mktemp("lqr") / "lqr.pt2"
-    write(LQR(policy), path)
-    return path, policy
 
 
 def _one_line(err: pytest.ExceptionInfo) -> str:
