@@ -176,7 +176,7 @@ def test_sb3_env_restarts_the_filter_with_each_episode():
     cfg = dataclasses.replace(default_config("balance"), episode_s=0.1, **still)  # 5 steps an episode
     hp = SB3PPO(estimate_obs=True, residual_scale=0.3)  # zero actions: `lqr` drives
     venv = sb3_ppo.make_vec_env(cfg, 2, InLoop.build(cfg, hp))
-    venv.seed(0)  # sensor noise past the innovation gate (0.1% a step) would restart a filter early
+    venv.seed(0)  # unseeded, the innovation gate restarts 5-8% of filters early (docs/experiments.md E135)
     venv.reset()
     looped = venv.venv.looped
     for _ in range(5):
