@@ -85,7 +85,9 @@ class EnvConfig:
     # Robustness: pushes (velocity kicks to the base), latency, sensor noise, randomization.
     push_interval_s: float = 3.0  # mean time between pushes; 0 disables
     push_speed: float = 0.4  # largest kick [m/s] (impulse = body mass * kick)
-    latency_substeps_max: int = 1  # action applied 0..N physics steps late
+    # Actuation latency: an action is applied 0..N physics steps late, U{0..N} per episode. Past one
+    # control period the commands wait in a delay line (up to MAX_LATENCY_PERIODS periods).
+    latency_substeps_max: int = 1
     obs_noise: Mapping[str, float] = dataclasses.field(default_factory=lambda: OBS_NOISE)
     randomize: bool = True
     mass_scale: float = 0.15  # body mass and inertia x U(1 - s, 1 + s)
@@ -93,6 +95,11 @@ class EnvConfig:
     friction: tuple[float, float] = (0.7, 1.2)  # wheel-floor sliding friction (the eval suite goes to 0.3)
     motor_strength: tuple[float, float] = (0.85, 1.1)  # wheel torque per command
     leg_stiffness: tuple[float, float] = (0.8, 1.2)  # leg servo kp and kv scale
+    leg_force: tuple[float, float] = (1.0, 1.0)  # leg drives' force limit scale
+    # Sensors, drawn per episode with the robot: every obs_noise level x U(lo, hi), and a constant
+    # bias U(-s, s) [rad/s] on each gyro axis (a real IMU's turn-on bias).
+    obs_noise_scale: tuple[float, float] = (1.0, 1.0)
+    gyro_bias: float = 0.0
     # Terrain (envs/terrain.py): slopes as tilted gravity, a washboard of capsule bumps.
     slope_deg: float = 0.0  # ground slope U(0, s) towards a random heading [deg]; 0: flat
     bumps: int = 0  # capsules across the floor; 0: none
@@ -127,6 +134,8 @@ def _plain(value: Any) -> Any:
 MAX_CTRL_DT = 0.1  # s: the longest control period of a config
 MAX_EPISODE_S = 3600.0  # s
 MAX_PUSH_SPEED = 5.0  # m/s, the largest push kick
+MAX_LATENCY_PERIODS = 4  # control periods the delay line holds
+MAX_GYRO_BIAS = 1.0  # rad/s: a gyro that far off is broken, not biased
 
 
 def config_problem(
@@ -148,7 +157,7 @@ def config_problem(
     nonneg = (
         "init_pitch_deg", "init_pitch_rate", "init_speed", "init_yaw_rate", "command_speed",
         "command_yaw_rate", "command_resample_s", "push_interval_s", "push_speed", "com_shift",
-        "latency_substeps_max",
+        "latency_substeps_max", "gyro_bias",
     )  # fmt: skip
     for key, value in ((k, getattr(cfg, k)) for k in positive):
         if not value > 0:
@@ -167,8 +176,12 @@ def config_problem(
         return "tracking_width", f"must be > 0, got {list(cfg.tracking_width)}"
     if cfg.fall_deg > 90 or cfg.init_pitch_deg >= cfg.fall_deg:
         return "init_pitch_deg", f"{cfg.init_pitch_deg} must be below fall_deg {cfg.fall_deg} (<= 90)"
-    if cfg.latency_substeps_max > round(dt / timestep):
-        return "latency_substeps_max", f"{cfg.latency_substeps_max} is more than one control period"
+    most = MAX_LATENCY_PERIODS * round(dt / timestep)
+    if cfg.latency_substeps_max > most:
+        why = f"more than {MAX_LATENCY_PERIODS} control periods ({most} physics steps)"
+        return "latency_substeps_max", f"{cfg.latency_substeps_max} is {why}"
+    if not cfg.gyro_bias <= MAX_GYRO_BIAS:
+        return "gyro_bias", f"must be at most {MAX_GYRO_BIAS:g} rad/s, got {cfg.gyro_bias}"
     if not 0 <= cfg.command_still_prob <= 1:
         return "command_still_prob", f"must be a probability in [0, 1], got {cfg.command_still_prob}"
     if not 0 <= cfg.slope_deg <= 25:
@@ -182,7 +195,7 @@ def config_problem(
     lo, hi = cfg.leg_range if len(cfg.leg_range) == 2 else (None, None)
     if lo is None or not leg_limits[0] <= lo < hi <= leg_limits[1]:
         return "leg_range", f"must be [lo, hi] with {leg_limits[0]} <= lo < hi <= {leg_limits[1]} (leg joint)"
-    for key in ("friction", "motor_strength", "leg_stiffness"):
+    for key in ("friction", "motor_strength", "leg_stiffness", "leg_force", "obs_noise_scale"):
         pair = getattr(cfg, key)
         if len(pair) != 2 or not 0 < pair[0] <= pair[1]:
             why = "a negative scale flips the sign"

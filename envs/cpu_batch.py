@@ -10,6 +10,8 @@ the N > 1 one. Each env draws from its own numpy Generator (`rngs`), as a Gymnas
 from __future__ import annotations
 
 import copy
+import functools
+import itertools
 from collections.abc import Sequence
 
 import gymnasium
@@ -25,7 +27,7 @@ _BLOWUP_WARNINGS = [int(w) for w in (_W.mjWARN_BADQPOS, _W.mjWARN_BADQVEL, _W.mj
 # The per-env state, row i belonging to env i (what a VecEnv's get_attr/set_attr reach).
 PER_ENV = (
     "models", "datas", "rngs", "qpos", "qvel", "down", "command", "pos_ref", "yaw_ref", "axle_xy",
-    "travel_error", "last_action", "last_ctrl", "latency", "countdown",
+    "travel_error", "last_action", "ctrl_queue", "noise_scale", "obs_offset", "latency", "countdown",
 )  # fmt: skip
 
 
@@ -33,6 +35,13 @@ def spaces() -> tuple[gymnasium.spaces.Box, gymnasium.spaces.Box]:
     """(observation space, action space) of one env (fresh objects: spaces carry their own rng)."""
     obs = gymnasium.spaces.Box(-task.OBS_BOUND, task.OBS_BOUND, (task.OBS_SIZE,), np.float32)
     return obs, gymnasium.spaces.Box(-1.0, 1.0, (len(task.ACTIONS),), np.float32)
+
+
+@functools.cache
+def _delay_runs(latency: int, substeps: int) -> tuple[tuple[int, int], ...]:
+    """((delay line index, physics steps), ...) of one control period: task.delay_index in runs."""
+    index = task.delay_index(np, latency, np.arange(substeps), substeps).tolist()
+    return tuple((k, len(list(run))) for k, run in itertools.groupby(index))
 
 
 def split_info(info: dict[str, np.ndarray]) -> list[dict]:
@@ -66,7 +75,9 @@ class CpuBatch:
         self.command = np.zeros((n, 3))
         self.pos_ref, self.yaw_ref = np.zeros(n), np.zeros(n)
         self.axle_xy, self.travel_error = np.zeros((n, 2)), np.zeros(n)  # the reward's true travel
-        self.last_action, self.last_ctrl = np.zeros((n, len(task.ACTIONS))), np.zeros((n, base.nu))
+        self.last_action = np.zeros((n, len(task.ACTIONS)))
+        self.ctrl_queue = np.zeros((n, self.spec.delay_periods, base.nu))  # newest first
+        self.noise_scale, self.obs_offset = np.ones(n), np.zeros((n, task.OBS_SIZE))  # sensor errors
         self.latency = np.zeros(n, int)  # physics substeps each env applies its action late
         self.countdown = np.full((n, 2), -1)  # control steps to the next push, command resample (-1: off)
         self._warnings = np.zeros((n, len(self.datas[0].warning)), int)  # MjData.warning.number
@@ -110,7 +121,7 @@ class CpuBatch:
             mujoco.mj_resetData(m, d)
             d.qpos[:], d.qvel[:] = qpos[j], qvel[j]
             mujoco.mj_forward(m, d)
-        carry, obs = transition.start(np, spec, qpos, qvel, down, command, leg, noise)
+        carry, obs = transition.start(np, spec, qpos, qvel, down, command, leg, noise, model_u)
         self.qpos[idx], self.qvel[idx], self.down[idx] = qpos, qvel, down
         for name, value in carry._asdict().items():
             getattr(self, name)[idx] = value
@@ -127,13 +138,11 @@ class CpuBatch:
         actions = np.asarray(actions, dtype=np.float64).reshape(n, len(task.ACTIONS))
         ctrl = task.action_to_ctrl(np, spec, actions)
         force, warnings = np.empty((n, self.models[0].nu)), np.empty_like(self._warnings)
-        rows = zip(self.models, self.datas, self._views, self.latency.tolist(), self.last_ctrl, ctrl)
-        for i, (m, d, (d_ctrl, d_qpos, d_qvel, d_force), late, held, new) in enumerate(rows):
-            if late:
-                d_ctrl[:] = held
-                mujoco.mj_step(m, d, late)
-            d_ctrl[:] = new
-            mujoco.mj_step(m, d, spec.substeps - late)
+        rows = zip(self.models, self.datas, self._views, self.latency.tolist(), self.ctrl_queue, ctrl)
+        for i, (m, d, (d_ctrl, d_qpos, d_qvel, d_force), late, queue, new) in enumerate(rows):
+            for k, count in _delay_runs(late, spec.substeps):
+                d_ctrl[:] = queue[k - 1] if k else new
+                mujoco.mj_step(m, d, count)
             self.qpos[i], self.qvel[i], force[i], warnings[i] = d_qpos, d_qvel, d_force, d.warning.number
         self._events()
         blowups = (warnings != self._warnings)[:, _BLOWUP_WARNINGS].any(axis=1)

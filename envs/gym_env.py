@@ -36,7 +36,7 @@ class TwoWheelGymEnv(gymnasium.Env):
     axle_xy = _row("axle_xy")
     travel_error = _row("travel_error", float)
     last_action = _row("last_action")
-    last_ctrl = _row("last_ctrl")
+    ctrl_queue = _row("ctrl_queue")
     latency = _row("latency", int)
     down = _row("down")
 

@@ -69,7 +69,7 @@ class TwoWheelEnv(Env):
         down = randomize.down(jnp, self.cfg, model_u)
         qpos, qvel, leg, latency = task.reset_state(jnp, spec, m.nq, m.nv, jnp.asarray(m.qpos0), start, down)
         noise = jax.random.normal(k_noise, (task.OBS_SIZE,))
-        carry, obs = transition.start(jnp, spec, qpos, qvel, down, command, leg, noise)
+        carry, obs = transition.start(jnp, spec, qpos, qvel, down, command, leg, noise, model_u)
         episode = {
             **carry._asdict(),
             "push_countdown": self._countdown(k_push, spec.push_steps),
@@ -97,8 +97,11 @@ class TwoWheelEnv(Env):
         model = model.replace(opt=model.opt.replace(gravity=self._g * info["down"]))
         ctrl = task.action_to_ctrl(jnp, spec, action)
 
+        # the delay line: the new command, then (when late) the ones still waiting in it
+        line = jnp.concatenate([ctrl[None], info["ctrl_queue"]])
+
         def substep(data, i):
-            data = data.replace(ctrl=jnp.where(i < info["latency"], info["last_ctrl"], ctrl))
+            data = data.replace(ctrl=line[task.delay_index(jnp, info["latency"], i, spec.substeps)])
             return mjx.step(model, data), None
 
         data, _ = jax.lax.scan(substep, state.pipeline_state, jnp.arange(spec.substeps))

@@ -2,9 +2,10 @@
 
 Batch-generic like envs/task.py: u [..., UNIFORMS] gives fields [..., *field shape].
 
-u[:ROBOT_UNIFORMS] randomize the robot (mass, COM, friction, motors, legs; off with
+u[:ROBOT_UNIFORMS] randomize the robot (mass, COM, friction, motors, legs, sensors; off with
 cfg['randomize'] = False); u[ROBOT_UNIFORMS:] lay out the terrain (envs/terrain.py), which is part
-of the task and applies either way.
+of the task and applies either way. `uniforms` is the inverse: the draw that gives chosen values
+(the eval scenarios name their plants in physical units).
 """
 
 from __future__ import annotations
@@ -26,10 +27,51 @@ ROBOT_FIELDS = (
     "pair_friction",
     "actuator_gainprm",
     "actuator_biasprm",
+    "actuator_forcerange",
 )
 TERRAIN_FIELDS = ("geom_pos", "geom_quat")  # the bumps; only where the model has some
-ROBOT_UNIFORMS = 6  # mass, com x, com y, friction, motor strength, leg stiffness
+# The robot's draws in order; each maps one uniform to a value in its config range.
+ROBOT_DRAWS = (
+    "mass", "com_x", "com_y", "friction", "motor_strength", "leg_stiffness", "leg_force",
+    "noise_scale", "gyro_bias_x", "gyro_bias_y", "gyro_bias_z",
+)  # fmt: skip
+ROBOT_UNIFORMS = len(ROBOT_DRAWS)
 UNIFORMS = ROBOT_UNIFORMS + terrain.UNIFORMS
+NOMINAL = {"mass": 1.0, "com_x": 0.0, "com_y": 0.0, "friction": 1.0, "noise_scale": 1.0}  # others: 1 or 0
+_GYRO = ("gyro_bias_x", "gyro_bias_y", "gyro_bias_z")
+
+
+def value_range(cfg: EnvConfig, draw: str) -> tuple[float, float]:
+    """(lo, hi) the uniform of `draw` spans under `cfg`: mass as a scale, COM [m], gyro bias [rad/s]."""
+    if draw == "mass":
+        return 1 - cfg.mass_scale, 1 + cfg.mass_scale
+    if draw in ("com_x", "com_y"):
+        return -cfg.com_shift, cfg.com_shift
+    if draw in _GYRO:
+        return -cfg.gyro_bias, cfg.gyro_bias
+    return tuple(getattr(cfg, "obs_noise_scale" if draw == "noise_scale" else draw))
+
+
+def nominal_value(draw: str) -> float:
+    """The MJCF robot's value of a draw (a scale of 1, no shift, no bias, friction 1)."""
+    return NOMINAL.get(draw, 0.0 if draw in _GYRO else 1.0)
+
+
+def uniforms(cfg: EnvConfig, values: dict[str, float], terrain_u=(0.0, 0.0, 0.0, 0.5, 0.0)) -> np.ndarray:
+    """[UNIFORMS] the draw that gives the robot `values` (draw -> value), the rest nominal, under `cfg`.
+
+    A value outside its range, or a nominal one outside it, is an error: the draw cannot give it.
+    The terrain's uniforms default to flat ground without bumps.
+    """
+    u = np.empty(UNIFORMS)
+    for i, draw in enumerate(ROBOT_DRAWS):
+        lo, hi = value_range(cfg, draw)
+        value = values.get(draw, nominal_value(draw))
+        if not lo - 1e-9 <= value <= hi + 1e-9:
+            raise ValueError(f"{draw} = {value:g} lies outside the config's range [{lo:g}, {hi:g}]")
+        u[i] = 0.5 if hi == lo else (value - lo) / (hi - lo)
+    u[ROBOT_UNIFORMS:] = terrain_u
+    return u
 
 
 def nominal(model: mujoco.MjModel) -> dict[str, np.ndarray]:
@@ -63,6 +105,16 @@ def randomized(xp, model: mujoco.MjModel, fields: dict[str, Array], cfg: EnvConf
     return out
 
 
+def sensor_errors(xp, cfg: EnvConfig, u: Array) -> tuple[Array, Array]:
+    """(noise scale [...], gyro bias [..., 3] rad/s) of episodes; nominal (1, 0) if not randomized."""
+    if not cfg.randomize:
+        return xp.ones(u.shape[:-1]), xp.zeros(u.shape[:-1] + (3,))
+    i = ROBOT_DRAWS.index("noise_scale")
+    lo, hi = cfg.obs_noise_scale
+    gyro = ROBOT_DRAWS.index("gyro_bias_x")
+    return lo + (hi - lo) * u[..., i], cfg.gyro_bias * (2 * u[..., gyro : gyro + 3] - 1)
+
+
 def _robot(xp, model: mujoco.MjModel, fields: dict[str, Array], cfg: EnvConfig, u: Array) -> dict:
     lay = Layout.of(model)
     base = np.array([lay.base_body])
@@ -71,6 +123,7 @@ def _robot(xp, model: mujoco.MjModel, fields: dict[str, Array], cfg: EnvConfig, 
     friction = cfg.friction[0] + (cfg.friction[1] - cfg.friction[0]) * u[..., 3]
     strength = cfg.motor_strength[0] + (cfg.motor_strength[1] - cfg.motor_strength[0]) * u[..., 4]
     stiff = cfg.leg_stiffness[0] + (cfg.leg_stiffness[1] - cfg.leg_stiffness[0]) * u[..., 5]
+    force = cfg.leg_force[0] + (cfg.leg_force[1] - cfg.leg_force[0]) * u[..., 6]
     wheel_pairs = np.array([model.pair(f"{w}_floor").id for w in ("wheel_L", "wheel_R")])
     ipos_shift = np.zeros(fields["body_ipos"].shape)
     ipos_shift[lay.base_body, :2] = 1.0
@@ -90,4 +143,5 @@ def _robot(xp, model: mujoco.MjModel, fields: dict[str, Array], cfg: EnvConfig, 
             stiff,
         ),
         "actuator_biasprm": _scale_rows(xp, fields["actuator_biasprm"], lay.leg_act, [1, 2], stiff),
+        "actuator_forcerange": _scale_rows(xp, fields["actuator_forcerange"], lay.leg_act, [0, 1], force),
     }

@@ -73,6 +73,7 @@ class TaskSpec:
     noise_std: np.ndarray  # [OBS_SIZE], in scaled units
     ctrl_order: np.ndarray  # [nu]: for each actuator (MJCF order), the index of its action in ACTIONS
     push_steps: int  # mean control steps between pushes (0: no pushes)
+    delay_periods: int  # control periods of commands the actuation delay line holds (>= 1)
     command_steps: int  # control steps between command resamples (0: one command per episode)
 
     @classmethod
@@ -85,10 +86,11 @@ class TaskSpec:
             scale[sl] = _OBS_SCALE.get(name, 1.0)
             noise[sl] = cfg.obs_noise.get(name, 0.0) * scale[sl]
         layout = Layout.of(model)
+        substeps = round(cfg.ctrl_dt / model.opt.timestep)
         return cls(
             cfg=cfg,
             layout=layout,
-            substeps=round(cfg.ctrl_dt / model.opt.timestep),
+            substeps=substeps,
             wheel_radius=p.wheel_radius,
             track_width=p.track_width,
             base_height0=p.base_height - lo,
@@ -101,6 +103,7 @@ class TaskSpec:
             # at least one step: a period shorter than half a control step still means "push"
             push_steps=max(1, round(cfg.push_interval_s / cfg.ctrl_dt)) if cfg.push_interval_s else 0,
             command_steps=round(cfg.command_resample_s / cfg.ctrl_dt),
+            delay_periods=max(1, -(-cfg.latency_substeps_max // substeps)),
         )
 
     @property
@@ -120,11 +123,6 @@ class TaskSpec:
     @property
     def leg_half(self) -> float:
         return 0.5 * (self.leg_hi - self.leg_lo)
-
-
-def _event_steps(period_s: float, ctrl_dt: float) -> int:
-    """Control steps per event period; 0 turns the event off, and any other period is at least one step."""
-    return max(1, round(period_s / ctrl_dt)) if period_s else 0
 
 
 def _lerp(lo, hi, u):
@@ -275,9 +273,11 @@ def travel_error(xp, spec: TaskSpec, s: sensors.Reading, qpos, axle_prev, error,
 
 
 def observe(
-    xp, spec: TaskSpec, s: sensors.Reading, qpos, qvel, command, pos_ref, yaw_ref, last_action, noise
-):
-    """[..., OBS_SIZE] scaled observation; `noise` is a standard normal sample of the same shape."""
+    xp, spec: TaskSpec, s: sensors.Reading, qpos, qvel, command, pos_ref, yaw_ref, last_action, noise,
+    noise_scale, offset,
+):  # fmt: skip
+    """[..., OBS_SIZE] scaled observation; `noise` is a standard normal sample of the same shape,
+    scaled by the episode's `noise_scale` [...]; `offset` [..., OBS_SIZE] its sensor biases."""
     lay = spec.layout
     leg = (qpos[..., lay.leg_qpos] - spec.leg_mid) / spec.leg_half
     cmd = xp.stack(
@@ -297,7 +297,24 @@ def observe(
         ],
         axis=-1,
     )
-    return xp.clip(raw * spec.obs_scale + noise * spec.noise_std, -OBS_BOUND, OBS_BOUND)
+    noisy = raw * spec.obs_scale + noise * noise_scale[..., None] * spec.noise_std + offset
+    return xp.clip(noisy, -OBS_BOUND, OBS_BOUND)
+
+
+def sensor_offset(xp, spec: TaskSpec, gyro_bias: Array) -> Array:
+    """[..., OBS_SIZE] the observation's constant error from a gyro bias [..., 3] rad/s, scaled."""
+    sl = obs_slices()["gyro"]
+    pad = [
+        xp.zeros(gyro_bias.shape[:-1] + (sl.start,)),
+        xp.zeros(gyro_bias.shape[:-1] + (OBS_SIZE - sl.stop,)),
+    ]
+    return xp.concatenate([pad[0], gyro_bias * spec.obs_scale[sl], pad[1]], axis=-1)
+
+
+def delay_index(xp, latency: Array, substep, substeps: int) -> Array:
+    """Which command acts at `substep` of a control period, `latency` physics steps late: 0 the new
+    one, k > 0 the one of k periods ago (the delay line's entry k - 1)."""
+    return xp.where(substep < latency, (latency - substep + substeps - 1) // substeps, 0)
 
 
 def action_to_ctrl(xp, spec: TaskSpec, action: Array) -> Array:

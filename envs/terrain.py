@@ -36,6 +36,10 @@ def model(bumps: int, bump_radius: float, iterations: int, ls_iterations: int) -
     """The robot's MJCF plus `bumps` capsules of radius `bump_radius`, with these solver caps."""
     m = _with_bumps(bumps, bump_radius)
     m.opt.iterations, m.opt.ls_iterations = iterations, ls_iterations
+    # The base's inertial frame is its body frame in the MJCF, so the compiler marks it "same
+    # frame" and C MuJoCo would ignore a COM written per episode (body_ipos; MJX always applies
+    # it). Cleared, both sims move the COM; at the MJCF's ipos of zero nothing else changes.
+    m.body_sameframe[m.body("base").id] = 0
     return m
 
 

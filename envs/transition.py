@@ -24,7 +24,11 @@ class Carry(NamedTuple):
     axle_xy: Array  # [..., 2] the axle's world xy at the last step (true travel, for the reward)
     travel_error: Array  # [...] true position error [m]
     last_action: Array  # [..., 4] the action applied, clipped
-    last_ctrl: Array  # [..., nu] its actuator commands (held through the next step's latency)
+    # [..., delay_periods, nu] the actuator commands of the last periods, newest first: the delay
+    # line a late action waits in (task.delay_index says which one acts at each physics step)
+    ctrl_queue: Array
+    noise_scale: Array  # [...] the episode's sensor noise level (x obs_noise)
+    obs_offset: Array  # [..., OBS_SIZE] the episode's sensor biases, scaled (task.sensor_offset)
 
 
 class Transition(NamedTuple):
@@ -37,16 +41,19 @@ class Transition(NamedTuple):
     terms: dict  # reward/<term> -> [...] scaled term
 
 
-def start(xp, spec: task.TaskSpec, qpos, qvel, down, command, leg, noise) -> tuple[Carry, Array]:
+def start(xp, spec: task.TaskSpec, qpos, qvel, down, command, leg, noise, model_u) -> tuple[Carry, Array]:
     """(carry, first observation) of episodes reset to (qpos, qvel) with `command` (sample_command's).
 
     The legs start held where they are: that is the last action the policy sees, and the odometry
-    starts at 0 (reset_state), so the commanded position does too.
+    starts at 0 (reset_state), so the commanded position does too. `model_u` is the episode's
+    model draw: its sensors' noise level and biases (randomize.sensor_errors).
     """
     reading = task.read(xp, spec, qpos, qvel, down)
     zero = xp.zeros_like(reading.yaw)
     held = (leg - spec.leg_mid) / spec.leg_half + zero
     last_action = xp.stack([zero, zero, held, held], axis=-1)
+    ctrl = task.action_to_ctrl(xp, spec, last_action)
+    noise_scale, gyro_bias = randomize.sensor_errors(xp, spec.cfg, model_u)
     carry = Carry(
         command=task.first_command(xp, spec, command, leg),
         pos_ref=zero,
@@ -54,7 +61,9 @@ def start(xp, spec: task.TaskSpec, qpos, qvel, down, command, leg, noise) -> tup
         axle_xy=task.axle_xy(spec, reading, qpos),
         travel_error=zero,
         last_action=last_action,
-        last_ctrl=task.action_to_ctrl(xp, spec, last_action),
+        ctrl_queue=xp.stack([ctrl] * spec.delay_periods, axis=-2),
+        noise_scale=noise_scale + zero,
+        obs_offset=task.sensor_offset(xp, spec, gyro_bias + zero[..., None]),
     )
     return carry, _observe(xp, spec, reading, qpos, qvel, carry, noise)
 
@@ -86,7 +95,7 @@ def step(xp, spec: task.TaskSpec, carry: Carry, qpos, qvel, down, action, ctrl, 
         axle_xy=axle,
         travel_error=travel_err,
         last_action=xp.clip(action, -1.0, 1.0),
-        last_ctrl=ctrl,
+        ctrl_queue=xp.concatenate([ctrl[..., None, :], carry.ctrl_queue[..., :-1, :]], axis=-2),
     )
     return Transition(carry, _observe(xp, spec, reading, qpos, qvel, carry, noise), reward, fell, scaled)
 
@@ -100,7 +109,8 @@ PRIVILEGED_SIZE = task.OBS_SIZE + 4 + randomize.UNIFORMS + 1 + 3
 def privileged(xp, spec: task.TaskSpec, carry: Carry, qpos, qvel, down, model_u, latency) -> Array:
     """[..., PRIVILEGED_SIZE] true state for an asymmetric critic; never an input of the policy."""
     reading = task.read(xp, spec, qpos, qvel, down)
-    clean = _observe(xp, spec, reading, qpos, qvel, carry, xp.zeros(qpos.shape[:-1] + (task.OBS_SIZE,)))
+    exact = carry._replace(obs_offset=xp.zeros_like(carry.obs_offset))
+    clean = _observe(xp, spec, reading, qpos, qvel, exact, xp.zeros(qpos.shape[:-1] + (task.OBS_SIZE,)))
     truth = xp.stack(
         [reading.pitch, reading.roll, task.ground_speed(xp, spec, reading, qpos, qvel), carry.travel_error],
         axis=-1,
@@ -112,5 +122,6 @@ def privileged(xp, spec: task.TaskSpec, carry: Carry, qpos, qvel, down, model_u,
 def _observe(xp, spec: task.TaskSpec, reading: sensors.Reading, qpos, qvel, carry: Carry, noise) -> Array:
     """observe() from a carry."""
     return task.observe(
-        xp, spec, reading, qpos, qvel, carry.command, carry.pos_ref, carry.yaw_ref, carry.last_action, noise
-    )
+        xp, spec, reading, qpos, qvel, carry.command, carry.pos_ref, carry.yaw_ref, carry.last_action, noise,
+        carry.noise_scale, carry.obs_offset,
+    )  # fmt: skip

@@ -58,7 +58,7 @@ def test_resetting_some_envs_leaves_the_others_alone():
     for _ in range(10):
         batch.step(np.zeros((3, 4)))
     keep = [0, 2]
-    names = ("qpos", "qvel", "command", "last_action", "last_ctrl", "down")
+    names = ("qpos", "qvel", "command", "last_action", "ctrl_queue", "obs_offset", "down")
     before = {name: np.array(getattr(batch, name)[keep]) for name in names}
     refs = batch.pos_ref[keep].copy(), batch.yaw_ref[keep].copy()
     masses = [batch.models[i].body_mass.copy() for i in keep]

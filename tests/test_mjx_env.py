@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from twowheel import envs
-from twowheel.envs import sensors, sim_parity, task
+from twowheel.envs import sensors, sim_parity, task, transition
 from twowheel.train.control.lqr import LQRPolicy
 
 CLEAN = {  # no randomization, pushes, latency or noise: the two sims must then agree
@@ -35,13 +35,7 @@ def _synced(clean_env, gym_env, obs_c):
     state = reset(jax.random.PRNGKey(0))
     info = dict(state.info)
     info.update(
-        command=jnp.asarray(gym_env.command, jnp.float32),
-        pos_ref=jnp.float32(gym_env.pos_ref),
-        yaw_ref=jnp.float32(gym_env.yaw_ref),
-        axle_xy=jnp.asarray(gym_env.axle_xy, jnp.float32),
-        travel_error=jnp.float32(gym_env.travel_error),
-        last_ctrl=jnp.asarray(gym_env.last_ctrl, jnp.float32),
-        last_action=jnp.asarray(gym_env.last_action, jnp.float32),
+        {k: jnp.asarray(getattr(gym_env._batch, k)[0], jnp.float32) for k in transition.Carry._fields}
     )
     data = state.pipeline_state.replace(
         qpos=jnp.asarray(gym_env.data.qpos, jnp.float32), qvel=jnp.asarray(gym_env.data.qvel, jnp.float32)

@@ -19,9 +19,10 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 
-from twowheel.train.config import ConfigError, load_config  # noqa: E402
+from twowheel.train.config import ConfigError, env_overrides, load_config  # noqa: E402
 from twowheel.train.controllers import ControllerError, load  # noqa: E402
 from twowheel.train.eval import evaluate  # noqa: E402
+from twowheel.train.eval.scenarios import SUITE_ENV, SUITES  # noqa: E402
 from twowheel.train.runs.lock import LockError, owning  # noqa: E402
 from twowheel.train.runs.run_dir import RunDir, RunDirError, default_run_dir, latest_run_dir  # noqa: E402
 
@@ -189,12 +190,18 @@ def _eval(args: argparse.Namespace) -> None:
         raise UsageError(f"--episodes {args.episodes}: must be at least 1")
     if args.seed < 0:
         raise UsageError(f"--seed {args.seed}: must be at least 0")
+    try:
+        _, plant = env_overrides(SUITE_ENV, args.env)  # checked before anything loads or is written
+    except ConfigError as e:
+        raise UsageError(str(e)) from None
     out = Path(args.out or f"reports/eval-{time.strftime('%Y%m%d-%H%M%S')}")
     _fresh_dir(out, "--out", args.force)
     if args.sim == "mjx" or any(Path(c).is_dir() for c in args.controllers):  # MJX, or brax runs
         _import_mjx_quietly()
     ctrls = _controllers(args.controllers)
-    evaluate.evaluate(ctrls, args.suite, args.sim, args.episodes, out, video=args.video, seed=args.seed)
+    evaluate.evaluate(
+        ctrls, args.suite, args.sim, args.episodes, out, video=args.video, seed=args.seed, env_overrides=plant
+    )
 
 
 def _export(args: argparse.Namespace) -> None:
@@ -250,7 +257,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="CONTROLLER",
         help="run directory, policy.pt2, lqr, lqr-planar or lqr-raw",
     )
-    p.add_argument("--suite", choices=("balance", "drive", "terrain", "all"), default="balance")
+    p.add_argument("--suite", choices=SUITES, default="balance")
     p.add_argument("--sim", choices=("mjx", "mujoco"), default="mjx")
     p.add_argument("--episodes", type=int, default=8, help="episodes per swept value (default 8)")
     p.add_argument(
@@ -258,6 +265,13 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         default=0,
         help="draws the episodes (starts, pushes, noise); another seed, other ones",
+    )
+    p.add_argument(
+        "--env",
+        nargs="+",
+        default=[],
+        metavar="KEY=VALUE",
+        help="set env config fields of the plant every scenario runs on, e.g. friction=[0.5,0.5]",
     )
     p.add_argument("--out", help="report directory (default: reports/eval-<time>)")
     p.add_argument("--video", action="store_true", help="also render MP4s (headless)")

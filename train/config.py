@@ -188,6 +188,18 @@ def load_config(path: str | Path, overrides: Sequence[str] = ()) -> Config:
     return _build_config(raw, ctx)
 
 
+def env_overrides(base: envs.EnvConfig, overrides: Sequence[str]) -> tuple[envs.EnvConfig, dict]:
+    """(`base` with env-field overrides such as "obs_noise.gyro=0.1", the overrides as data), checked
+    as `train`'s `env.*` overrides are; ConfigError (one line) names a bad one."""
+    ctx, raw = Context("--env"), {"env": {}}
+    try:
+        for text in overrides:
+            _apply_override(raw, "env." + text.strip(), ctx)
+        return _resolve_env(base.task, raw["env"], ctx, base.to_dict()), raw["env"]
+    except ConfigError as e:  # the user wrote `--env KEY=VALUE`: name it so
+        raise ConfigError(str(e).replace("override env.", "--env ", 1)) from None
+
+
 def save_config(cfg: Config, path: str | Path) -> None:
     """Write the fully resolved config as YAML (atomically); `load_config(path) == cfg`."""
     path = Path(path)
@@ -329,9 +341,10 @@ def _check_train(train: BraxPPO | SB3PPO, ctx: Context) -> None:
         ctx.fail(path, msg)
 
 
-def _resolve_env(task: str, raw: Any, ctx: Context) -> envs.EnvConfig:
-    """The env section, type-checked against the task's defaults, resolved and range-checked."""
-    checked = _merge_like(envs.default_config(task).to_dict(), {} if raw is None else raw, ("env",), ctx)
+def _resolve_env(task: str, raw: Any, ctx: Context, base: dict | None = None) -> envs.EnvConfig:
+    """The env section, type-checked against `base` (the task's defaults), resolved and range-checked."""
+    base = envs.default_config(task).to_dict() if base is None else base
+    checked = _merge_like(base, {} if raw is None else raw, ("env",), ctx)
     env = envs.resolve_config(task, checked)
     problem = envs.config_problem(env)
     if problem is not None:

@@ -9,11 +9,20 @@ from pathlib import Path
 
 import numpy as np
 
-from twowheel.envs import robot
+from twowheel.envs import randomize, robot
+from twowheel.envs.config import EnvConfig
 from twowheel.train.controllers.base import Controller
 from twowheel.train.eval import report
 from twowheel.train.eval.rollout import run_suite
-from twowheel.train.eval.scenarios import SUITE_OVERRIDES, Scenario, suite
+from twowheel.train.eval.scenarios import (
+    DRIFT_FROM_S,
+    ROBUST_KICK_S,
+    ROBUST_STEP_S,
+    SUITE_OVERRIDES,
+    Scenario,
+    suite,
+    suite_env,
+)
 
 SETTLE_DEG = 2.0  # settled once |pitch| stays below this
 
@@ -43,7 +52,7 @@ def metrics(scenario: Scenario, tr: dict) -> dict:
         key = "max_recoverable_tilt_deg" if scenario.kind == "tilt" else "max_recovered_push_m_s"
         out[key] = float(max(passed)) if passed else 0.0
         out["success_by_label"] = {f"{lab:g}": float(ok[labels == lab].mean()) for lab in np.unique(labels)}
-    if scenario.kind in ("tilt", "push", "robustness", "standing") and ok.any():
+    if scenario.kind in ("tilt", "push", "standing") and ok.any():
         big = np.abs(np.nan_to_num(tr["pitch"][:, ok], nan=1.0)) > np.deg2rad(SETTLE_DEG)
         last = np.where(big.any(axis=0), big.shape[0] - np.argmax(big[::-1], axis=0), 0)
         out["settling_time_s"] = float(last.mean() * dt)
@@ -55,6 +64,17 @@ def metrics(scenario: Scenario, tr: dict) -> dict:
         away = np.linalg.norm(xy - xy.mean(axis=0), axis=-1)
         out["sway_m"] = float(_rms(away, axis=0).mean())
         out["pitch_rms_deg"] = float(np.rad2deg(_rms(tr["pitch"][:, ok])))
+    if scenario.kind == "robust" and ok.any():
+        # drift: where the robot stands still after its start is caught, up to the kick (a COM offset
+        # or a gyro bias shows as a slow roll); pitch RMS over the same stretch
+        a, b = round(DRIFT_FROM_S / dt), round(ROBUST_KICK_S / dt)
+        xy = tr["xy"][:, ok]
+        out["drift_m"] = float(np.linalg.norm(xy[b] - xy[a], axis=-1).mean())
+        out["pitch_rms_deg"] = float(np.rad2deg(_rms(tr["pitch"][a:b, ok])))
+        cmd = tr["commands"][:, ok]
+        step = round(ROBUST_STEP_S / dt)
+        if np.abs(cmd[step:, :, 0]).max(initial=0.0) > 0:  # the drive controllers' speed step
+            out["speed_rmse_m_s"] = float(_rms(tr["speed"][step:, ok] - cmd[step:, :, 0]))
     if scenario.kind in ("terrain", "tracking") and ok.any():
         # Roll against the lean at which gravity and the centrifugal force of the motion sum along
         # the body (left side up > 0, turning left > 0): -atan(v w / g); on a straight line, level.
@@ -87,6 +107,25 @@ def _device(sim: str) -> str:
     return cpu
 
 
+def in_training_range(env: EnvConfig, mismatch: tuple[str, float] | None) -> bool:
+    """Whether a training env config's randomization covers a robust scenario's plant mismatch."""
+    if mismatch is None:
+        return True
+    draw, value = mismatch
+    if draw == "latency":
+        return value <= env.latency_substeps_max
+    if not env.randomize:
+        return value == randomize.nominal_value("gyro_bias_x" if draw == "gyro_bias" else draw)
+    lo, hi = randomize.value_range(env, "gyro_bias_x" if draw == "gyro_bias" else draw)
+    return lo - 1e-9 <= value <= hi + 1e-9
+
+
+def _trained_on(ctrl: Controller) -> EnvConfig | None:
+    """The env config a learned controller trained on (None: a classical one, or an exported file)."""
+    env = getattr(ctrl, "env", None)
+    return env if ctrl.kind != "lqr" and isinstance(env, EnvConfig) else None
+
+
 def evaluate(
     controllers: list[Controller],
     suite_name: str,
@@ -95,25 +134,31 @@ def evaluate(
     out,
     video: bool = False,
     seed: int = 0,
+    env_overrides: dict | None = None,
 ) -> dict:
     """Run every controller on the same episodes of a suite and write the side-by-side report.
 
     Args:
         controllers: Controllers (controllers.load), each run in turn; names must be distinct.
-        suite_name: "balance", "drive", "terrain" or "all" (scenarios.SUITES).
+        suite_name: "balance", "drive", "terrain", "robust" or "all" (scenarios.SUITES).
         sim: "mjx" (MJX, jit) or "mujoco" (C MuJoCo over a numpy batch).
         episodes: episodes per swept value of each scenario.
         out: the report directory, created if missing; existing files in it are replaced.
         video: also render one MP4 per controller (headless; MUJOCO_GL picks the GL backend).
         seed: draws the episodes (starts, pushes, commands, model draws, noise); the same seed
             gives every controller, and every later run, the same episodes.
+        env_overrides: env config fields (validated: config.env_overrides) of the plant every
+            scenario runs on (scenarios.suite_env); recorded in the report.
 
     Returns:
         results[controller][scenario] -> metrics (success_rate, settling_time_s, ...), as
         report.json holds them beside the run's meta.
     """
     out = Path(out)
-    scenarios = suite(suite_name, episodes, seed)
+    plant = suite_env(env_overrides or {})
+    # the robust suite's speed step is for drive controllers: any of them gives it to every one
+    drive = any(env.task == "drive" for env in map(_trained_on, controllers) if env is not None)
+    scenarios = suite(suite_name, episodes, seed, plant, drive)
     results, traces, seconds = {}, {}, {}
     n_episodes = sum(len(s.episodes) for s in scenarios)
     for ctrl in controllers:
@@ -125,8 +170,12 @@ def evaluate(
                 flush=True,
             )
 
-        traces[ctrl.name] = run_suite(scenarios, ctrl.act, sim, seed, ctrl.reset, beat)
+        traces[ctrl.name] = run_suite(scenarios, ctrl.act, sim, seed, ctrl.reset, beat, plant.env)
         results[ctrl.name] = {sc.name: metrics(sc, traces[ctrl.name][sc.name]) for sc in scenarios}
+        trained = _trained_on(ctrl)
+        for sc in scenarios:
+            if sc.kind == "robust" and trained is not None:
+                results[ctrl.name][sc.name]["in_training_range"] = in_training_range(trained, sc.mismatch)
         seconds[ctrl.name] = round(time.time() - t0, 1)
         print(
             f"[eval] {ctrl.name}: {len(scenarios)} scenarios, {n_episodes} episodes "
@@ -140,6 +189,8 @@ def evaluate(
         "episodes": episodes,
         "seed": seed,
         "env": SUITE_OVERRIDES,
+        "env_overrides": env_overrides or {},  # the user's plant (--env), on top of "env"
+        "speed_step": drive,  # the robust suite's speed step (a drive controller among them)
         "controllers": {c.name: c.kind for c in controllers},
         "seconds": seconds,  # per controller, compiles included
     }
@@ -151,6 +202,6 @@ def evaluate(
         hardest = max(tilt.episodes, key=lambda e: e.label * (e.label <= 20))
         for ctrl in controllers:
             ctrl.reset(1)
-            report.video(out / f"{ctrl.name.replace('/', '_')}.mp4", ctrl.act, hardest)
+            report.video(out / f"{ctrl.name.replace('/', '_')}.mp4", ctrl.act, hardest, plant.env)
     print(f"[eval] report: {out / 'report.md'}", flush=True)
     return results

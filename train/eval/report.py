@@ -8,11 +8,13 @@ from pathlib import Path
 import numpy as np
 
 from twowheel.envs.gym_env import TwoWheelGymEnv
+from twowheel.train.eval.rollout import heading_kick
 from twowheel.train.eval.scenarios import SUITE_ENV
 
 # Rows of the side-by-side table: (metric key, label, format).
 ROWS = (
     ("success_rate", "success rate", "{:.0%}"),
+    ("in_training_range", "inside its training range", "{}"),
     ("max_recoverable_tilt_deg", "max recoverable tilt [deg]", "{:g}"),
     ("max_recovered_push_m_s", "max recovered push [m/s kick]", "{:g}"),
     ("settling_time_s", "settling time [s]", "{:.2f}"),
@@ -29,6 +31,12 @@ ROWS = (
     ("saturation_fraction", "time saturated", "{:.0%}"),
 )
 
+ROBUST_NOTE = (
+    "Robust suite: each plant mismatch alone (`robust_<what>_<value>`: mass and motor strength as "
+    "scales, COM shift [m] forward, latency [5 ms physics steps], noise as a multiple of the "
+    "default, gyro bias [rad/s] on every axis, leg force as a scale), from +-10 deg starts, a "
+    "0.5 m/s kick along the heading at 8 s; drift and pitch RMS from 2 s to the kick."
+)
 FAIRNESS = (
     "Every controller ran the same episodes (same starts, pushes, commands, model draws and sensor-noise "
     "seeds), in the same env config: same torque limits, control rate, observation noise and action "
@@ -56,10 +64,22 @@ def write(out: Path, results: dict, meta: dict) -> None:
             vals = [results[n][sc].get(key) for n in names]
             if all(v is None for v in vals):
                 continue
-            cells = [fmt.format(v) if v is not None else "-" for v in vals]
+            cells = [_cell(fmt, v) for v in vals]
             lines.append(f"| {sc} | {label} | " + " | ".join(cells) + " |")
+    if meta.get("env_overrides"):
+        plant = ", ".join(f"`{k}={json.dumps(v)}`" for k, v in meta["env_overrides"].items())
+        lines += ["", f"Plant (`--env`): {plant}."]
+    if any(sc.startswith("robust_") for sc in scenarios):
+        lines += ["", ROBUST_NOTE + (" With a speed step." if meta.get("speed_step") else "")]
     lines += ["", "Plots: " + ", ".join(f"`{p.name}`" for p in sorted(out.glob("*.png")))]
     (out / "report.md").write_text("\n".join(lines) + "\n")
+
+
+def _cell(fmt: str, value) -> str:
+    """One table cell: '-' for a metric a controller does not have, yes / no for a flag."""
+    if value is None:
+        return "-"
+    return ("yes" if value else "no") if isinstance(value, bool) else fmt.format(value)
 
 
 def plots(out: Path, results: dict, traces: dict) -> None:
@@ -93,6 +113,8 @@ def plots(out: Path, results: dict, traces: dict) -> None:
         fig.savefig(out / "success.png", dpi=110)
         plt.close(fig)
 
+    _robust_plot(plt, out, results)
+
     def tracking(ax, sc):
         first = traces[names[0]][sc]
         col, key, ylabel = (
@@ -122,6 +144,37 @@ def plots(out: Path, results: dict, traces: dict) -> None:
     )
 
 
+def _robust_plot(plt, out: Path, results: dict) -> None:
+    """robust.png: success against the mismatch's size, a panel per kind of mismatch."""
+    first = next(iter(results.values()))
+    levels: dict[str, list[tuple[float, str]]] = {}
+    for sc in first:
+        if sc.startswith("robust_") and sc != "robust_nominal":
+            what, _, value = sc.removeprefix("robust_").rpartition("_")
+            levels.setdefault(what, []).append((float(value), sc))
+    if not levels:
+        return
+    fig, axes = plt.subplots(1, len(levels), figsize=(2.6 * len(levels), 3.0), squeeze=False)
+    for ax, (what, points) in zip(axes[0], levels.items()):
+        points.sort()
+        for name, res in results.items():
+            nominal = res.get("robust_nominal", {}).get("success_rate")
+            xs = [x for x, _ in points]
+            ys = [res[sc]["success_rate"] for _, sc in points]
+            ax.plot(xs, ys, "o-", label=name)
+            if nominal is not None:
+                ax.axhline(nominal, color=ax.lines[-1].get_color(), lw=0.6, ls=":")
+        ax.set_title(what.replace("_", " "))
+        ax.set_ylim(-0.05, 1.05)
+        ax.grid(alpha=0.3)
+    axes[0, 0].set_ylabel("success rate")
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle("Success against plant mismatch (dotted: the nominal plant)")
+    fig.tight_layout()
+    fig.savefig(out / "robust.png", dpi=110)
+    plt.close(fig)
+
+
 def _title(scenario: str) -> str:
     """A scenario id as a panel title: `track_speed_step` -> `speed step`."""
     for prefix in ("track_", "terrain_", "robust_"):
@@ -146,18 +199,18 @@ def _stacked(plt, path: Path, scenarios: list[str], height: float, draw, title: 
     plt.close(fig)
 
 
-def video(path: Path, controller, episode, seconds: float = 5.0) -> None:
+def video(path: Path, controller, episode, env_cfg=SUITE_ENV, seconds: float = 5.0) -> None:
     """An MP4 of one episode in C MuJoCo, rendered headless (MUJOCO_GL=egl by default)."""
     import imageio  # lazy: the video writer and renderer load for --video only
 
-    env = TwoWheelGymEnv(SUITE_ENV, render_mode="rgb_array")
+    env = TwoWheelGymEnv(env_cfg, render_mode="rgb_array")
     obs, _ = env.reset(
         seed=0, options={"start": episode.start, "model": episode.model_u, "command": episode.commands[0]}
     )
     frames = []
     for t in range(round(seconds / env.cfg.ctrl_dt)):
         if episode.push_step == t:
-            env.data.qvel[:2] += episode.push
+            env.data.qvel[:2] += heading_kick(np, env.data.qpos, np.asarray(episode.push))
         obs, _, done, _, _ = env.step(controller(obs[None])[0])
         frames.append(env.render())
         if done:

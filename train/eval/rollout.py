@@ -11,7 +11,7 @@ from collections.abc import Callable
 import numpy as np
 
 from twowheel import envs
-from twowheel.envs import randomize, task
+from twowheel.envs import randomize, sensors, task
 from twowheel.envs.config import EnvConfig
 from twowheel.envs.cpu_batch import CpuBatch
 from twowheel.train.eval.scenarios import SUITE_ENV, Episode, Scenario
@@ -19,6 +19,13 @@ from twowheel.train.runs.metrics import HEARTBEAT_S
 
 Act = Callable[[np.ndarray], np.ndarray]  # obs [B, OBS_SIZE] -> action [B, 4]
 Reset = Callable[[int], None]  # batch size -> None: a controller's episodes start
+
+
+def heading_kick(xp, qpos, kick):
+    """[..., 2] world xy velocity of a kick [..., 2] given as (forward, sideways) of the robot's heading."""
+    yaw = sensors.heading(xp, sensors.rotation(xp, qpos[..., 3:7]))
+    c, s = xp.cos(yaw), xp.sin(yaw)
+    return xp.stack([c * kick[..., 0] - s * kick[..., 1], s * kick[..., 0] + c * kick[..., 1]], axis=-1)
 
 
 @functools.cache
@@ -29,14 +36,17 @@ def _mjx_fns(env_json: str):
     one compiled step (jit caches by function identity: a fresh closure per batch would re-trace).
     """
     import jax  # lazy, as in MJXSim: a C MuJoCo eval runs without jax
+    import jax.numpy as jnp
 
     env = envs.make(EnvConfig(**json.loads(env_json)))
 
     def one(state, action, command, kick):
-        """One env step with the scenario's command and push applied first."""
+        """One env step with the scenario's command and push (heading frame) applied first."""
         info = {**state.info, "command": command}
-        data = state.pipeline_state.replace(qvel=state.pipeline_state.qvel.at[:2].add(kick))
-        return env.step(state.replace(info=info, pipeline_state=data), action)
+        qvel = state.pipeline_state.qvel.at[:2].add(heading_kick(jnp, state.pipeline_state.qpos, kick))
+        return env.step(
+            state.replace(info=info, pipeline_state=state.pipeline_state.replace(qvel=qvel)), action
+        )
 
     return env, jax.jit(jax.vmap(env.reset_with)), jax.jit(jax.vmap(one))
 
@@ -92,7 +102,7 @@ class MujocoSim:
         b = self.batch
         b.command[:] = command
         for i in np.flatnonzero(np.any(kick != 0, axis=1)):
-            b.datas[i].qvel[:2] += kick[i]
+            b.datas[i].qvel[:2] += heading_kick(np, b.datas[i].qpos, kick[i])
         obs, _, done, _ = b.step(action)
         # A fallen robot stays where it fell: its rows keep the state of the step it fell on.
         live = ~self._done
@@ -110,26 +120,27 @@ def run_suite(
     seed: int,
     reset: Reset | None = None,
     heartbeat: Callable[[int, int], None] | None = None,
+    env: EnvConfig = SUITE_ENV,
 ) -> dict[str, dict]:
     """Roll every episode of every scenario as ONE batch (one compile); traces [T, B] per scenario.
 
     `reset(B)` starts the controller's episodes (a controller with state: the LQR's estimator).
     Shorter episodes hold their last command until the longest ends; their traces are cut back.
     `heartbeat(t, T)` is called every HEARTBEAT_S seconds of the rollout (a CPU rollout of the
-    balance suite takes a minute or more).
+    balance suite takes a minute or more). `env` is the suite's env config (scenarios.suite_env).
     """
     eps = [e for sc in scenarios for e in sc.episodes]
     if reset is not None:
         reset(len(eps))
-    batch = (MJXSim if sim == "mjx" else MujocoSim)(SUITE_ENV, eps, seed)
-    spec = task.TaskSpec.build(SUITE_ENV, envs.robot.load_model())
+    batch = (MJXSim if sim == "mjx" else MujocoSim)(env, eps, seed)
+    spec = task.TaskSpec.build(env, envs.robot.load_model())
     steps = max(len(e.commands) for e in eps)
     commands = np.stack(
         [np.concatenate([e.commands, np.repeat(e.commands[-1:], steps - len(e.commands), 0)]) for e in eps],
         axis=1,
     )  # [T, B, 3]
     fallen = np.zeros((steps, len(eps)), bool)
-    down = np.stack([randomize.down(np, SUITE_ENV, e.model_u) for e in eps])  # [B, 3]
+    down = np.stack([randomize.down(np, env, e.model_u) for e in eps])  # [B, 3]
     trace = {k: [] for k in ("pitch", "roll", "speed", "yaw_rate", "xy", "leg", "torque")}
     beat = time.time()
     for t in range(steps):
@@ -158,7 +169,7 @@ def run_suite(
             labels=np.array([e.label for e in sc.episodes]),
             commands=commands[:length, i : i + n],
             torque_limit=spec.torque_limit,
-            dt=SUITE_ENV.ctrl_dt,
+            dt=env.ctrl_dt,
         )
         out[sc.name] = cut
         i += n

@@ -15,21 +15,25 @@ import dataclasses
 import numpy as np
 
 from twowheel import envs
+from twowheel.envs import randomize
 
 # One env config for the whole suite, so it compiles once: default sensor noise; no random pushes
-# (scenarios push on purpose); randomization ranges wide enough for every robustness variant, each
-# episode picking its point in them (NEUTRAL = the nominal robot); commands as given (tracking).
-# SUITE_OVERRIDES is what the suite changes in balance's defaults (reports show it), SUITE_ENV the
-# config every rollout of the suite runs.
+# (scenarios push on purpose); randomization ranges wide enough for every plant the suites run,
+# each episode picking its point in them (randomize.uniforms of the values it names); commands as
+# given (tracking). SUITE_OVERRIDES is what the suite changes in balance's defaults (reports show
+# it), SUITE_ENV the config every rollout of the suite runs (suite_env: with a user's plant).
 SUITE_OVERRIDES = {
     "push_interval_s": 0.0,
     "randomize": True,
     "mass_scale": 0.3,
-    "com_shift": 0.02,
+    "com_shift": 0.04,
     "friction": [0.3, 1.2],
-    "motor_strength": [1.0, 1.0],
+    "motor_strength": [0.6, 1.0],
     "leg_stiffness": [1.0, 1.0],
-    "latency_substeps_max": 2,
+    "leg_force": [0.5, 1.0],
+    "obs_noise_scale": [1.0, 3.0],
+    "gyro_bias": 0.1,
+    "latency_substeps_max": 8,
     "init_pitch_deg": 45.0,
     "init_pitch_rate": 2.0,
     "init_speed": 0.0,
@@ -42,8 +46,24 @@ SUITE_OVERRIDES = {
     "bump_spacing": 1.5,
 }
 SUITE_ENV = envs.resolve_config("balance", SUITE_OVERRIDES)
-# nominal mass, COM, friction 1.0; flat (slope 0) and no bumps (height 0)
-NEUTRAL = np.array([0.5, 0.5, 0.5, (1.0 - 0.3) / 0.9, 0.5, 0.5, 0.0, 0.0, 0.0, 0.5, 0.0])
+# The robust suite's plant mismatches, each alone: (draw, values); the first values lie at the
+# edge of the GPU configs' training ranges, the others up to about twice beyond. "latency" is in
+# physics steps (5 ms), past one control period (4) as a delay line.
+ROBUST = (
+    ("mass", (0.7, 1.3)),
+    ("com_x", (0.02, 0.04)),
+    ("friction", (0.7, 0.5, 0.35)),
+    ("motor_strength", (0.85, 0.7, 0.6)),
+    ("latency", (2, 4, 8)),
+    ("noise_scale", (2.0, 3.0)),
+    ("gyro_bias", (0.05, 0.1)),
+    ("leg_force", (0.5,)),
+)
+ROBUST_TILT_DEG = 10.0  # each case starts at +-this, alternating
+ROBUST_KICK_M_S = 0.5  # along the heading, at ROBUST_KICK_S
+ROBUST_KICK_S, ROBUST_STEP_S, ROBUST_S = 8.0, 10.0, 14.0  # kick; speed step (drive); episode end
+ROBUST_STEP_M_S = 0.5
+DRIFT_FROM_S = 2.0  # drift is measured from here (the start's tilt caught) to the kick
 
 
 @dataclasses.dataclass
@@ -53,32 +73,110 @@ class Episode:
     model_u: np.ndarray  # [randomize.UNIFORMS]
     commands: np.ndarray  # [T, 3] speed, yaw rate, leg height
     push_step: int = -1
-    push: tuple[float, float] = (0.0, 0.0)
+    push: tuple[float, float] = (0.0, 0.0)  # forward (along the heading), sideways (along the axle) [m/s]
 
 
 @dataclasses.dataclass
 class Scenario:
     name: str
-    kind: str  # tilt | push | tracking | robustness | standing | terrain
+    kind: str  # tilt | push | tracking | robust | standing | terrain
     episodes: list[Episode]
+    # robust: the plant mismatch (draw, value) this scenario runs; None for the nominal plant
+    mismatch: tuple[str, float] | None = None
 
 
-def _start(pitch_deg=0.0, pitch_rate=0.0, leg=0.08, seed_u=0.5) -> np.ndarray:
+@dataclasses.dataclass(frozen=True)
+class Plant:
+    """The robot the suite runs: the suite's env config, the values of its nominal episodes."""
+
+    env: envs.EnvConfig
+    values: dict  # randomize draw -> value of the nominal robot (MJCF nominal unless --env says)
+    latency: int  # physics steps of actuation latency of every episode (0 unless --env says)
+
+    def model_u(self, **mismatch: float) -> np.ndarray:
+        """[randomize.UNIFORMS] the draw of this plant with `mismatch` (draw -> value) on top."""
+        values = dict(self.values)
+        for draw, value in mismatch.items():
+            if draw == "gyro_bias":  # one bias on every axis
+                values.update({f"gyro_bias_{a}": value for a in "xyz"})
+            else:
+                values[draw] = value
+        return randomize.uniforms(self.env, values)
+
+    def latency_u(self, steps: int | None = None) -> float:
+        """task.reset_state's latency uniform for `steps` physics steps (default: the plant's)."""
+        steps = self.latency if steps is None else steps
+        return (steps + 0.5) / (self.env.latency_substeps_max + 1)
+
+
+NOMINAL = Plant(SUITE_ENV, {}, 0)
+
+
+def suite_env(user: dict) -> Plant:
+    """The plant of a user's env overrides (`--env`, already validated): SUITE_ENV with them.
+
+    A randomization range the user sets is their robot: its midpoint is the nominal episodes'
+    value, and the suite's range widens to cover it; `latency_substeps_max` is their latency.
+    Every other field is set as given (sensor noise, control period, fall angle, ...).
+    """
+    ranges = {
+        "mass": "mass_scale", "com_x": "com_shift", "friction": "friction",
+        "motor_strength": "motor_strength", "leg_stiffness": "leg_stiffness", "leg_force": "leg_force",
+        "noise_scale": "obs_noise_scale", "gyro_bias_x": "gyro_bias",
+    }  # fmt: skip
+    merged = SUITE_ENV.to_dict()
+    for key, value in user.items():  # groups (obs_noise, reward_scales) merge key by key
+        merged[key] = {**merged[key], **value} if isinstance(value, dict) else value
+    values = {}
+    for draw, key in ranges.items():
+        if key not in user:
+            continue
+        lo, hi = randomize.value_range(envs.resolve_config("balance", {key: user[key]}), draw)
+        values[draw] = (lo + hi) / 2
+        suite_lo, suite_hi = randomize.value_range(SUITE_ENV, draw)
+        if isinstance(user[key], list):
+            merged[key] = [min(lo, suite_lo), max(hi, suite_hi)]
+        else:  # a symmetric spread: mass_scale, com_shift, gyro_bias
+            merged[key] = max(user[key], getattr(SUITE_ENV, key))
+    latency = int(user.get("latency_substeps_max", 0))
+    merged["latency_substeps_max"] = max(latency, SUITE_ENV.latency_substeps_max)
+    return Plant(envs.resolve_config("balance", merged), values, latency)
+
+
+def _start(pitch_deg=0.0, pitch_rate=0.0, leg=0.08, seed_u=0.5, latency_u=0.0) -> np.ndarray:
     """Uniforms of task.reset_state for a start at this pitch (init_pitch_deg = 45) and leg."""
     lo, hi = envs.default_config("balance").leg_range
     return np.array(
-        [(pitch_deg / 45 + 1) / 2, (pitch_rate / 2 + 1) / 2, 0.5, seed_u, 0.5, (leg - lo) / (hi - lo), 0.0]
+        [
+            (pitch_deg / 45 + 1) / 2,
+            (pitch_rate / 2 + 1) / 2,
+            0.5,
+            seed_u,
+            0.5,
+            (leg - lo) / (hi - lo),
+            latency_u,
+        ]
     )
 
 
-def suite(name: str, episodes: int, seed: int = 0) -> list[Scenario]:
-    """The scenarios of `name` (balance | drive | all), `episodes` per swept value."""
+SUITES = ("balance", "drive", "terrain", "robust", "all")
+
+
+def suite(
+    name: str, episodes: int, seed: int = 0, plant: Plant = NOMINAL, drive: bool = False
+) -> list[Scenario]:
+    """The scenarios of `name` (SUITES; `all` is every other one), `episodes` per swept value.
+
+    `plant` is the robot they run on (suite_env); `drive` gives the robust suite's episodes a
+    speed step after the kick (for drive controllers).
+    """
     rng = np.random.default_rng(seed)
     # Scenarios added to a suite draw from a stream of their own, so every earlier scenario keeps
     # its episodes and earlier reports stay comparable with new ones.
     later = np.random.default_rng([seed, 1])
-    neutral = NEUTRAL
+    neutral = plant.model_u()
     leg = 0.08
+    late = plant.latency_u()
 
     def hold(seconds, cmd=(0.0, 0.0, leg)):
         return np.tile(np.array(cmd, dtype=float), (round(seconds / 0.02), 1))
@@ -87,7 +185,7 @@ def suite(name: str, episodes: int, seed: int = 0) -> list[Scenario]:
         return [
             Episode(
                 label,
-                start=kw.pop("start", _start(leg=leg, seed_u=rng.uniform())),
+                start=kw.pop("start", _start(leg=leg, seed_u=rng.uniform(), latency_u=late)),
                 model_u=kw.pop("model_u", neutral),
                 **kw,
             )
@@ -105,7 +203,7 @@ def suite(name: str, episodes: int, seed: int = 0) -> list[Scenario]:
                 tilt += eps(
                     deg,
                     1,
-                    start=_start(deg * (1 if i % 2 == 0 else -1), rate, leg, rng.uniform()),
+                    start=_start(deg * (1 if i % 2 == 0 else -1), rate, leg, rng.uniform(), late),
                     commands=hold(5),
                 )
         out.append(Scenario("tilt_recovery", "tilt", tilt))
@@ -116,39 +214,38 @@ def suite(name: str, episodes: int, seed: int = 0) -> list[Scenario]:
                     speed, episodes, commands=hold(5), push_step=50, push=(speed * axis[0], speed * axis[1])
                 )
             out.append(Scenario(f"push_{direction}", "push", push))
-        # (name, index into the model uniforms, value): the ends of SUITE_ENV's ranges
-        variants = [
-            ("mass_-30%", 0, 0.0),
-            ("mass_+30%", 0, 1.0),
-            ("com_+2cm", 1, 1.0),
-            ("com_-2cm", 1, 0.0),
-            ("friction_0.3", 3, 0.0),
-            ("friction_1.2", 3, 1.0),
-        ]
-        for label, index, u in variants:
-            model_u = neutral.copy()
-            model_u[index] = u
-            out.append(
-                Scenario(
-                    f"robust_{label}",
-                    "robustness",
-                    eps(10.0, episodes, start=_start(10.0, 0.0, leg, 0.5), model_u=model_u, commands=hold(5)),
-                )
-            )
-        late = _start(10.0, 0.0, leg, 0.5)
-        late[6] = 0.99  # the latency uniform: 2 physics steps (10 ms) late
-        out.append(
-            Scenario("robust_latency_10ms", "robustness", eps(10.0, episodes, start=late, commands=hold(5)))
-        )
         out.append(Scenario("standing_30s", "standing", eps(0.0, episodes, commands=hold(30))))
     if name in ("drive", "all"):
-        out += _tracking(episodes, rng, later, leg, neutral)
+        out += _tracking(episodes, rng, later, leg, neutral, late)
     if name in ("terrain", "all"):
-        out += _terrain(episodes, rng, later, leg, neutral)
+        out += _terrain(episodes, rng, later, leg, neutral, late)
+    if name in ("robust", "all"):
+        out += _robust(episodes, np.random.default_rng([seed, 2]), leg, plant, drive)
     return out
 
 
-def _terrain(episodes: int, rng, later, leg: float, neutral: np.ndarray) -> list[Scenario]:
+def _robust(episodes: int, rng, leg: float, plant: Plant, drive: bool) -> list[Scenario]:
+    """Each plant mismatch alone: +-10 deg starts, standing, a kick along the heading (and a speed step)."""
+    t = np.arange(round(ROBUST_S / 0.02)) * 0.02
+    speed = np.where((t >= ROBUST_STEP_S) & drive, ROBUST_STEP_M_S, 0.0)
+    commands = np.stack([speed, 0 * t, leg + 0 * t], 1)
+    kick = round(ROBUST_KICK_S / 0.02)
+    cases = [("nominal", None)] + [(draw, v) for draw, values in ROBUST for v in values]
+    out = []
+    for draw, value in cases:
+        model_u = plant.model_u() if draw in ("nominal", "latency") else plant.model_u(**{draw: value})
+        late = plant.latency_u(value if draw == "latency" else None)
+        eps = []
+        for i in range(episodes):
+            tilt = ROBUST_TILT_DEG * (1 if i % 2 == 0 else -1)
+            start = _start(tilt, 0.0, leg, rng.uniform(), late)
+            eps.append(Episode(tilt, start, model_u, commands, kick, (ROBUST_KICK_M_S, 0.0)))
+        name = "robust_nominal" if value is None else f"robust_{draw}_{value:g}"
+        out.append(Scenario(name, "robust", eps, None if value is None else (draw, float(value))))
+    return out
+
+
+def _terrain(episodes: int, rng, later, leg: float, neutral: np.ndarray, late: float) -> list[Scenario]:
     """Side slope, ramp up and down, a washboard of bumps: driving forward at `speed` over 8 s.
 
     Slopes and bumps are laid out relative to each episode's random heading (start uniform 3).
@@ -170,19 +267,22 @@ def _terrain(episodes: int, rng, later, leg: float, neutral: np.ndarray) -> list
         eps = []
         draw = later if turn else rng
         for _ in range(episodes):
-            start = _start(0.0, 0.0, leg, draw.uniform())
+            start = _start(0.0, 0.0, leg, draw.uniform(), late)
             heading = np.pi * (2 * start[3] - 1)  # task.reset_state's yaw
             model_u = neutral.copy()
-            model_u[6] = slope / SUITE_ENV.slope_deg
-            model_u[7] = ((heading + np.pi * downhill) / (2 * np.pi)) % 1.0
-            model_u[8] = (heading / (2 * np.pi)) % 1.0  # the bumps follow each other along the heading
-            model_u[10] = bump / SUITE_ENV.bump_height
+            k = (
+                randomize.ROBOT_UNIFORMS
+            )  # terrain.UNIFORMS: slope, its direction, bump heading, phase, height
+            model_u[k] = slope / SUITE_ENV.slope_deg
+            model_u[k + 1] = ((heading + np.pi * downhill) / (2 * np.pi)) % 1.0
+            model_u[k + 2] = (heading / (2 * np.pi)) % 1.0  # the bumps follow each other along the heading
+            model_u[k + 4] = bump / SUITE_ENV.bump_height
             eps.append(Episode(slope or bump * 100, start, model_u, cmd))
         out.append(Scenario(f"terrain_{name}", "terrain", eps))
     return out
 
 
-def _tracking(episodes: int, rng, later, leg: float, neutral: np.ndarray) -> list[Scenario]:
+def _tracking(episodes: int, rng, later, leg: float, neutral: np.ndarray, late: float) -> list[Scenario]:
     t = np.arange(round(10 / 0.02)) * 0.02
     lo, hi = envs.default_config("drive").leg_range
     profiles = {
@@ -199,7 +299,10 @@ def _tracking(episodes: int, rng, later, leg: float, neutral: np.ndarray) -> lis
         Scenario(
             f"track_{name}",
             "tracking",
-            [Episode(0.0, _start(0.0, 0.0, leg, draw.uniform()), neutral, cmd) for _ in range(episodes)],
+            [
+                Episode(0.0, _start(0.0, 0.0, leg, draw.uniform(), late), neutral, cmd)
+                for _ in range(episodes)
+            ],
         )
         for name, cmd, draw in [*((n, c, rng) for n, c in profiles.items()), ("turn_at_speed", turn, later)]
     ]
