@@ -11,15 +11,7 @@ seed: 0
 checkpoint_every: 5_000_000   # env steps between checkpoints in <run>/ckpt/ (taken at brax's evals)
 
 # Overrides of the task's default env config (envs/tasks/drive.py); {} = the task's defaults.
-env:
-  # The real robot's mismatches (the robust suite's first levels sit at these edges): latency up
-  # to one control period, wheel friction from 0.4, weaker wheel motors, sensor noise up to x2,
-  # a gyro turn-on bias.
-  latency_substeps_max: 4
-  friction: [0.4, 1.2]
-  motor_strength: [0.7, 1.1]
-  obs_noise_scale: [1.0, 2.0]
-  gyro_bias: 0.05
+env: {}
 
 train:
   num_timesteps: 100_000_000   # env steps in total (H200: 105.8M in 171 s from launch to the last)

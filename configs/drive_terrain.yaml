@@ -14,14 +14,6 @@ env:
   slope_deg: 15.0              # slope U(0, 15 deg) towards a random heading per episode
   bumps: 4                     # a washboard of capsules 1.5 m apart, U(0, 4 cm) high
   bump_height: 0.04
-  # The real robot's mismatches (the robust suite's first levels sit at these edges): latency up
-  # to one control period, wheel friction from 0.4, weaker wheel motors, sensor noise up to x2,
-  # a gyro turn-on bias.
-  latency_substeps_max: 4
-  friction: [0.4, 1.2]
-  motor_strength: [0.7, 1.1]
-  obs_noise_scale: [1.0, 2.0]
-  gyro_bias: 0.05
 
 train:
   num_timesteps: 80_000_000    # env steps in total: tracking takes longer to learn than standing
