@@ -12,11 +12,10 @@ reports are diagnostics: the benchmark is the unchanged suite.
 
 from __future__ import annotations
 
-import dataclasses
 import sys
 
 from twowheel.train import cli
-from twowheel.train.eval import report, rollout, scenarios
+from twowheel.train.eval import scenarios
 
 
 def main(argv: list[str]) -> int:
@@ -35,12 +34,9 @@ def main(argv: list[str]) -> int:
             file=sys.stderr,
         )
         return 2
-    quiet = {k: 0.0 if k in off else v for k, v in noise.items()}
-    quiet_env = dataclasses.replace(scenarios.SUITE_ENV, obs_noise=quiet)
-    for module in (rollout, report):  # each bound the suite's env at import: rollouts (both sims), --video
-        module.SUITE_ENV = quiet_env
-    print(f"noise_ablation: obs_noise {quiet}", file=sys.stderr)
-    return cli.main(argv[1:])
+    quiet = [f"obs_noise.{k}=0.0" for k in noise if k in off]
+    print(f"noise_ablation: --env {' '.join(quiet)}", file=sys.stderr)
+    return cli.main([*argv[1:], "--env", *quiet])
 
 
 if __name__ == "__main__":

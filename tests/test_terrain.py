@@ -29,7 +29,7 @@ START = np.array([0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.0])  # upright, at rest, headi
 def terrain_u(slope_u: float, downhill_u: float, bump_u: float) -> np.ndarray:
     """Model uniforms: nominal robot; slope share and downhill heading; bumps across +x."""
     u = np.full(randomize.UNIFORMS, 0.5)
-    u[6:] = [slope_u, downhill_u, 0.0, 0.5, bump_u]
+    u[randomize.ROBOT_UNIFORMS :] = [slope_u, downhill_u, 0.0, 0.5, bump_u]
     return u
 
 
