@@ -1,6 +1,7 @@
 """The planar classical controller `lqr-planar`: its Kalman filter, its held legs and its torch export."""
 
 import gymnasium
+import mujoco
 import numpy as np
 import pytest
 import torch
@@ -9,8 +10,10 @@ from torch_only import run_torch_only
 
 from twowheel import envs  # noqa: F401  (registers the envs)
 from twowheel.envs import robot, task
-from twowheel.train.control import estimator
-from twowheel.train.control.estimator import FilteredLQR, StatefulController
+from twowheel.envs.cpu_batch import CpuBatch
+from twowheel.train.control import estimator, full_lqr
+from twowheel.train.control.estimator import ESTIMATE, FilteredLQR, StatefulController
+from twowheel.train.control.full_lqr import FullLQR
 from twowheel.train.control.lqr import measured_state
 from twowheel.train.controllers.export import export as write
 from twowheel.train.controllers.lqr import LQR
@@ -18,7 +21,10 @@ from twowheel.train.runs import policy_file
 
 MODEL = robot.load_model()
 POLICY = FilteredLQR.build(MODEL, robot.CONTROL_DT)
+LAWS = {"lqr-planar": POLICY, "lqr": FullLQR.build(MODEL, robot.CONTROL_DT)}
 QUIET = {"randomize": False, "push_interval_s": 0.0}  # the suite's standing and tracking robot, noisy
+COM = ESTIMATE.index("com_offset")
+BIASES = [ESTIMATE.index("gyro_pitch_bias"), ESTIMATE.index("gyro_yaw_bias")]
 
 
 def rollout(ctrl, steps: int, seed: int, cmd=(0.0, 0.0, 0.08), **overrides):
@@ -41,11 +47,101 @@ def rollout(ctrl, steps: int, seed: int, cmd=(0.0, 0.0, 0.08), **overrides):
 
 
 @pytest.mark.parametrize("leg", list(POLICY.legs))
-def test_estimator_is_stable_at_every_scheduled_leg(leg):
+def test_estimator_is_observable_and_stable_at_every_scheduled_leg(leg):
+    """The biases and the loads are observable from the 7 readings with the robot's states, and
+    every error mode of the steady filter decays, at each leg of the schedule."""
     d = estimator.design_at(MODEL, leg, robot.CONTROL_DT, envs.default_config("balance"))
+    assert d["ad"].shape == (len(ESTIMATE),) * 2
+    assert np.linalg.matrix_rank(estimator.observability(d["ad"], d["c"])) == len(ESTIMATE)
     assert np.abs(estimator.estimator_poles(d["ad"], d["c"], d["gain"])).max() < 1
     i = list(POLICY.legs).index(leg)
-    np.testing.assert_allclose(POLICY.table[i, 60:].reshape(-1, 6, 7)[-1], d["gain"])
+    gains = estimator.table_parts(np, POLICY.table[i])["gains"]
+    np.testing.assert_allclose(gains[estimator.STEADY - 1], d["gain"])
+
+
+def test_the_robot_holds_still_where_balance_says():
+    """Under each load the model's accelerations vanish at the pitch and wheel torques of
+    estimator.balance: a COM offset's torque leans the body, wheels free; a floor force leans it
+    and brakes the wheels."""
+    p = robot.params_at(MODEL, 0.08)
+    mass = estimator.base_mass(MODEL)
+    a, b = estimator.augmented_model(p, mass)
+    for i, (pitch, left, right) in zip(range(COM, len(ESTIMATE)), estimator.balance(p, mass).T):
+        x = np.zeros(len(ESTIMATE))
+        x[1], x[i] = pitch, 1.0
+        np.testing.assert_allclose(a @ x + b @ [left, right], 0.0, atol=1e-12)
+    assert estimator.balance(p, mass)[1:, 0] == pytest.approx([0.0, 0.0])
+
+
+def standing(law, com: float = 0.0, gyro_bias: float = 0.0, seconds: float = 8.0, seed: int = 0):
+    """(base xy displacement [m], final filter state, body roll [T] [rad]) of a standing C MuJoCo
+    episode under `law`, the base's COM `com` forward and `gyro_bias` [rad/s] added to all three
+    gyro readings."""
+    batch = CpuBatch(envs.resolve_config("balance", QUIET), 1)
+    batch.rngs[0] = np.random.default_rng(seed)
+    start = np.array([0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.0])  # upright, at rest, facing +x
+    obs = batch.reset([0], [{"start": start, "command": np.array([0.0, 0.0, 0.08])}])
+    model, data = batch.models[0], batch.datas[0]
+    base = model.body("base").id
+    model.body_ipos[base, 0] += com
+    model.body_sameframe[base] = 0  # else C MuJoCo keeps the body's COM at its frame
+    mujoco.mj_forward(model, data)
+    xy = data.qpos[:2].copy()
+    gyro, state, roll = task.obs_slices()["gyro"], law.initial_state(np, (1,)), []
+    for _ in range(round(seconds / robot.CONTROL_DT)):
+        obs = obs.astype(np.float64)
+        obs[:, gyro] += 0.25 * gyro_bias  # the observation's gyro scale
+        action, state = law.step(np, obs, state)
+        obs, _, fell, _ = batch.step(action)
+        assert not fell.any()
+        w, x, y, z = data.qpos[3:7]
+        roll.append(np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)))
+    return float(np.linalg.norm(data.qpos[:2] - xy)), state[0], np.array(roll)
+
+
+@pytest.mark.parametrize("name", list(LAWS))
+def test_a_com_offset_does_not_make_it_drift(name):
+    """2 cm forward: the offset is learned and the body balanced over the axle near the place it
+    started."""
+    drift, state, _ = standing(LAWS[name], com=0.02)
+    assert drift < 0.15, drift
+    assert state[COM] == pytest.approx(0.02, rel=0.2)
+    assert abs(state[COM + 1]) < 0.01  # level ground
+
+
+@pytest.mark.parametrize("name", list(LAWS))
+def test_a_gyro_bias_does_not_make_it_drift(name):
+    """0.1 rad/s on every gyro axis, five times the design's floor: the biases are learned."""
+    drift, state, roll = standing(LAWS[name], gyro_bias=0.1)
+    assert drift < 0.15, drift
+    np.testing.assert_allclose(state[BIASES], 0.1, atol=0.02)
+    if name == "lqr":  # its roll filter's own bias: unlearned, the legs would level the body 2.7 deg off
+        assert state[full_lqr.STATE_SIZE - 1] == pytest.approx(0.1, abs=0.01)
+        assert np.rad2deg(np.abs(roll[len(roll) // 2 :])).mean() < 2.0
+
+
+def test_a_restart_carries_the_biases_and_the_loads():
+    """A gated restart takes the robot's states from the measurement (less the biases) and keeps
+    the biases and loads as they were; within an episode's start it drops the loads to 0 and
+    starts the start's steps again, START_AGAIN times at most, then goes on with the restart's
+    gains."""
+    obs = np.zeros((1, task.OBS_SIZE))
+    obs[0, task.obs_slices()["gravity"]] = [0.0, 0.0, -1.0]
+    obs[0, task.obs_slices()["gyro"]] = 0.25 * np.array([0.0, 3.0, 0.5])  # a large pitch rate
+    learned, biases = [0.05, -0.03, 0.02, -0.1], [0.05, -0.03, 0.0, 0.0]
+    start, most = estimator.STEADY + 3, estimator.START_AGAIN
+    cases = (  # (starts again so far, count) -> (the same after, biases and loads)
+        ((0, estimator.STEADY), (0, 1), learned),
+        ((0, start), (1, estimator.STEADY + 1), biases),
+        ((most, start), (most, 1), biases),
+    )
+    for before, after, kept in cases:
+        state = np.zeros((1, estimator.STATE_SIZE))
+        state[0, estimator.AUGMENTED], state[0, -2:] = learned, before
+        _, nxt = POLICY.step(np, obs, state)
+        np.testing.assert_array_equal(nxt[0, -2:], after)
+        np.testing.assert_allclose(nxt[0, estimator.AUGMENTED], kept)
+        assert nxt[0, 4] == pytest.approx(3.0 - 0.05, abs=1e-6)  # the pitch rate, its bias removed
 
 
 def estimate_and_raw_errors(seed: int) -> tuple[np.ndarray, np.ndarray, float]:

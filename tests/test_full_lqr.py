@@ -83,7 +83,8 @@ def test_the_law_is_one_on_numpy_jax_and_torch_over_a_whole_episode(exported):
     module, meta = exported[1]
     obs = episode("terrain_turn_on_slope_10deg")[1][:, None]  # [T, 1, OBS]
     states, _ = step_three_backends(controllers.load("lqr").law, module, meta, obs)
-    assert (states[:, 0, -6] > 0).sum() > 10  # the slope turning under the robot was followed
+    following = states[:, 0, full_lqr.PLANAR_STATE_SIZE + 3]
+    assert (following > 0).sum() > 10  # the slope turning under the robot was followed
 
 
 def test_the_export_matches_in_a_torch_only_process(exported, tmp_path):

@@ -183,9 +183,10 @@ def test_sb3_env_restarts_the_filter_with_each_episode():
         before = looped.state.copy()
         obs, _, dones, infos = venv.step(np.zeros((2, 4), np.float32))
     assert dones.all() and obs.shape == (2, OBS_SIZE + ESTIMATE_SIZE)
-    np.testing.assert_array_equal(looped.state[:, 8], 1.0)  # restarted from that observation
+    count, first = estimator.STATE_SIZE - 1, estimator.STEADY + 1  # an episode's first update
+    np.testing.assert_array_equal(looped.state[:, count], first)  # restarted from that observation
     for i in range(2):
         last = infos[i]["terminal_observation"]
         _, after, seen = looped.loop.observe(np, last[None, :OBS_SIZE].astype(np.float64), before[i : i + 1])
-        assert last.shape == (OBS_SIZE + ESTIMATE_SIZE,) and after[0, 8] == 6.0  # its 6th update
+        assert last.shape == (OBS_SIZE + ESTIMATE_SIZE,) and after[0, count] == first + 5  # its 6th update
         np.testing.assert_allclose(last, seen[0], atol=1e-6)

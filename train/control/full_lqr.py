@@ -20,7 +20,8 @@ get a discrete LQR with integral action on the legs' block, scheduled over heigh
   speed and yaw rate, the lean at which gravity and the centrifugal force sum along the body's
   axis, with the legs' steady difference at that lean and turn as feedforward (steady_inputs).
 - Roll estimate: the gravity direction's roll, complementary-filtered with the gyro's roll rate
-  (ROLL_BLEND); height and its rate from the leg drives' encoders.
+  (ROLL_BLEND) less its bias, which the same innovation teaches (ROLL_BIAS_GAIN); height and its
+  rate from the leg drives' encoders.
 
 Written over an array namespace like FilteredLQR: numpy, jax and torch run the same law.
 """
@@ -37,11 +38,14 @@ from twowheel.envs import default_config, full_dynamics
 from twowheel.envs.config import EnvConfig
 from twowheel.envs.robot import LeggedParams, legged_params
 from twowheel.envs.task import obs_slices
-from twowheel.train.control.estimator import FILTERED_DEVIATION, FILTERED_MAX_TORQUE, FilteredLQR
+from twowheel.train.control.estimator import ESTIMATE, FILTERED_DEVIATION, FILTERED_MAX_TORQUE, FilteredLQR
 from twowheel.train.control.estimator import STATE_SIZE as PLANAR_STATE_SIZE
 from twowheel.train.control.lqr import discretize, grid_weights, lqr_gain, weights
 
 LEG_STATES = ("height", "roll", "height_rate", "roll_rate")  # of full_dynamics.STATE
+GYRO_BIASES = slice(
+    ESTIMATE.index("gyro_pitch_bias"), ESTIMATE.index("gyro_yaw_bias") + 1
+)  # of the planar state
 LEG_INPUTS = ("leg_target_L", "leg_target_R")  # of full_dynamics.INPUTS
 # Bryson maxima of the legs' LQR: errors from the references (height, roll, their rates, the
 # height error's integral) and each leg target's correction [m].
@@ -53,6 +57,13 @@ HEIGHT_ACCEL_UP = 15.0  # m/s^2, largest upward acceleration of the height refer
 HEIGHT_ACCEL_DOWN = 4.0  # m/s^2, largest downward one: at 6 the unloaded wheels slipped
 BRAKE_MARGIN = 0.8  # share of the braking bound a shaped reference plans with (the steps are discrete)
 ROLL_BLEND = 0.04  # least share of the gravity roll in each step's roll estimate (~0.5 s at 50 Hz)
+# The gyro's roll-rate bias, learned from what the gravity roll keeps taking back of the gyro's
+# integral: b -= gain * innovation. At this gain the estimate's error (roll, bias) has a
+# critically damped pair of poles at sqrt(1 - ROLL_BLEND) = 0.98 (~1 s): the pair's product is
+# 1 - ROLL_BLEND whatever the gain, and a smaller one leaves a slow pole (at a tenth, 0.9987:
+# 15 s). Unlearned, a bias b holds the estimate b dt (1 - ROLL_BLEND) / ROLL_BLEND off (2.7 deg
+# at 0.1 rad/s, past FLOOR_BAND: the legs would level the body to it).
+ROLL_BIAS_GAIN = (1 - np.sqrt(1 - ROLL_BLEND)) ** 2
 # The floor's roll is latched: held until the roll estimate strays from it (and the legs' roll)
 # by more than FLOOR_BAND, or by FLOOR_YOUNG_SIGMAS standard deviations of the estimate while it
 # is young (at 3, one episode in ~30 latched a noise sample of its first steps); then it
@@ -70,8 +81,9 @@ INTEGRAL_LIMIT = 0.05  # [m s] bound of the height error's integral
 LEAN_BANDWIDTH = 10.0  # 1/s
 LEAN_ACCEL = 5.0  # rad/s^2
 # planar filter | roll estimate, its update count, floor roll, following (1) or held (0),
-# height reference, its rate, the height error's integral, lean reference, its rate
-STATE_SIZE = PLANAR_STATE_SIZE + 9
+# height reference, its rate, the height error's integral, lean reference, its rate, the gyro's
+# roll-rate bias
+STATE_SIZE = PLANAR_STATE_SIZE + 10
 
 
 def leg_block(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -200,12 +212,18 @@ class FullLQR:
         # legs') plus the legs' own, tan = (d_L - d_R) / d (from the encoders, fast and exact).
         seen = xp.arctan2(-grav[..., 1], -grav[..., 2])
         count = xp.where(fresh, 1.0, xp.clip(own[..., 1] + 1.0, None, 1 / ROLL_BLEND))
-        # The roll rate from the body rates (ZYX angles): in a turn the gyro's x alone misses
-        # yaw rate x sin(pitch).
-        pitch, last = planar_state[..., 1], own[..., 0]
-        roll_rate = gyro[..., 0] + (gyro[..., 1] * xp.sin(last) + gyro[..., 2] * xp.cos(last)) * xp.tan(pitch)
+        # The roll rate from the body rates (ZYX angles), each less its bias (pitch and yaw: the
+        # planar filter's): in a turn the gyro's x alone misses yaw rate x sin(pitch).
+        pitch, last, bias = planar_state[..., 1], own[..., 0], own[..., 9]
+        rates = planar_state[..., GYRO_BIASES]
+        pitch_rate, yaw_rate = gyro[..., 1] - rates[..., 0], gyro[..., 2] - rates[..., 1]
+        roll_rate = (
+            gyro[..., 0] - bias + (pitch_rate * xp.sin(last) + yaw_rate * xp.cos(last)) * xp.tan(pitch)
+        )
         roll_est = last + roll_rate * dt
-        roll_est = xp.where(fresh, seen, roll_est + (seen - roll_est) / count)
+        innovation = seen - roll_est
+        bias = xp.where(fresh, 0.0 * seen, bias - ROLL_BIAS_GAIN * innovation / dt)
+        roll_est = xp.where(fresh, seen, roll_est + innovation / count)
         leg_roll = xp.arctan((legs[..., 0] - legs[..., 1]) / self.track_width)
         floor = xp.where(fresh, 0.0 * seen, own[..., 2])  # an episode starts on level ground
         surprise = roll_est - leg_roll - floor
@@ -254,7 +272,7 @@ class FullLQR:
         target = xp.stack([mean + half, mean - half], axis=-1) - (gain @ x[..., None])[..., 0]
         leg_action = xp.clip((target - lqr.leg_mid) / lqr.leg_half, -1.0, 1.0)
         own = xp.stack(
-            [roll_est, count, floor, on, href, href_rate, integral, roll_ref, roll_ref_rate],
+            [roll_est, count, floor, on, href, href_rate, integral, roll_ref, roll_ref_rate, bias],
             axis=-1,
         )
         return (

@@ -185,10 +185,11 @@ class LQRPolicy:
         """Mean leg extension [m] from the leg drives."""
         return self.leg_mid + self.leg_half * raw[..., obs_slices()["leg_pos"]].mean(axis=-1)
 
-    def actions(self, xp, obs, raw, state, leg_offset, feedforward=None):
+    def actions(self, xp, obs, raw, state, leg_offset, feedforward=None, torque=None):
         """Actions [..., 4]: the LQR on `state` (order STATE, position and heading as errors from the
-        references) plus `feedforward` [2, 2] N m per (speed, yaw rate) command (None: none), legs at
-        the height command plus `leg_offset` (action units)."""
+        references) plus `feedforward` [2, 2] N m per (speed, yaw rate) command (None: none) and
+        `torque` [..., 2] N m (None: none), legs at the height command plus `leg_offset` (action
+        units)."""
         s = obs_slices()
         cmd = raw[..., s["command"]]
         zero = xp.zeros_like(cmd[..., 0])
@@ -197,10 +198,12 @@ class LQRPolicy:
         legs = self.schedule.legs
         flat = xp.asarray(self.schedule.gains.reshape(len(legs), 12), dtype=raw.dtype)
         gain = (grid_weights(xp, legs, leg) @ flat).reshape(leg.shape + (2, 6))
-        torque = -(gain @ error[..., None])[..., 0]
+        wheel = -(gain @ error[..., None])[..., 0]
         if feedforward is not None:
-            torque = torque + cmd[..., :2] @ xp.asarray(feedforward, dtype=cmd.dtype).T
-        wheels = xp.clip(torque / self.schedule.torque_limit, -self.max_action, self.max_action)
+            wheel = wheel + cmd[..., :2] @ xp.asarray(feedforward, dtype=cmd.dtype).T
+        if torque is not None:
+            wheel = wheel + torque
+        wheels = xp.clip(wheel / self.schedule.torque_limit, -self.max_action, self.max_action)
         # Legs: mean at the height command, difference levelling the roll against gravity, both at
         # a bounded rate (a step would jolt the body off the floor). tan(roll) = g_y / g_z.
         last_legs = obs[..., s["last_action"]][..., 2:]
