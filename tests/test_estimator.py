@@ -168,9 +168,10 @@ def estimate_and_raw_errors(seed: int) -> tuple[np.ndarray, np.ndarray, float]:
 
 def test_estimate_beats_the_raw_reading_as_far_as_the_filter_can():
     """Pitch 3x better than the raw reading; speed at least 2x and within 15% of the steady filter's
-    own ceiling at the episodes' leg (estimator.speed_ceiling, 2.76-3.04x over the legs: the
-    unstable pole keeps any filter on these sensors from 3x), over seeds 0-2."""
-    runs = [estimate_and_raw_errors(seed) for seed in range(3)]
+    own ceiling at the episodes' leg (estimator.speed_ceiling, 2.7-3.0x over the legs: the
+    unstable pole keeps any filter on these sensors from 3x), over seeds 0-7: one episode's speed
+    ratio spreads 1.9-2.8x with its noise draw (measured: mean 2.37 against 2.71, 0.87)."""
+    runs = [estimate_and_raw_errors(seed) for seed in range(8)]
     pitch, speed = (np.mean([raw[k] / est[k] for est, raw, _ in runs]) for k in (0, 1))
     leg = np.mean([leg for _, _, leg in runs])
     ceiling = estimator.speed_ceiling(MODEL, leg, robot.CONTROL_DT, envs.default_config("balance"))

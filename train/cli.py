@@ -76,6 +76,7 @@ def _model(args: argparse.Namespace) -> None:
         "L": est["gain"].tolist(),
         "estimator_poles": [[float(z.real), float(z.imag)] for z in est_poles],
         "measurements": list(estimator.MEASUREMENTS),
+        "estimate": list(estimator.ESTIMATE),  # the filter's states, L's rows
     }
     # The full model (legs and roll free) at that height, and `lqr`'s one law on it.
     full = full_lqr.joint_design(robot.legged_params(model), leg, dt)
@@ -101,6 +102,7 @@ def _model(args: argparse.Namespace) -> None:
     print(f"\nclosed-loop poles (z-plane): {np.round(poles, 4)}")
     print(f"  |z| max = {np.abs(poles).max():.4f} (stable if < 1)")
     print(f"\nmeasurements y = {', '.join(estimator.MEASUREMENTS)}")
+    print(f"estimate z = {', '.join(estimator.ESTIMATE)}")
     print(f"L (steady-state Kalman gain, z = z_prior + L (y - C z_prior)) =\n{est['gain']}")
     print(f"\nestimator poles (z-plane): {np.round(est_poles, 4)}")
     print(f"  |z| max = {np.abs(est_poles).max():.4f} (stable if < 1)")
