@@ -19,7 +19,7 @@ import dataclasses
 import numpy as np
 
 from twowheel.envs import default_config, robot
-from twowheel.train.control import estimator
+from twowheel.train.control import kalman
 from twowheel.train.control.lqr import LQRPolicy
 
 
@@ -36,9 +36,9 @@ def main() -> None:
     print("| leg [m] | unstable pole |z| | design | perfect model |")
     print("|---|---|---|---|")
     for leg in legs:
-        pole = np.abs(np.linalg.eigvals(estimator.design_at(model, leg, robot.CONTROL_DT, cfg)["ad"])).max()
-        design = estimator.speed_ceiling(model, leg, robot.CONTROL_DT, cfg)
-        exact = estimator.speed_ceiling(model, leg, robot.CONTROL_DT, cfg, exact=True)
+        pole = np.abs(np.linalg.eigvals(kalman.design_at(model, leg, robot.CONTROL_DT, cfg)["ad"])).max()
+        design = kalman.speed_ceiling(model, leg, robot.CONTROL_DT, cfg)
+        exact = kalman.speed_ceiling(model, leg, robot.CONTROL_DT, cfg, exact=True)
         print(f"| {leg:.3f} | {pole:.3f} | {design:.2f} | {exact:.2f} |")
 
 

@@ -11,9 +11,10 @@ from torch_only import run_torch_only
 from twowheel import envs  # noqa: F401  (registers the envs)
 from twowheel.envs import robot, task
 from twowheel.envs.cpu_batch import CpuBatch
-from twowheel.train.control import estimator, full_lqr
-from twowheel.train.control.estimator import ESTIMATE, FilteredLQR, StatefulController
+from twowheel.train.control import estimator, full_lqr, kalman
+from twowheel.train.control.estimator import FilteredLQR, StatefulController
 from twowheel.train.control.full_lqr import FullLQR
+from twowheel.train.control.kalman import ESTIMATE
 from twowheel.train.control.lqr import measured_state
 from twowheel.train.controllers.export import export as write
 from twowheel.train.controllers.lqr import LQR
@@ -50,27 +51,27 @@ def rollout(ctrl, steps: int, seed: int, cmd=(0.0, 0.0, 0.08), **overrides):
 def test_estimator_is_observable_and_stable_at_every_scheduled_leg(leg):
     """The biases and the loads are observable from the 7 readings with the robot's states, and
     every error mode of the steady filter decays, at each leg of the schedule."""
-    d = estimator.design_at(MODEL, leg, robot.CONTROL_DT, envs.default_config("balance"))
+    d = kalman.design_at(MODEL, leg, robot.CONTROL_DT, envs.default_config("balance"))
     assert d["ad"].shape == (len(ESTIMATE),) * 2
-    assert np.linalg.matrix_rank(estimator.observability(d["ad"], d["c"])) == len(ESTIMATE)
-    assert np.abs(estimator.estimator_poles(d["ad"], d["c"], d["gain"])).max() < 1
+    assert np.linalg.matrix_rank(kalman.observability(d["ad"], d["c"])) == len(ESTIMATE)
+    assert np.abs(kalman.estimator_poles(d["ad"], d["c"], d["gain"])).max() < 1
     i = list(POLICY.legs).index(leg)
     gains = estimator.table_parts(np, POLICY.table[i])["gains"]
-    np.testing.assert_allclose(gains[estimator.STEADY - 1], d["gain"])
+    np.testing.assert_allclose(gains[kalman.STEADY - 1], d["gain"])
 
 
 def test_the_robot_holds_still_where_balance_says():
     """Under each load the model's accelerations vanish at the pitch and wheel torques of
-    estimator.balance: a COM offset's torque leans the body, wheels free; a floor force leans it
+    kalman.balance: a COM offset's torque leans the body, wheels free; a floor force leans it
     and brakes the wheels."""
     p = robot.params_at(MODEL, 0.08)
-    mass = estimator.base_mass(MODEL)
-    a, b = estimator.augmented_model(p, mass)
-    for i, (pitch, left, right) in zip(range(COM, len(ESTIMATE)), estimator.balance(p, mass).T):
+    mass = kalman.base_mass(MODEL)
+    a, b = kalman.augmented_model(p, mass)
+    for i, (pitch, left, right) in zip(range(COM, len(ESTIMATE)), kalman.balance(p, mass).T):
         x = np.zeros(len(ESTIMATE))
         x[1], x[i] = pitch, 1.0
         np.testing.assert_allclose(a @ x + b @ [left, right], 0.0, atol=1e-12)
-    assert estimator.balance(p, mass)[1:, 0] == pytest.approx([0.0, 0.0])
+    assert kalman.balance(p, mass)[1:, 0] == pytest.approx([0.0, 0.0])
 
 
 def standing(law, com: float = 0.0, gyro_bias: float = 0.0, seconds: float = 8.0, seed: int = 0):
@@ -129,18 +130,18 @@ def test_a_restart_carries_the_biases_and_the_loads():
     obs[0, task.obs_slices()["gravity"]] = [0.0, 0.0, -1.0]
     obs[0, task.obs_slices()["gyro"]] = 0.25 * np.array([0.0, 3.0, 0.5])  # a large pitch rate
     learned, biases = [0.05, -0.03, 0.02, -0.1], [0.05, -0.03, 0.0, 0.0]
-    start, most = estimator.STEADY + 3, estimator.START_AGAIN
+    start, most = kalman.STEADY + 3, kalman.START_AGAIN
     cases = (  # (starts again so far, count) -> (the same after, biases and loads)
-        ((0, estimator.STEADY), (0, 1), learned),
-        ((0, start), (1, estimator.STEADY + 1), biases),
+        ((0, kalman.STEADY), (0, 1), learned),
+        ((0, start), (1, kalman.STEADY + 1), biases),
         ((most, start), (most, 1), biases),
     )
     for before, after, kept in cases:
         state = np.zeros((1, estimator.STATE_SIZE))
-        state[0, estimator.AUGMENTED], state[0, -2:] = learned, before
+        state[0, kalman.AUGMENTED], state[0, -2:] = learned, before
         _, nxt = POLICY.step(np, obs, state)
         np.testing.assert_array_equal(nxt[0, -2:], after)
-        np.testing.assert_allclose(nxt[0, estimator.AUGMENTED], kept)
+        np.testing.assert_allclose(nxt[0, kalman.AUGMENTED], kept)
         assert nxt[0, 4] == pytest.approx(3.0 - 0.05, abs=1e-6)  # the pitch rate, its bias removed
 
 
@@ -168,13 +169,13 @@ def estimate_and_raw_errors(seed: int) -> tuple[np.ndarray, np.ndarray, float]:
 
 def test_estimate_beats_the_raw_reading_as_far_as_the_filter_can():
     """Pitch 3x better than the raw reading; speed at least 2x and within 15% of the steady filter's
-    own ceiling at the episodes' leg (estimator.speed_ceiling, 2.7-3.0x over the legs: the
+    own ceiling at the episodes' leg (kalman.speed_ceiling, 2.7-3.0x over the legs: the
     unstable pole keeps any filter on these sensors from 3x), over seeds 0-7: one episode's speed
     ratio spreads 1.9-2.8x with its noise draw (measured: mean 2.37 against 2.71, 0.87)."""
     runs = [estimate_and_raw_errors(seed) for seed in range(8)]
     pitch, speed = (np.mean([raw[k] / est[k] for est, raw, _ in runs]) for k in (0, 1))
     leg = np.mean([leg for _, _, leg in runs])
-    ceiling = estimator.speed_ceiling(MODEL, leg, robot.CONTROL_DT, envs.default_config("balance"))
+    ceiling = kalman.speed_ceiling(MODEL, leg, robot.CONTROL_DT, envs.default_config("balance"))
     assert pitch >= 3, pitch
     assert speed >= 2 and speed >= 0.85 * ceiling, (speed, ceiling)
 

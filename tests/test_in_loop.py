@@ -17,7 +17,7 @@ from twowheel.envs.task import OBS_SIZE
 from twowheel.train.agents import brax_ppo, sb3_ppo
 from twowheel.train.agents.brax_in_loop import LQRInLoop
 from twowheel.train.config import IN_LOOP_LAWS, SB3PPO, BraxPPO
-from twowheel.train.control import estimator, full_lqr
+from twowheel.train.control import estimator, full_lqr, kalman
 from twowheel.train.control.in_loop import ESTIMATE_SIZE, InLoop
 from twowheel.train.control.laws import LAWS
 from twowheel.train.controllers.brax_policy import BraxPolicy
@@ -183,7 +183,7 @@ def test_sb3_env_restarts_the_filter_with_each_episode():
         before = looped.state.copy()
         obs, _, dones, infos = venv.step(np.zeros((2, 4), np.float32))
     assert dones.all() and obs.shape == (2, OBS_SIZE + ESTIMATE_SIZE)
-    count, first = estimator.STATE_SIZE - 1, estimator.STEADY + 1  # an episode's first update
+    count, first = estimator.STATE_SIZE - 1, kalman.STEADY + 1  # an episode's first update
     np.testing.assert_array_equal(looped.state[:, count], first)  # restarted from that observation
     for i in range(2):
         last = infos[i]["terminal_observation"]

@@ -48,7 +48,7 @@ def _import_mjx_quietly() -> None:
 def _model(args: argparse.Namespace) -> None:
     # lazy: sympy's derivation and scipy's Riccati solvers load for `model` only
     from twowheel.envs import default_config, dynamics, full_dynamics, robot
-    from twowheel.train.control import estimator, full_lqr, lqr
+    from twowheel.train.control import full_lqr, kalman, lqr
 
     model = robot.load_model()
     lo, hi = robot.leg_range(model)
@@ -60,8 +60,8 @@ def _model(args: argparse.Namespace) -> None:
     dt = robot.CONTROL_DT
     k = lqr.lqr_gain(a, b, dt)
     poles = lqr.closed_loop_poles(a, b, k, dt)
-    est = estimator.design_at(model, leg, dt, default_config("balance"))
-    est_poles = estimator.estimator_poles(est["ad"], est["c"], est["gain"])
+    est = kalman.design_at(model, leg, dt, default_config("balance"))
+    est_poles = kalman.estimator_poles(est["ad"], est["c"], est["gain"])
     out = {
         "mjcf": str(robot.MJCF_PATH),
         "leg": leg,
@@ -75,8 +75,8 @@ def _model(args: argparse.Namespace) -> None:
         "dt": dt,
         "L": est["gain"].tolist(),
         "estimator_poles": [[float(z.real), float(z.imag)] for z in est_poles],
-        "measurements": list(estimator.MEASUREMENTS),
-        "estimate": list(estimator.ESTIMATE),  # the filter's states, L's rows
+        "measurements": list(kalman.MEASUREMENTS),
+        "estimate": list(kalman.ESTIMATE),  # the filter's states, L's rows
     }
     # The full model (legs and roll free) at that height, and `lqr`'s one law on it.
     full = full_lqr.joint_design(robot.legged_params(model), leg, dt)
@@ -101,8 +101,8 @@ def _model(args: argparse.Namespace) -> None:
     print(f"\nK (discrete LQR at dt = {dt} s, u = -K (x - x_ref)) =\n{k}")
     print(f"\nclosed-loop poles (z-plane): {np.round(poles, 4)}")
     print(f"  |z| max = {np.abs(poles).max():.4f} (stable if < 1)")
-    print(f"\nmeasurements y = {', '.join(estimator.MEASUREMENTS)}")
-    print(f"estimate z = {', '.join(estimator.ESTIMATE)}")
+    print(f"\nmeasurements y = {', '.join(kalman.MEASUREMENTS)}")
+    print(f"estimate z = {', '.join(kalman.ESTIMATE)}")
     print(f"L (steady-state Kalman gain, z = z_prior + L (y - C z_prior)) =\n{est['gain']}")
     print(f"\nestimator poles (z-plane): {np.round(est_poles, 4)}")
     print(f"  |z| max = {np.abs(est_poles).max():.4f} (stable if < 1)")

@@ -38,8 +38,9 @@ from twowheel.envs import default_config, full_dynamics
 from twowheel.envs.config import EnvConfig
 from twowheel.envs.robot import LeggedParams, legged_params
 from twowheel.envs.task import obs_slices
-from twowheel.train.control.estimator import ESTIMATE, FILTERED_DEVIATION, FILTERED_MAX_TORQUE, FilteredLQR
+from twowheel.train.control.estimator import FILTERED_DEVIATION, FILTERED_MAX_TORQUE, FilteredLQR
 from twowheel.train.control.estimator import STATE_SIZE as PLANAR_STATE_SIZE
+from twowheel.train.control.kalman import ESTIMATE
 from twowheel.train.control.lqr import discretize, grid_weights, lqr_gain, weights
 
 LEG_STATES = ("height", "roll", "height_rate", "roll_rate")  # of full_dynamics.STATE

@@ -7,7 +7,7 @@ Three config keys use it (config.BraxPPO and config.SB3PPO):
   filter's, so the estimate below is the same for both.
 - `estimate_obs`: the policy sees the env's observation and, after it, the filter's estimate z
   of the robot's states (order dynamics.STATE: position error, pitch, heading error, forward
-  speed, pitch rate, yaw rate; the first entries of estimator.ESTIMATE, not its gyro biases and
+  speed, pitch rate, yaw rate; the first entries of kalman.ESTIMATE, not its gyro biases and
   COM torque), scaled as the env scales those readings (ESTIMATE_SCALE), so every input is O(1).
 - `residual_scale` s > 0: the env is driven by clip(lqr + s * action, -1, 1), lqr the action of
   the law on the same observation. A policy whose output is 0 is the law itself.
@@ -34,7 +34,7 @@ from twowheel.train.control.laws import LAWS, law_name
 # z in the env's observation units: position error x2, angles and speed as they are, rates x0.25
 # (envs.task's scales for pos_error and gyro).
 ESTIMATE_SCALE = np.array([2.0, 1.0, 1.0, 1.0, 0.25, 0.25])
-ESTIMATE_SIZE = len(ESTIMATE_SCALE)  # estimator.PHYSICAL: what trained networks read
+ESTIMATE_SIZE = len(ESTIMATE_SCALE)  # kalman.PHYSICAL: what trained networks read
 
 
 @dataclasses.dataclass(frozen=True)
