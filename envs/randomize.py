@@ -39,22 +39,32 @@ ROBOT_UNIFORMS = len(ROBOT_DRAWS)
 UNIFORMS = ROBOT_UNIFORMS + terrain.UNIFORMS
 NOMINAL = {"mass": 1.0, "com_x": 0.0, "com_y": 0.0, "friction": 1.0, "noise_scale": 1.0}  # others: 1 or 0
 _GYRO = ("gyro_bias_x", "gyro_bias_y", "gyro_bias_z")
-
-
-def value_range(cfg: EnvConfig, draw: str) -> tuple[float, float]:
-    """(lo, hi) the uniform of `draw` spans under `cfg`: mass as a scale, COM [m], gyro bias [rad/s]."""
-    if draw == "mass":
-        return 1 - cfg.mass_scale, 1 + cfg.mass_scale
-    if draw in ("com_x", "com_y"):
-        return -cfg.com_shift, cfg.com_shift
-    if draw in _GYRO:
-        return -cfg.gyro_bias, cfg.gyro_bias
-    return tuple(getattr(cfg, "obs_noise_scale" if draw == "noise_scale" else draw))
+# The config key each draw's range comes from: a pair (lo, hi), or a spread s, U(-s, s) about the
+# nominal value (mass: a scale U(1 - s, 1 + s); COM [m]; gyro bias [rad/s]).
+RANGE_KEY = {
+    "mass": "mass_scale", "com_x": "com_shift", "com_y": "com_shift", "friction": "friction",
+    "motor_strength": "motor_strength", "leg_stiffness": "leg_stiffness", "leg_force": "leg_force",
+    "noise_scale": "obs_noise_scale", **dict.fromkeys(_GYRO, "gyro_bias"),
+}  # fmt: skip
 
 
 def nominal_value(draw: str) -> float:
     """The MJCF robot's value of a draw (a scale of 1, no shift, no bias, friction 1)."""
     return NOMINAL.get(draw, 0.0 if draw in _GYRO else 1.0)
+
+
+def value_range(cfg: EnvConfig, draw: str) -> tuple[float, float]:
+    """(lo, hi) the uniform of `draw` spans under `cfg` (RANGE_KEY)."""
+    value = getattr(cfg, RANGE_KEY[draw])
+    if isinstance(value, tuple):
+        return value
+    return nominal_value(draw) - value, nominal_value(draw) + value
+
+
+def drawn(cfg: EnvConfig, draw: str, u: Array) -> Array:
+    """[...] the value of `draw` for episodes of uniforms u [..., UNIFORMS]."""
+    lo, hi = value_range(cfg, draw)
+    return lo + (hi - lo) * u[..., ROBOT_DRAWS.index(draw)]
 
 
 def uniforms(cfg: EnvConfig, values: dict[str, float], terrain_u=(0.0, 0.0, 0.0, 0.5, 0.0)) -> np.ndarray:
@@ -109,21 +119,16 @@ def sensor_errors(xp, cfg: EnvConfig, u: Array) -> tuple[Array, Array]:
     """(noise scale [...], gyro bias [..., 3] rad/s) of episodes; nominal (1, 0) if not randomized."""
     if not cfg.randomize:
         return xp.ones(u.shape[:-1]), xp.zeros(u.shape[:-1] + (3,))
-    i = ROBOT_DRAWS.index("noise_scale")
-    lo, hi = cfg.obs_noise_scale
-    gyro = ROBOT_DRAWS.index("gyro_bias_x")
-    return lo + (hi - lo) * u[..., i], cfg.gyro_bias * (2 * u[..., gyro : gyro + 3] - 1)
+    return drawn(cfg, "noise_scale", u), xp.stack([drawn(cfg, g, u) for g in _GYRO], axis=-1)
 
 
 def _robot(xp, model: mujoco.MjModel, fields: dict[str, Array], cfg: EnvConfig, u: Array) -> dict:
     lay = Layout.of(model)
     base = np.array([lay.base_body])
-    mass = 1 + cfg.mass_scale * (2 * u[..., 0] - 1)
-    shift = cfg.com_shift * (2 * u[..., 1:3] - 1)
-    friction = cfg.friction[0] + (cfg.friction[1] - cfg.friction[0]) * u[..., 3]
-    strength = cfg.motor_strength[0] + (cfg.motor_strength[1] - cfg.motor_strength[0]) * u[..., 4]
-    stiff = cfg.leg_stiffness[0] + (cfg.leg_stiffness[1] - cfg.leg_stiffness[0]) * u[..., 5]
-    force = cfg.leg_force[0] + (cfg.leg_force[1] - cfg.leg_force[0]) * u[..., 6]
+    mass, friction = drawn(cfg, "mass", u), drawn(cfg, "friction", u)
+    shift = xp.stack([drawn(cfg, "com_x", u), drawn(cfg, "com_y", u)], axis=-1)
+    strength, force = drawn(cfg, "motor_strength", u), drawn(cfg, "leg_force", u)
+    stiff = drawn(cfg, "leg_stiffness", u)
     wheel_pairs = np.array([model.pair(f"{w}_floor").id for w in ("wheel_L", "wheel_R")])
     ipos_shift = np.zeros(fields["body_ipos"].shape)
     ipos_shift[lay.base_body, :2] = 1.0

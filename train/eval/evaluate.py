@@ -114,9 +114,10 @@ def in_training_range(env: EnvConfig, mismatch: tuple[str, float] | None) -> boo
     draw, value = mismatch
     if draw == "latency":
         return value <= env.latency_substeps_max
+    draw = "gyro_bias_x" if draw == "gyro_bias" else draw  # one bias on every axis
     if not env.randomize:
-        return value == randomize.nominal_value("gyro_bias_x" if draw == "gyro_bias" else draw)
-    lo, hi = randomize.value_range(env, "gyro_bias_x" if draw == "gyro_bias" else draw)
+        return value == randomize.nominal_value(draw)
+    lo, hi = randomize.value_range(env, draw)
     return lo - 1e-9 <= value <= hi + 1e-9
 
 

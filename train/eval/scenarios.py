@@ -119,16 +119,11 @@ def suite_env(user: dict) -> Plant:
     value, and the suite's range widens to cover it; `latency_substeps_max` is their latency.
     Every other field is set as given (sensor noise, control period, fall angle, ...).
     """
-    ranges = {
-        "mass": "mass_scale", "com_x": "com_shift", "friction": "friction",
-        "motor_strength": "motor_strength", "leg_stiffness": "leg_stiffness", "leg_force": "leg_force",
-        "noise_scale": "obs_noise_scale", "gyro_bias_x": "gyro_bias",
-    }  # fmt: skip
     merged = SUITE_ENV.to_dict()
     for key, value in user.items():  # groups (obs_noise, reward_scales) merge key by key
         merged[key] = {**merged[key], **value} if isinstance(value, dict) else value
     values = {}
-    for draw, key in ranges.items():
+    for draw, key in randomize.RANGE_KEY.items():
         if key not in user:
             continue
         lo, hi = randomize.value_range(envs.resolve_config("balance", {key: user[key]}), draw)
