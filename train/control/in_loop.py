@@ -8,7 +8,7 @@ Three config keys use it (config.BraxPPO and config.SB3PPO):
 - `estimate_obs`: the policy sees the env's observation and, after it, the filter's estimate z
   of the robot's states (order dynamics.STATE: position error, pitch, heading error, forward
   speed, pitch rate, yaw rate; the first entries of kalman.ESTIMATE, not its gyro biases and
-  COM torque), scaled as the env scales those readings (ESTIMATE_SCALE), so every input is O(1).
+  loads), scaled as the env scales those readings (ESTIMATE_SCALE), so every input is O(1).
 - `residual_scale` s > 0: the env is driven by clip(lqr + s * action, -1, 1), lqr the action of
   the law on the same observation. A policy whose output is 0 is the law itself.
 
