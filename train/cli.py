@@ -151,17 +151,27 @@ def _controllers(args_list: list[str]) -> list:
     return ctrls
 
 
-def _unwritable(path: Path) -> str | None:
-    """Why `path` (a directory, made with its missing parents if need be) can't be written, or None."""
-    base = path
+def _unwritable(path: Path, file: bool = False) -> str | None:
+    """Why `path` (a directory, or with `file` a file) can't be made or written, or None: the OS's own
+    reason, naming the path it refused. Probes make and remove what the command would make first."""
+    target = path.parent if file and path.exists() else path  # a file is replaced from beside it
+    base = target
     while not base.exists() and base != base.parent:
         base = base.parent
     if not base.is_dir():
         return f"{base} is a file, not a directory"
+    part = base if base == target else base / target.relative_to(base).parts[0]
     try:
-        os.rmdir(tempfile.mkdtemp(prefix=".twowheel-probe-", dir=base))  # what root can't write either
+        if part == base:  # what root can't write either: /proc, a read-only mount
+            os.rmdir(tempfile.mkdtemp(prefix=".twowheel-probe-", dir=base))
+        elif file and part == path:
+            os.close(os.open(part, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+            os.unlink(part)
+        else:
+            os.mkdir(part)
+            os.rmdir(part)
     except OSError as e:
-        return f"{base} is not writable ({e.strerror or e})"
+        return f"cannot {'write in' if part == base else 'create'} {part}: {e.strerror or e}"
     return None
 
 
@@ -174,7 +184,7 @@ def _fresh_dir(path: Path, flag: str, force: bool) -> None:
             f"{flag} {path}: already exists and is not empty; choose a new directory or pass --force"
         )
     if (why := _unwritable(path)) is not None:
-        raise UsageError(f"{flag} {path}: cannot write there: {why}")
+        raise UsageError(f"{flag} {path}: {why}")
 
 
 def _fresh_file(path: Path, flag: str, force: bool) -> None:
@@ -183,8 +193,8 @@ def _fresh_file(path: Path, flag: str, force: bool) -> None:
         raise UsageError(f"{flag} {path}: is a directory; name a file")
     if not force and path.exists():
         raise UsageError(f"{flag} {path}: already exists; choose another path or pass --force to replace it")
-    if (why := _unwritable(path.parent)) is not None:
-        raise UsageError(f"{flag} {path}: cannot write there: {why}")
+    if (why := _unwritable(path, file=True)) is not None:
+        raise UsageError(f"{flag} {path}: {why}")
 
 
 def _eval(args: argparse.Namespace) -> None:
