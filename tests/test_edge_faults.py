@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
@@ -25,3 +26,24 @@ def test_an_output_the_os_refuses_names_what_it_refused(capsys, monkeypatch):
     assert line == "twowheel export: --out /proc/x.pt2: cannot create /proc/x.pt2: No such file or directory"
     assert cli.main(["eval", "lqr", "--out", "/proc/report"]) == 2
     assert _one_line(capsys).endswith("cannot create /proc/report: No such file or directory")
+
+
+def _strict(text: str):
+    """JSON as the standard has it: NaN and Infinity are not numbers there."""
+    return json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} in report.json"))
+
+
+def test_a_nan_metric_is_null_in_report_json_and_the_report_says_why(tmp_path):
+    from twowheel.train.eval import report
+
+    metrics = {"success_rate": 0.0, "peak_torque": float("nan"), "control_effort": float("inf")}
+    results = {"blows-up": {"tilt": metrics}, "lqr": {"tilt": {"success_rate": 1.0, "peak_torque": 3.1}}}
+    meta = {"suite": "balance", "sim": "mujoco", "episodes": 1}
+    report.write(tmp_path, results, meta)
+    data = _strict((tmp_path / "report.json").read_text())
+    assert data["results"]["blows-up"]["tilt"]["peak_torque"] is None
+    assert data["results"]["blows-up"]["tilt"]["control_effort"] is None
+    assert data["meta"]["nonfinite"] == ["blows-up/tilt/peak_torque", "blows-up/tilt/control_effort"]
+    md = (tmp_path / "report.md").read_text()
+    assert "| tilt | peak torque [N m] | n/a | 3.10 |" in md
+    assert "n/a: the value is not a finite number" in md

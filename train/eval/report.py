@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +38,10 @@ ROBUST_NOTE = (
     "default, gyro bias [rad/s] on every axis, leg force as a scale), from +-10 deg starts, a "
     "0.5 m/s kick along the heading at 8 s; drift and pitch RMS from 2 s to the kick."
 )
+NONFINITE_NOTE = (
+    "n/a: the value is not a finite number (NaN or infinite: the controller's actions or the "
+    "simulation blew up); report.json holds null there and lists it under meta.nonfinite."
+)
 FAIRNESS = (
     "Every controller ran the same episodes (same starts, pushes, commands, model draws and sensor-noise "
     "seeds), in the same env config: same torque limits, control rate, observation noise and action "
@@ -47,7 +52,11 @@ FAIRNESS = (
 def write(out: Path, results: dict, meta: dict) -> None:
     """results[controller][scenario] = metrics; traces go to the plots."""
     out.mkdir(parents=True, exist_ok=True)
-    (out / "report.json").write_text(json.dumps({"meta": meta, "results": results}, indent=1))
+    nonfinite: list[str] = []
+    finite = _finite({"meta": meta, "results": results}, "", nonfinite)
+    if nonfinite:
+        finite["meta"]["nonfinite"] = [p.removeprefix("results/") for p in nonfinite]
+    (out / "report.json").write_text(json.dumps(finite, indent=1, allow_nan=False))  # strict JSON
     names = list(results)
     scenarios = list(next(iter(results.values())))
     lines = [
@@ -66,6 +75,8 @@ def write(out: Path, results: dict, meta: dict) -> None:
                 continue
             cells = [_cell(fmt, v) for v in vals]
             lines.append(f"| {sc} | {label} | " + " | ".join(cells) + " |")
+    if nonfinite:
+        lines += ["", NONFINITE_NOTE]
     if meta.get("env_overrides"):
         plant = ", ".join(f"`{k}={json.dumps(v)}`" for k, v in meta["env_overrides"].items())
         lines += ["", f"Plant (`--env`): {plant}."]
@@ -75,10 +86,25 @@ def write(out: Path, results: dict, meta: dict) -> None:
     (out / "report.md").write_text("\n".join(lines) + "\n")
 
 
+def _finite(value, path: str, found: list[str]):
+    """`value` (dicts, lists, numbers) with every NaN or infinity as None, its path added to `found`."""
+    if isinstance(value, dict):
+        return {k: _finite(v, f"{path}/{k}".lstrip("/"), found) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v, f"{path}/{i}", found) for i, v in enumerate(value)]
+    if isinstance(value, float) and not math.isfinite(value):
+        found.append(path)
+        return None
+    return value
+
+
 def _cell(fmt: str, value) -> str:
-    """One table cell: '-' for a metric a controller does not have, yes / no for a flag."""
+    """One table cell: '-' for a metric a controller does not have, n/a for a value that is not a
+    finite number (NONFINITE_NOTE), yes / no for a flag."""
     if value is None:
         return "-"
+    if isinstance(value, float) and not math.isfinite(value):
+        return "n/a"
     return ("yes" if value else "no") if isinstance(value, bool) else fmt.format(value)
 
 
