@@ -244,10 +244,6 @@ def test_shipped_configs_with_real_env_defaults_and_no_jax():
     """With the real envs.default_config, in a fresh process: all load, and no jax/brax/mjx is imported."""
     code = textwrap.dedent(f"""
         import sys
-        try:
-            from twowheel.envs import default_config  # noqa: F401
-        except ImportError:
-            print("SKIP"); raise SystemExit
         from twowheel.train.config import load_config
         for path in {[str(p) for p in CONFIGS]!r}:
             load_config(path)
@@ -255,9 +251,7 @@ def test_shipped_configs_with_real_env_defaults_and_no_jax():
         print("HEAVY", heavy)
     """)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0, out.stderr
-    if out.stdout.strip() == "SKIP":
-        pytest.skip("envs.default_config is not there yet")
+    assert out.returncode == 0, out.stderr  # an ImportError on the light path fails here
     assert "HEAVY []" in out.stdout, f"validating a config imported {out.stdout.strip()}"
 
 

@@ -55,9 +55,12 @@ def test_estimator_is_observable_and_stable_at_every_scheduled_leg(leg):
     assert d["ad"].shape == (len(ESTIMATE),) * 2
     assert np.linalg.matrix_rank(kalman.observability(d["ad"], d["c"])) == len(ESTIMATE)
     assert np.abs(kalman.estimator_poles(d["ad"], d["c"], d["gain"])).max() < 1
-    i = list(POLICY.legs).index(leg)
-    gains = estimator.table_parts(np, POLICY.table[i])["gains"]
-    np.testing.assert_allclose(gains[kalman.STEADY - 1], d["gain"])
+    # The shipped table's steady gain is the limit of the Kalman recursion itself (10,000 updates
+    # from a unit covariance: the slowest error mode, 0.998, has decayed by 1e-8), not scipy's DARE.
+    r = kalman.measurement_noise(envs.default_config("balance"))
+    limit = kalman.kalman_sequence(d["ad"], d["c"], d["q"], r, np.eye(len(d["ad"])), 10_000)[0][-1]
+    gains = estimator.table_parts(np, POLICY.table[list(POLICY.legs).index(leg)])["gains"]
+    np.testing.assert_allclose(gains[kalman.STEADY - 1], limit, rtol=1e-6, atol=1e-9 * np.abs(limit).max())
 
 
 def test_the_robot_holds_still_where_balance_says():

@@ -46,17 +46,21 @@ def test_full_model_matches_mujoco_linearization(height, leg_diff):
     rigid_body, roll_mode = [0, 1, 2, 3, 6, 7], [4, 5]
     np.testing.assert_allclose(np.abs(p[rigid_body]), np.abs(p_fd[rigid_body]), rtol=0.05)
     np.testing.assert_allclose(p.real[rigid_body], p_fd.real[rigid_body], rtol=0.10, atol=0.05)
-    # Every input gain, and the roll's coupling of pitch into yaw (zero when level).
-    np.testing.assert_allclose(b[5:9], b_fd[5:9], rtol=0.10, atol=0.5)
+    # Every input gain, and the roll's coupling of pitch into yaw (zero when level). Measured
+    # (2026-12-24, every height and leg difference here): the wheel, pitch and yaw rows within 0.07%,
+    # the height row within 2.3% (the contacts' residual sag), the roll row 2.5% level and 9-14%
+    # rolled; the structural zeros are zero to 1e-19 in both.
+    np.testing.assert_allclose(b[5:8], b_fd[5:8], rtol=0.005, atol=1e-6)
+    np.testing.assert_allclose(b[8], b_fd[8], rtol=0.03, atol=1e-6)
     if leg_diff == 0:
         np.testing.assert_allclose(p[roll_mode], p_fd[roll_mode], rtol=0.05)
-        np.testing.assert_allclose(b[ROLL_ACC], b_fd[ROLL_ACC], rtol=0.10, atol=0.5)
+        np.testing.assert_allclose(b[ROLL_ACC], b_fd[ROLL_ACC], rtol=0.03, atol=1e-6)
     else:
         # Rolled, the wheels' distance sqrt(d^2 + leg_diff^2) changes with the roll: the model lets
         # the contacts part freely, MuJoCo's friction resists it, stiffening and damping the roll.
         np.testing.assert_allclose(np.abs(p[roll_mode]), np.abs(p_fd[roll_mode]), rtol=0.10)
         assert (p_fd.real[roll_mode] < p.real[roll_mode]).all()
-        np.testing.assert_allclose(b[ROLL_ACC], b_fd[ROLL_ACC], rtol=0.20, atol=0.5)
+        np.testing.assert_allclose(b[ROLL_ACC], b_fd[ROLL_ACC], rtol=0.15, atol=1e-6)
     assert a[YAW_ACC, 1] == pytest.approx(a_fd[YAW_ACC, 1], rel=0.10, abs=0.05)
     # Standing still the robot is symmetric fore and aft: legs and roll do not move the pitch.
     scale = np.abs(a_fd[PITCH_ACC]).max()

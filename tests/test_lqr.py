@@ -6,7 +6,7 @@ import pytest
 from mujoco_linearization import standing_state
 
 from twowheel.envs import robot, sensors
-from twowheel.train.control.lqr import GainSchedule, closed_loop_poles, lqr_gain
+from twowheel.train.control.lqr import GainSchedule, closed_loop_poles, discretize, weights
 
 MODEL = robot.load_model()
 LAYOUT = robot.Layout.of(MODEL)
@@ -75,4 +75,12 @@ def test_every_scheduled_gain_is_stabilizing(leg):
 
     a, b = dynamics.linearize(robot.params_at(MODEL, leg))
     assert np.abs(closed_loop_poles(a, b, SCHEDULE.gain(leg), robot.CONTROL_DT)).max() < 1
-    np.testing.assert_allclose(SCHEDULE.gain(leg), lqr_gain(a, b, robot.CONTROL_DT), rtol=1e-9)
+    # The schedule's gain is the limit of the Riccati recursion itself (value iteration, not
+    # scipy's DARE solver): the gain of an ever longer horizon.
+    ad, bd = discretize(a, b, robot.CONTROL_DT)
+    q, r = weights()
+    p = q.copy()
+    for _ in range(5000):
+        k = np.linalg.solve(r + bd.T @ p @ bd, bd.T @ p @ ad)
+        p = q + ad.T @ p @ (ad - bd @ k)
+    np.testing.assert_allclose(SCHEDULE.gain(leg), k, rtol=1e-6, atol=1e-9 * np.abs(k).max())

@@ -44,16 +44,22 @@ def _synced(clean_env, gym_env, obs_c):
 
 
 def test_mjx_agrees_with_c_mujoco_under_the_same_controller(clean_env, lqr):
-    """Same start, LQR closing the loop in each sim: 2 s of trajectory (and of the reward's true
-    travel error) within 1 cm and 0.5 deg."""
+    """Same start, LQR closing the loop in each sim: 2 s of trajectory, rewards and dones.
+
+    Bars at ~10x the gaps measured at this seed on the CPU (2026-12-24): position and the reward's
+    travel error 0.40 mm, pitch 0.0062 deg, reward 0.0018 a step (|reward| ~3.8), no done differs.
+    Other seeds give up to 1.7 mm and 0.15 deg (the upright's instability amplifies float32 rounding).
+    """
     _, _, step = clean_env
     gym_env = gymnasium.make("TwoWheel-Balance-v0", **CLEAN).unwrapped
     obs_c, _ = gym_env.reset(seed=1)
     state = _synced(clean_env, gym_env, obs_c)
-    worst_pos = worst_pitch = 0.0
+    worst_pos = worst_pitch = worst_reward = 0.0
     for _ in range(100):
-        obs_c, *_ = gym_env.step(lqr.act(np, obs_c.astype(np.float64)))
+        obs_c, reward_c, terminated, _, _ = gym_env.step(lqr.act(np, obs_c.astype(np.float64)))
         state = step(state, lqr.act(jnp, state.obs))
+        assert bool(terminated) == bool(state.done)
+        worst_reward = max(worst_reward, abs(reward_c - float(state.reward)))
         q_c, q_j = gym_env.data.qpos, np.asarray(state.pipeline_state.qpos)
         travel_gap = abs(gym_env.travel_error - float(state.info["travel_error"]))
         worst_pos = max(worst_pos, np.abs(q_c[:2] - q_j[:2]).max(), travel_gap)
@@ -61,7 +67,8 @@ def test_mjx_agrees_with_c_mujoco_under_the_same_controller(clean_env, lqr):
             worst_pitch,
             abs(sensors.pitch_roll_yaw(np, q_c[3:7])[0] - sensors.pitch_roll_yaw(np, q_j[3:7])[0]),
         )
-    assert worst_pos < 0.01 and worst_pitch < np.deg2rad(0.5), (worst_pos, worst_pitch)
+    assert worst_pos < 4e-3 and worst_pitch < np.deg2rad(0.06), (worst_pos, worst_pitch)
+    assert worst_reward < 0.02, worst_reward
 
 
 def test_mjx_agrees_with_c_mujoco_under_the_same_actions(clean_env):
@@ -77,8 +84,9 @@ def test_mjx_agrees_with_c_mujoco_under_the_same_actions(clean_env):
     yaw_c = sensors.pitch_roll_yaw(np, q_c[3:7])[2]
     # It really turned and pumped (not a trivial rest): heading and legs moved.
     assert abs(sensors.wrap_angle(np, yaw_c - yaw0)) > 0.2 and np.abs(q_c[lay.leg_qpos] - leg0).max() > 0.02
-    # Stated tolerance: heading 1 deg, wheel angle 0.06 rad (5 mm at the tread), legs and height 1 mm.
-    assert worst[0] < np.deg2rad(1) and worst[1] < 0.06 and worst[2] < 1e-3 and worst[3] < 1e-3, worst
+    # Bars at ~10x the gaps measured on the CPU (2026-12-24): heading 7.1e-7 rad, wheel angle
+    # 5.2e-4 rad, legs 8.0e-6 m, height 8.3e-8 m.
+    assert worst[0] < 7e-6 and worst[1] < 5e-3 and worst[2] < 1e-4 and worst[3] < 1e-6, worst
 
 
 @pytest.fixture(scope="module")

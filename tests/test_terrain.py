@@ -65,7 +65,8 @@ def test_an_upright_start_on_a_ramp_reads_upright():
 
 
 def test_mjx_agrees_with_c_mujoco_over_bumps_on_a_side_slope(lqr):
-    """Same start and terrain, LQR driving 0.5 m/s across 2 cm bumps on a 5 deg side slope, 3 s."""
+    """Same start and terrain, LQR driving 0.5 m/s across 2 cm bumps on a 5 deg side slope, 3 s:
+    trajectory, observations, rewards and dones."""
     u = terrain_u(0.5, 0.25, 0.5)
     command = np.array([0.5, 0.0, 0.08])
     gym_env = TwoWheelGymEnv("drive", **CLEAN)
@@ -79,18 +80,24 @@ def test_mjx_agrees_with_c_mujoco_over_bumps_on_a_side_slope(lqr):
     )
     step = jax.jit(env.step)
     np.testing.assert_allclose(np.asarray(state.obs), obs_c, atol=1e-5)
-    lifted, worst = 0.0, np.zeros(3)
+    lifted, worst = 0.0, np.zeros(4)
     wheel = gym_env.model.body("wheel_L").id
     for _ in range(150):
-        obs_c, _, done, _, _ = gym_env.step(lqr.act(np, obs_c.astype(np.float64)))
+        obs_c, reward_c, done, _, _ = gym_env.step(lqr.act(np, obs_c.astype(np.float64)))
         state = step(state, lqr.act(jnp, state.obs))
         assert not done and not bool(state.done)
         q_c, q_j = gym_env.data.qpos, np.asarray(state.pipeline_state.qpos)
         lifted = max(lifted, gym_env.data.xpos[wheel, 2] - 0.08)
         worst = np.maximum(
             worst,
-            [np.abs(q_c[:2] - q_j[:2]).max(), abs(q_c[2] - q_j[2]), np.abs(obs_c - state.obs)[:3].max()],
+            [
+                np.abs(q_c[:2] - q_j[:2]).max(),
+                abs(q_c[2] - q_j[2]),
+                np.abs(obs_c - state.obs)[:3].max(),
+                abs(reward_c - float(state.reward)),
+            ],
         )
     assert gym_env.data.qpos[0] > 1.0 and lifted > 0.01  # it drove over at least one bump
-    # Stated tolerance: position 3 cm, height 5 mm, gravity direction 0.02 (about 1 deg)
-    assert worst[0] < 0.03 and worst[1] < 5e-3 and worst[2] < 0.02, worst
+    # Bars at ~10x the gaps measured on the CPU (2026-12-24): position 4.2e-5 m, height 2.1e-5 m,
+    # gravity direction 4.9e-5, reward 1.1e-3 a step.
+    assert worst[0] < 4e-4 and worst[1] < 2e-4 and worst[2] < 5e-4 and worst[3] < 0.01, worst
