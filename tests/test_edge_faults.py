@@ -2,12 +2,23 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
 import pytest
 
 from twowheel.train import cli
+
+
+@pytest.fixture
+def tiny_suite(monkeypatch):
+    """evaluate()'s suite cut to two tilted starts (30 and 45 deg) of 1.2 s: a C MuJoCo eval in seconds."""
+    from twowheel.train.eval import evaluate, scenarios
+
+    tilt = scenarios.suite("balance", 1)[0]
+    kept = [dataclasses.replace(e, commands=e.commands[:60]) for e in tilt.episodes if e.label in (30, 45)]
+    monkeypatch.setattr(evaluate, "suite", lambda *args: [dataclasses.replace(tilt, episodes=kept)])
 
 
 def _one_line(capsys) -> str:
@@ -47,3 +58,15 @@ def test_a_nan_metric_is_null_in_report_json_and_the_report_says_why(tmp_path):
     md = (tmp_path / "report.md").read_text()
     assert "| tilt | peak torque [N m] | n/a | 3.10 |" in md
     assert "n/a: the value is not a finite number" in md
+
+
+def test_time_saturated_counts_from_the_lqrs_own_torque_cap(tiny_suite, tmp_path):
+    from twowheel.train.controllers import load
+    from twowheel.train.eval import evaluate
+
+    lqr = load("lqr")
+    cap = lqr.describe()["network"]["max_action"] * 5.0  # its traction cap, of the motors' 5 N m
+    tilt = evaluate.evaluate([lqr], "balance", "mujoco", 1, tmp_path)["lqr"]["tilt_recovery"]
+    assert 3.0 < cap < 3.3 and tilt["peak_torque"] == pytest.approx(cap, rel=1e-3)
+    assert tilt["saturation_fraction"] > 0.1  # from 30 and 45 deg it sits at its cap
+    assert "at the controller's torque cap (lqr 3.14 N m" in (tmp_path / "report.md").read_text()

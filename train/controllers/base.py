@@ -37,6 +37,11 @@ class Controller(abc.ABC):
     def reset(self, batch_size: int) -> None:  # noqa: B027 (the stateless controllers' reset)
         """Start `batch_size` new episodes; a controller without memory between steps has nothing to do."""
 
+    def torque_cap(self) -> float | None:
+        """The largest wheel torque [N m] the controller commands by its own design, below the
+        motors' limit (the LQRs' traction cap); None: the motors' limit is its only cap."""
+        return None
+
     @abc.abstractmethod
     def describe(self) -> dict[str, Any]:
         """Metadata for reports, checkpoints and export: kind, ctrl_dt, env (config), network, state_size."""

@@ -38,6 +38,11 @@ class ExportedPolicy(Controller):
     def reset(self, batch_size: int) -> None:
         self._state = torch.zeros(batch_size, self.meta["state_size"])
 
+    def torque_cap(self) -> float | None:
+        """An exported LQR's cap, from the max_action its file records (a policy's: None)."""
+        max_action = self.meta.get("network", {}).get("max_action") if self.meta["kind"] == "lqr" else None
+        return None if max_action is None else float(max_action * self.meta["torque_limit"])
+
     def describe(self) -> dict[str, Any]:
         keys = ("ctrl_dt", "network", "state_size", "checkpoint_step")
         return {

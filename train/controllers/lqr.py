@@ -43,9 +43,18 @@ class LQR(Controller):
         if self._stateful is not None:
             self._stateful.reset(batch_size)
 
+    def _policy(self) -> LQRPolicy:
+        """The LQRPolicy inside the law: its gains and its wheel torque cap."""
+        planar = self.law.planar if isinstance(self.law, FullLQR) else self.law
+        return planar.lqr if self.filtered else self.law
+
+    def torque_cap(self) -> float:
+        lqr = self._policy()
+        return float(lqr.max_action * lqr.schedule.torque_limit)
+
     def describe(self) -> dict[str, Any]:
         planar = self.law.planar if isinstance(self.law, FullLQR) else self.law
-        lqr = planar.lqr if self.filtered else self.law
+        lqr = self._policy()
         network = {
             "legs": [float(v) for v in lqr.schedule.legs],
             "gains": np.asarray(lqr.schedule.gains).tolist(),

@@ -32,11 +32,15 @@ def _rms(x: np.ndarray, axis: int | None = None) -> np.ndarray:
     return np.sqrt(np.mean(np.square(x), axis=axis))
 
 
-def metrics(scenario: Scenario, tr: dict) -> dict:
-    """Success rate, max recoverable tilt / push, settling, tracking, effort, saturation."""
+def metrics(scenario: Scenario, tr: dict, torque_cap: float | None = None) -> dict:
+    """Success rate, max recoverable tilt / push, settling, tracking, effort, saturation.
+
+    Saturation is the share of steps a wheel torque sits at `torque_cap` [N m], the controller's
+    own cap (Controller.torque_cap), or at the motors' limit where it has none."""
     ok = ~tr["fallen"]
     dt, labels = tr["dt"], tr["labels"]
     torque = np.abs(tr["torque"])
+    cap = tr["torque_limit"] if torque_cap is None else min(torque_cap, tr["torque_limit"])
     out = {
         "episodes": int(len(ok)),
         "success_rate": float(ok.mean()),
@@ -44,7 +48,7 @@ def metrics(scenario: Scenario, tr: dict) -> dict:
             (tr["torque"] ** 2).sum(axis=(0, 2)).mean() * dt
         ),  # integral of tau^2 [N^2 m^2 s]
         "peak_torque": float(torque.max()),
-        "saturation_fraction": float((torque >= 0.99 * tr["torque_limit"]).any(axis=2).mean()),
+        "saturation_fraction": float((torque >= 0.99 * cap).any(axis=2).mean()),
     }
     if scenario.kind in ("tilt", "push"):
         by_label = {lab: ok[labels == lab].all() for lab in np.unique(labels)}
@@ -160,7 +164,7 @@ def evaluate(
     # the robust suite's speed step is for drive controllers: any of them gives it to every one
     drive = any(env.task == "drive" for env in map(_trained_on, controllers) if env is not None)
     scenarios = suite(suite_name, episodes, seed, plant, drive)
-    results, traces, seconds = {}, {}, {}
+    results, traces, seconds, caps = {}, {}, {}, {}
     n_episodes = sum(len(s.episodes) for s in scenarios)
     for ctrl in controllers:
         t0 = time.time()
@@ -172,7 +176,10 @@ def evaluate(
             )
 
         traces[ctrl.name] = run_suite(scenarios, ctrl.act, sim, seed, ctrl.reset, beat, plant.env)
-        results[ctrl.name] = {sc.name: metrics(sc, traces[ctrl.name][sc.name]) for sc in scenarios}
+        cap = ctrl.torque_cap()
+        results[ctrl.name] = {sc.name: metrics(sc, traces[ctrl.name][sc.name], cap) for sc in scenarios}
+        motors = traces[ctrl.name][scenarios[0].name]["torque_limit"]
+        caps[ctrl.name] = round(motors if cap is None else min(cap, motors), 3)
         trained = _trained_on(ctrl)
         for sc in scenarios:
             if sc.kind == "robust" and trained is not None:
@@ -193,6 +200,7 @@ def evaluate(
         "env_overrides": env_overrides or {},  # the user's plant (--env), on top of "env"
         "speed_step": drive,  # the robust suite's speed step (a drive controller among them)
         "controllers": {c.name: c.kind for c in controllers},
+        "torque_caps": caps,  # N m each one's "time saturated" counts from
         "seconds": seconds,  # per controller, compiles included
     }
     out.mkdir(parents=True, exist_ok=True)

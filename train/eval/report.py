@@ -77,6 +77,13 @@ def write(out: Path, results: dict, meta: dict) -> None:
             lines.append(f"| {sc} | {label} | " + " | ".join(cells) + " |")
     if nonfinite:
         lines += ["", NONFINITE_NOTE]
+    if meta.get("torque_caps"):
+        caps = ", ".join(f"{n} {c:.2f} N m" for n, c in meta["torque_caps"].items())
+        lines += [
+            "",
+            f"Time saturated: the share of steps with a wheel torque at the controller's torque cap ({caps}; "
+            "the motors' limit for a controller without a cap of its own).",
+        ]
     if meta.get("env_overrides"):
         plant = ", ".join(f"`{k}={json.dumps(v)}`" for k, v in meta["env_overrides"].items())
         lines += ["", f"Plant (`--env`): {plant}."]
