@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
+import subprocess
+import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from twowheel.train import cli
@@ -70,3 +74,66 @@ def test_time_saturated_counts_from_the_lqrs_own_torque_cap(tiny_suite, tmp_path
     assert 3.0 < cap < 3.3 and tilt["peak_torque"] == pytest.approx(cap, rel=1e-3)
     assert tilt["saturation_fraction"] > 0.1  # from 30 and 45 deg it sits at its cap
     assert "at the controller's torque cap (lqr 3.14 N m" in (tmp_path / "report.md").read_text()
+
+
+class _BlowsUp:
+    """A controller whose actions are NaN: C MuJoCo calls the simulation unstable and warns."""
+
+    name, kind = "blows-up", "exported"
+
+    def act(self, obs):
+        return np.full((len(obs), 4), np.nan)
+
+    def reset(self, batch_size):
+        pass
+
+    def torque_cap(self):
+        return None
+
+
+def test_mujoco_warnings_go_to_the_evals_own_log(tiny_suite, tmp_path, monkeypatch, capfd):
+    from twowheel.train.eval import evaluate
+
+    monkeypatch.chdir(tmp_path)  # where MuJoCo's own handler appends MUJOCO_LOG.TXT
+    out = tmp_path / "report"
+    evaluate.evaluate([_BlowsUp()], "balance", "mujoco", 1, out)
+    captured = capfd.readouterr()
+    assert "WARNING" not in captured.err and not (tmp_path / "MUJOCO_LOG.TXT").exists()
+    log = (out / "mujoco.log").read_text()
+    assert "Nan, Inf or huge value" in log
+    assert f"C MuJoCo warned {len(log.splitlines())} times" in captured.out
+    tilt = _strict((out / "report.json").read_text())["results"]["blows-up"]["tilt_recovery"]
+    assert tilt["peak_torque"] is None  # NaN torques: null, and report.md says why
+    assert "n/a: the value is not a finite number" in (out / "report.md").read_text()
+
+
+XLA_CACHE_HIT = """
+import sys
+from twowheel.train import cli
+
+def two_jits(args):  # one program twice: the second loads the first's compile from the cache
+    import jax
+    import jax.numpy as jnp
+
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0)
+    for _ in range(2):
+        jax.jit(lambda x: jnp.sin(x) @ x.T + 1)(jnp.ones((8, 8))).block_until_ready()
+
+cli._model = two_jits
+sys.exit(cli.main(sys.argv[1:]))
+"""
+
+
+def test_xla_log_lines_stay_off_stderr_unless_debug(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != "TF_CPP_MIN_LOG_LEVEL"}
+    env.update(JAX_PLATFORMS="cpu", JAX_COMPILATION_CACHE_DIR=str(tmp_path / "cache"))
+    for args, shown in ((["model"], False), (["model", "--debug"], True)):
+        done = subprocess.run(
+            [sys.executable, "-c", XLA_CACHE_HIT, *args],
+            capture_output=True,
+            text=True,
+            env=env,
+            cwd=tmp_path,
+        )
+        assert done.returncode == 0, done.stderr[-2000:]
+        assert ("pjrt_executable.cc" in done.stderr) == shown, done.stderr[-2000:]

@@ -28,6 +28,8 @@ from twowheel.train.runs.run_dir import RunDir, RunDirError, default_run_dir, la
 
 DEBUG_ENV = "TWOWHEEL_DEBUG"
 CACHE_ENV = "JAX_COMPILATION_CACHE_DIR"
+# XLA's C++ log (absl/TSL) goes to stderr; level 3 keeps its INFO, WARNING and ERROR lines off it
+XLA_LOG_ENV = "TF_CPP_MIN_LOG_LEVEL"
 
 
 class UsageError(Exception):
@@ -244,7 +246,7 @@ def build_parser() -> argparse.ArgumentParser:
     common.add_argument(
         "--debug",
         action="store_true",
-        help=f"print the traceback of an unexpected error (or set {DEBUG_ENV}=1)",
+        help=f"print the traceback of an unexpected error and XLA's own log lines (or set {DEBUG_ENV}=1)",
     )
     p = _command(
         sub, common, "model", help="analytic Lagrange model, linearization and LQR at a leg extension"
@@ -323,6 +325,9 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"unrecognized arguments: {' '.join(extra)}")
     except SystemExit as e:  # argparse already printed its one-line usage error
         return int(e.code or 0)
+    debug = args.debug or os.environ.get(DEBUG_ENV, "") not in ("", "0")
+    if not debug:  # read when jax first logs: a cache hit's "Assume version compatibility" and the like
+        os.environ.setdefault(XLA_LOG_ENV, "3")
     try:
         return args.func(args) or 0
     except UsageError as e:
@@ -332,7 +337,6 @@ def main(argv: list[str] | None = None) -> int:
         print(f"twowheel {args.command}: interrupted", file=sys.stderr)
         return 130
     except Exception as e:  # a bug or a failing system, not bad input: one line, traceback on request
-        debug = args.debug or os.environ.get(DEBUG_ENV, "") not in ("", "0")
         if debug:
             traceback.print_exc()
         first = (str(e).strip().splitlines() or [""])[0]

@@ -16,7 +16,8 @@ from twowheel import envs
 from twowheel.train import controllers
 from twowheel.train.config import Config
 from twowheel.train.controllers.export import export
-from twowheel.train.eval.evaluate import evaluate
+from twowheel.train.eval.evaluate import MUJOCO_LOG, evaluate
+from twowheel.train.eval.rollout import mujoco_warnings
 from twowheel.train.runs import stop
 from twowheel.train.runs.metrics import plot_curves
 from twowheel.train.runs.run_dir import RunDir, checkpoint_meta, describe_skipped
@@ -112,7 +113,7 @@ def train(cfg: Config, run: RunDir, restore: dict | None = None) -> int:
     tensorboard = SummaryWriter(str(run.path / "tensorboard"))
     progress = Progress(cfg.timesteps, metrics, tensorboard, t0)
     try:
-        with stop.handling():
+        with stop.handling(), mujoco_warnings(run.path / MUJOCO_LOG):  # SB3's C MuJoCo envs warn there
             if cfg.algo == "brax_ppo":
                 result = _train_brax(cfg, run, meta, restore, progress)
             else:

@@ -13,18 +13,20 @@ from twowheel.envs import randomize, robot
 from twowheel.envs.config import EnvConfig
 from twowheel.train.controllers.base import Controller
 from twowheel.train.eval import report
-from twowheel.train.eval.rollout import run_suite
+from twowheel.train.eval.rollout import mujoco_warnings, run_suite
 from twowheel.train.eval.scenarios import (
     DRIFT_FROM_S,
     ROBUST_KICK_S,
     ROBUST_STEP_S,
     SUITE_OVERRIDES,
+    Plant,
     Scenario,
     suite,
     suite_env,
 )
 
 SETTLE_DEG = 2.0  # settled once |pitch| stays below this
+MUJOCO_LOG = "mujoco.log"  # C MuJoCo's warnings, in the report directory
 
 
 def _rms(x: np.ndarray, axis: int | None = None) -> np.ndarray:
@@ -131,6 +133,32 @@ def _trained_on(ctrl: Controller) -> EnvConfig | None:
     return env if ctrl.kind != "lqr" and isinstance(env, EnvConfig) else None
 
 
+def _episodes(scenarios: list[Scenario]) -> int:
+    return sum(len(s.episodes) for s in scenarios)
+
+
+def _score(ctrl: Controller, scenarios: list[Scenario], sim: str, seed: int, plant: Plant) -> tuple:
+    """One controller on every scenario: (traces, metrics per scenario, the torque cap [N m] its
+    saturation counts from)."""
+    t0, n_episodes = time.time(), _episodes(scenarios)
+
+    def beat(t: int, steps: int) -> None:
+        print(
+            f"[eval] {ctrl.name}: step {t:,d}/{steps:,d} of {n_episodes} episodes, {time.time() - t0:.0f}s",
+            flush=True,
+        )
+
+    traces = run_suite(scenarios, ctrl.act, sim, seed, ctrl.reset, beat, plant.env)
+    cap = ctrl.torque_cap()
+    results = {sc.name: metrics(sc, traces[sc.name], cap) for sc in scenarios}
+    trained = _trained_on(ctrl)
+    for sc in scenarios:
+        if sc.kind == "robust" and trained is not None:
+            results[sc.name]["in_training_range"] = in_training_range(trained, sc.mismatch)
+    motors = traces[scenarios[0].name]["torque_limit"]
+    return traces, results, round(motors if cap is None else min(cap, motors), 3)
+
+
 def evaluate(
     controllers: list[Controller],
     suite_name: str,
@@ -165,52 +193,41 @@ def evaluate(
     drive = any(env.task == "drive" for env in map(_trained_on, controllers) if env is not None)
     scenarios = suite(suite_name, episodes, seed, plant, drive)
     results, traces, seconds, caps = {}, {}, {}, {}
-    n_episodes = sum(len(s.episodes) for s in scenarios)
-    for ctrl in controllers:
-        t0 = time.time()
-
-        def beat(t: int, steps: int, name: str = ctrl.name, t0: float = t0) -> None:
+    out.mkdir(parents=True, exist_ok=True)  # before the rollouts: C MuJoCo's warnings go in it
+    with mujoco_warnings(out / MUJOCO_LOG) as warned:
+        for ctrl in controllers:
+            t0 = time.time()
+            traces[ctrl.name], results[ctrl.name], caps[ctrl.name] = _score(ctrl, scenarios, sim, seed, plant)
+            seconds[ctrl.name] = round(time.time() - t0, 1)
             print(
-                f"[eval] {name}: step {t:,d}/{steps:,d} of {n_episodes} episodes, {time.time() - t0:.0f}s",
+                f"[eval] {ctrl.name}: {len(scenarios)} scenarios, {_episodes(scenarios)} episodes "
+                f"in {seconds[ctrl.name]:.0f}s",
                 flush=True,
             )
-
-        traces[ctrl.name] = run_suite(scenarios, ctrl.act, sim, seed, ctrl.reset, beat, plant.env)
-        cap = ctrl.torque_cap()
-        results[ctrl.name] = {sc.name: metrics(sc, traces[ctrl.name][sc.name], cap) for sc in scenarios}
-        motors = traces[ctrl.name][scenarios[0].name]["torque_limit"]
-        caps[ctrl.name] = round(motors if cap is None else min(cap, motors), 3)
-        trained = _trained_on(ctrl)
-        for sc in scenarios:
-            if sc.kind == "robust" and trained is not None:
-                results[ctrl.name][sc.name]["in_training_range"] = in_training_range(trained, sc.mismatch)
-        seconds[ctrl.name] = round(time.time() - t0, 1)
+        meta = {
+            "suite": suite_name,
+            "sim": sim,
+            "device": _device(sim),
+            "episodes": episodes,
+            "seed": seed,
+            "env": SUITE_OVERRIDES,
+            "env_overrides": env_overrides or {},  # the user's plant (--env), on top of "env"
+            "speed_step": drive,  # the robust suite's speed step (a drive controller among them)
+            "controllers": {c.name: c.kind for c in controllers},
+            "torque_caps": caps,  # N m each one's "time saturated" counts from
+            "seconds": seconds,  # per controller, compiles included
+        }
+        report.plots(out, results, traces)  # first: report.md lists the plots it finds
+        report.write(out, results, meta)
+        if video:
+            tilt = next((s for s in scenarios if s.kind == "tilt"), scenarios[0])
+            hardest = max(tilt.episodes, key=lambda e: e.label * (e.label <= 20))
+            for ctrl in controllers:
+                ctrl.reset(1)
+                report.video(out / f"{ctrl.name.replace('/', '_')}.mp4", ctrl.act, hardest, plant.env)
+    if warned.count:
         print(
-            f"[eval] {ctrl.name}: {len(scenarios)} scenarios, {n_episodes} episodes "
-            f"in {seconds[ctrl.name]:.0f}s",
-            flush=True,
+            f"[eval] C MuJoCo warned {warned.count} times (an unstable simulation): {warned.path}", flush=True
         )
-    meta = {
-        "suite": suite_name,
-        "sim": sim,
-        "device": _device(sim),
-        "episodes": episodes,
-        "seed": seed,
-        "env": SUITE_OVERRIDES,
-        "env_overrides": env_overrides or {},  # the user's plant (--env), on top of "env"
-        "speed_step": drive,  # the robust suite's speed step (a drive controller among them)
-        "controllers": {c.name: c.kind for c in controllers},
-        "torque_caps": caps,  # N m each one's "time saturated" counts from
-        "seconds": seconds,  # per controller, compiles included
-    }
-    out.mkdir(parents=True, exist_ok=True)
-    report.plots(out, results, traces)  # first: report.md lists the plots it finds
-    report.write(out, results, meta)
-    if video:
-        tilt = next((s for s in scenarios if s.kind == "tilt"), scenarios[0])
-        hardest = max(tilt.episodes, key=lambda e: e.label * (e.label <= 20))
-        for ctrl in controllers:
-            ctrl.reset(1)
-            report.video(out / f"{ctrl.name.replace('/', '_')}.mp4", ctrl.act, hardest, plant.env)
     print(f"[eval] report: {out / 'report.md'}", flush=True)
     return results

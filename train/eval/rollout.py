@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import json
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from pathlib import Path
 
+import mujoco
 import numpy as np
 
 from twowheel import envs
@@ -19,6 +22,31 @@ from twowheel.train.runs.metrics import HEARTBEAT_S
 
 Act = Callable[[np.ndarray], np.ndarray]  # obs [B, OBS_SIZE] -> action [B, 4]
 Reset = Callable[[int], None]  # batch size -> None: a controller's episodes start
+
+
+class WarningLog:
+    """MuJoCo's warnings (an unstable simulation: NaN controls, huge accelerations), line by line
+    in a log file of ours instead of MUJOCO_LOG.TXT in the current directory and on stderr."""
+
+    def __init__(self, path: Path):
+        self.path, self.count = Path(path), 0
+
+    def __call__(self, message: str) -> None:
+        self.count += 1
+        with contextlib.suppress(OSError), open(self.path, "a", encoding="utf-8") as f:
+            f.write(f"{time.strftime('%Y-%m-%d %H:%M:%S')} WARNING: {message}\n")
+
+
+@contextlib.contextmanager
+def mujoco_warnings(path: str | Path) -> Iterator[WarningLog]:
+    """Send C MuJoCo's warnings to `path` (made on the first one) for the body; the handler before
+    comes back after it. The log's `count` says how many there were."""
+    log, previous = WarningLog(path), mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(log)
+    try:
+        yield log
+    finally:
+        mujoco.set_mju_user_warning(previous)
 
 
 def heading_kick(xp, qpos, kick):
