@@ -137,3 +137,20 @@ def test_xla_log_lines_stay_off_stderr_unless_debug(tmp_path):
         )
         assert done.returncode == 0, done.stderr[-2000:]
         assert ("pjrt_executable.cc" in done.stderr) == shown, done.stderr[-2000:]
+
+
+def test_a_second_eval_into_a_held_out_directory_exits_2(tmp_path, capsys, monkeypatch):
+    from twowheel.train.eval import evaluate
+    from twowheel.train.runs.lock import owning
+
+    runs = []
+    monkeypatch.setattr(evaluate, "evaluate", lambda *args, **kwargs: runs.append(args[-1]))
+    out = tmp_path / "report"
+    args = ["eval", "lqr", "--episodes", "1", "--out", str(out)]
+    with owning(out):  # a first eval holds it while it runs, as train holds its run dir
+        for force in ([], ["--force"]):
+            assert cli.main([*args, *force]) == 2
+            line = _one_line(capsys)
+            assert line.startswith(f"twowheel eval: --out {out} is in use by another twowheel process"), line
+    assert not runs and not out.exists()  # the refused ones wrote nothing
+    assert cli.main(args) == 0 and runs == [out]

@@ -23,7 +23,7 @@ from twowheel.train.config import ConfigError, env_overrides, load_config  # noq
 from twowheel.train.controllers import ControllerError, load  # noqa: E402
 from twowheel.train.eval import evaluate  # noqa: E402
 from twowheel.train.eval.scenarios import SUITE_ENV, SUITES  # noqa: E402
-from twowheel.train.runs.lock import LockError, owning  # noqa: E402
+from twowheel.train.runs.lock import LOCK, LockError, owning  # noqa: E402
 from twowheel.train.runs.run_dir import RunDir, RunDirError, default_run_dir, latest_run_dir  # noqa: E402
 
 DEBUG_ENV = "TWOWHEEL_DEBUG"
@@ -181,7 +181,7 @@ def _fresh_dir(path: Path, flag: str, force: bool) -> None:
     """Refuse an output directory that holds files (unless `force`) or that can't be written."""
     if path.exists() and not path.is_dir():
         raise UsageError(f"{flag} {path}: is a file; choose a directory")
-    if not force and path.exists() and any(path.iterdir()):
+    if not force and path.exists() and any(p.name != LOCK for p in path.iterdir()):  # a held one: owning
         raise UsageError(
             f"{flag} {path}: already exists and is not empty; choose a new directory or pass --force"
         )
@@ -210,12 +210,24 @@ def _eval(args: argparse.Namespace) -> None:
         raise UsageError(str(e)) from None
     out = Path(args.out or f"reports/eval-{time.strftime('%Y%m%d-%H%M%S')}")
     _fresh_dir(out, "--out", args.force)
-    if args.sim == "mjx" or any(Path(c).is_dir() for c in args.controllers):  # MJX, or brax runs
-        _import_mjx_quietly()
-    ctrls = _controllers(args.controllers)
-    evaluate.evaluate(
-        ctrls, args.suite, args.sim, args.episodes, out, video=args.video, seed=args.seed, env_overrides=plant
-    )
+    with contextlib.ExitStack() as held:
+        try:
+            held.enter_context(owning(out))  # one eval per report directory, as one train per run dir
+        except LockError as e:
+            raise UsageError(f"--out {e}") from None
+        if args.sim == "mjx" or any(Path(c).is_dir() for c in args.controllers):  # MJX, or brax runs
+            _import_mjx_quietly()
+        ctrls = _controllers(args.controllers)
+        evaluate.evaluate(
+            ctrls,
+            args.suite,
+            args.sim,
+            args.episodes,
+            out,
+            video=args.video,
+            seed=args.seed,
+            env_overrides=plant,
+        )
 
 
 def _export(args: argparse.Namespace) -> None:

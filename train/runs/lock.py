@@ -4,7 +4,8 @@
         ...                       # create / resume the run and train it
 
 The OS releases the lock when its holder exits, however it exits (kill -9 included), so a stale
-`.lock` file never blocks anyone. Readers (eval, export) do not take it.
+`.lock` file never blocks anyone. `eval` holds its --out directory the same way; readers of a run
+(eval, export) do not take the run's.
 """
 
 from __future__ import annotations
