@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import errno
 import json
 import os
 import subprocess
@@ -11,8 +12,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tiny import BRAX, SB3_CHECKPOINTED
 
 from twowheel.train import cli
+
+ROOT = Path(__file__).resolve().parents[1]
+QUICK = str(ROOT / "configs/balance_quick.yaml")
 
 
 @pytest.fixture
@@ -154,3 +159,55 @@ def test_a_second_eval_into_a_held_out_directory_exits_2(tmp_path, capsys, monke
             assert line.startswith(f"twowheel eval: --out {out} is in use by another twowheel process"), line
     assert not runs and not out.exists()  # the refused ones wrote nothing
     assert cli.main(args) == 0 and runs == [out]
+
+
+def _full_disk(*args):
+    raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+
+def test_a_full_disk_at_the_first_write_exits_2_naming_the_file_and_leaves_nothing(
+    tmp_path, capsys, monkeypatch
+):
+    run = tmp_path / "run"
+    with monkeypatch.context() as full:
+        full.setattr(os, "fsync", _full_disk)  # what a full disk says once the data has no room
+        assert cli.main(["train", QUICK, *BRAX, "--run-dir", str(run)]) == 2
+    line = _one_line(capsys)
+    assert f"{run / 'config.yaml'}: cannot write: the disk is full on /" in line, line
+    assert not run.exists()  # a rerun starts afresh
+
+
+def test_a_run_dir_holding_only_empty_layout_folders_counts_as_empty(tmp_path):
+    from twowheel.train.config import load_config
+    from twowheel.train.runs.run_dir import RunDir
+
+    run = tmp_path / "run"
+    for leftover in ("ckpt", "tensorboard"):  # what a start that died before config.yaml leaves
+        (run / leftover).mkdir(parents=True)
+    RunDir.create(run, load_config(QUICK, BRAX))
+    assert (run / "config.yaml").is_file()
+
+
+def test_a_full_disk_mid_run_keeps_the_checkpoints_and_says_how_to_go_on(tmp_path, capsys, monkeypatch):
+    from twowheel.train.runs.run_dir import RunDir
+
+    save, calls = RunDir.save_checkpoint, []
+
+    def filling(self, *args, **kwargs):  # the disk fills while the second checkpoint is written
+        calls.append(1)
+        if len(calls) == 2:
+            monkeypatch.setattr(os, "fsync", _full_disk)
+        return save(self, *args, **kwargs)
+
+    monkeypatch.setattr(RunDir, "save_checkpoint", filling)
+    run = tmp_path / "run"
+    assert cli.main(["train", "configs/balance_sb3.yaml", *SB3_CHECKPOINTED, "--run-dir", str(run)]) == 2
+    monkeypatch.undo()
+    line = _one_line(capsys)
+    assert line.startswith(f"twowheel train: {run / 'ckpt' / '000000000256'}: cannot write: the disk is full")
+    assert line.endswith(
+        f"step 128; free space, then: twowheel train {run / 'config.yaml'} --run-dir {run} --resume"
+    )
+    kept = RunDir.open(run)
+    assert [c.step for c in kept.checkpoints()] == [128] and not list(kept.ckpt_dir.glob(".tmp-*"))
+    kept.load_checkpoint()  # whole: its sha256 matches

@@ -23,6 +23,7 @@ from twowheel.train.config import ConfigError, env_overrides, load_config  # noq
 from twowheel.train.controllers import ControllerError, load  # noqa: E402
 from twowheel.train.eval import evaluate  # noqa: E402
 from twowheel.train.eval.scenarios import SUITE_ENV, SUITES  # noqa: E402
+from twowheel.train.runs.atomic import DiskFull, disk_full  # noqa: E402
 from twowheel.train.runs.lock import LOCK, LockError, owning  # noqa: E402
 from twowheel.train.runs.run_dir import RunDir, RunDirError, default_run_dir, latest_run_dir  # noqa: E402
 
@@ -342,13 +343,16 @@ def main(argv: list[str] | None = None) -> int:
         os.environ.setdefault(XLA_LOG_ENV, "3")
     try:
         return args.func(args) or 0
-    except UsageError as e:
+    except (UsageError, DiskFull) as e:
         print(f"twowheel {args.command}: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"twowheel {args.command}: interrupted", file=sys.stderr)
         return 130
     except Exception as e:  # a bug or a failing system, not bad input: one line, traceback on request
+        if isinstance(e, OSError) and (full := disk_full(e, e.filename)) is not None:
+            print(f"twowheel {args.command}: {full}", file=sys.stderr)  # a library's writer (tensorboard)
+            return 2
         if debug:
             traceback.print_exc()
         first = (str(e).strip().splitlines() or [""])[0]

@@ -8,6 +8,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import pickle
 import sys
 import time
@@ -18,7 +19,7 @@ from twowheel.train.config import Config
 from twowheel.train.controllers.export import export
 from twowheel.train.eval.evaluate import MUJOCO_LOG, evaluate
 from twowheel.train.eval.rollout import mujoco_warnings
-from twowheel.train.runs import stop
+from twowheel.train.runs import atomic, stop
 from twowheel.train.runs.metrics import plot_curves
 from twowheel.train.runs.run_dir import RunDir, checkpoint_meta, describe_skipped
 
@@ -125,10 +126,20 @@ def train(cfg: Config, run: RunDir, restore: dict | None = None) -> int:
         kept = f"the last good checkpoint is {last.path}" if last else "no checkpoint was written"
         print(f"[train] stopped: {e}; {kept}. Lower train.learning_rate and start a new run.", flush=True)
         return 1
+    except atomic.DiskFull as e:  # the CLI's one line, exit 2: what was written, how to go on
+        last = run.latest_checkpoint()
+        then = f"twowheel train {run.config_path} --run-dir {run.path} --resume"
+        kept = (
+            f"the last complete checkpoint is step {last.step:,d}; free space, then: {then}"
+            if last
+            else "no checkpoint was written; free space, then train again with a new --run-dir"
+        )
+        raise atomic.DiskFull(f"{e}; {kept}") from None
     finally:
         metrics.close()
-        tensorboard.close()
-        plot_curves(run.path)
+        _close_tensorboard(tensorboard)
+        with contextlib.suppress(atomic.DiskFull):  # the curve redraws from metrics.jsonl on the next run
+            plot_curves(run.path)
     if result is None or stop.requested():
         last = run.latest_checkpoint()
         if last is None:
@@ -147,6 +158,22 @@ def train(cfg: Config, run: RunDir, restore: dict | None = None) -> int:
         flush=True,
     )
     return 0
+
+
+def _close_tensorboard(tensorboard) -> None:
+    """Close the TensorBoard writer. On a full disk its last events are lost (metrics.jsonl holds every
+    one) and its event writers are stopped as closed (tensorboardX 2.6's private state), so its exit
+    hook does not flush again and print a traceback."""
+    try:
+        tensorboard.close()
+    except OSError as e:
+        if e.errno not in atomic.FULL:
+            raise
+        for writer in (tensorboard.all_writers or {}).values():
+            events = writer.event_writer
+            with contextlib.suppress(Exception):
+                events._worker.stop()
+            events._closed = True
 
 
 def _train_brax(cfg, run, meta, restore, progress):

@@ -107,9 +107,10 @@ class MetricsLog:
         record = {"step": int(step), "wall_time": round(self._wall_offset + time.monotonic() - self._t0, 3)}
         for key, value in {**dict(values), **more}.items():
             record[key] = jsonable(value) if hasattr(value, "item") or hasattr(value, "tolist") else value
-        self._file.write(json.dumps(record) + "\n")
-        self._file.flush()
-        os.fsync(self._file.fileno())
+        with atomic.naming(self.path):  # a full disk: DiskFull; a torn last line is cut on resume
+            self._file.write(json.dumps(record) + "\n")
+            self._file.flush()
+            os.fsync(self._file.fileno())
         return record
 
     def close(self) -> None:

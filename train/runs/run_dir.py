@@ -16,6 +16,7 @@ Layout:
     training_curve.png     reward and each reward/<term> against env steps
     policy.pt2, eval/      the exported policy and the eval report, written at the end
     .lock                  while a process trains the run (train/runs/lock.py)
+    mujoco.log             C MuJoCo's warnings while it trains, if any (eval/mujoco.log: the eval's)
 
 A checkpoint is written to `ckpt/.tmp-XXXX/`, fsynced, then renamed into place, so a crash leaves
 either a complete checkpoint or a temp dir that is ignored. Complete means its payload matches the
@@ -40,6 +41,7 @@ from typing import Any
 
 from twowheel.envs import robot, task
 from twowheel.train.config import LENGTH_KEYS, Config, ConfigError, load_config, save_config
+from twowheel.train.runs import atomic
 from twowheel.train.runs.lock import LOCK
 from twowheel.train.runs.metrics import CURVE, METRICS, MetricsLog, jsonable
 
@@ -48,6 +50,7 @@ CKPT = "ckpt"
 META = "meta.json"
 PAYLOAD = "payload.bin"
 _RESERVED = ("step", "saved_at", "payload_size", "payload_sha256")
+LAYOUT_DIRS = (CKPT, "tensorboard", "eval")  # the folders a run makes
 
 
 class RunDirError(Exception):
@@ -136,12 +139,18 @@ class RunDir:
                     f"{path} already holds a run; "
                     "pass --resume to continue it or --run-dir to start a new one"
                 )
-            if path.exists() and any(p.name != LOCK for p in path.iterdir()):
+            if path.exists() and any(not _leftover(p) for p in path.iterdir()):
                 raise RunDirError(
                     f"{path} is not empty and holds no run ({CONFIG}); refusing to write into it"
                 )
-            (path / CKPT).mkdir(parents=True, exist_ok=True)
-            save_config(cfg, path / CONFIG)
+            made = not (path / CKPT).exists()
+            try:
+                (path / CKPT).mkdir(parents=True, exist_ok=True)
+                save_config(cfg, path / CONFIG)  # a full disk: DiskFull, and the run dir as it was
+            except BaseException:
+                if made:
+                    shutil.rmtree(path / CKPT, ignore_errors=True)
+                raise
             return cls(path, cfg, keep)
         if not is_run_dir(path):
             raise RunDirError(f"{path} holds no run to resume (no {CONFIG}); drop --resume to start one")
@@ -195,24 +204,25 @@ class RunDir:
             "payload_sha256": hashlib.sha256(payload).hexdigest(),
             **meta,
         }
-        self.ckpt_dir.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=".tmp-", dir=self.ckpt_dir))
-        try:
-            _write_synced(tmp / PAYLOAD, payload)  # payload first: meta.json marks it complete
-            _write_synced(tmp / META, json.dumps(meta, indent=1, default=jsonable).encode())
-            _fsync_dir(tmp)
-            final = self.ckpt_dir / f"{int(step):012d}"
-            if final.exists():  # the same step again (e.g. after a resume): swap, then drop the old one
-                old = Path(tempfile.mkdtemp(prefix=".tmp-old-", dir=self.ckpt_dir))
-                os.replace(final, old / "ckpt")
-                os.replace(tmp, final)
-                shutil.rmtree(old, ignore_errors=True)
-            else:
-                os.replace(tmp, final)
-            _fsync_dir(self.ckpt_dir)
-        except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise
+        final = self.ckpt_dir / f"{int(step):012d}"
+        with atomic.naming(final):  # a full disk: DiskFull names this one; the older ones stay whole
+            self.ckpt_dir.mkdir(parents=True, exist_ok=True)
+            tmp = Path(tempfile.mkdtemp(prefix=".tmp-", dir=self.ckpt_dir))
+            try:
+                atomic.write_synced(tmp / PAYLOAD, payload)  # payload first: meta.json marks it complete
+                atomic.write_synced(tmp / META, json.dumps(meta, indent=1, default=jsonable).encode())
+                atomic.fsync_dir(tmp)
+                if final.exists():  # the same step again (e.g. after a resume): swap, then drop the old one
+                    old = Path(tempfile.mkdtemp(prefix=".tmp-old-", dir=self.ckpt_dir))
+                    os.replace(final, old / "ckpt")
+                    os.replace(tmp, final)
+                    shutil.rmtree(old, ignore_errors=True)
+                else:
+                    os.replace(tmp, final)
+                atomic.fsync_dir(self.ckpt_dir)
+            except BaseException:
+                shutil.rmtree(tmp, ignore_errors=True)
+                raise
         self._prune()
         return Checkpoint(final, int(step), meta)
 
@@ -313,6 +323,12 @@ def _complete(d: Path) -> Checkpoint | Skipped:
     return Checkpoint(d, meta["step"], meta)
 
 
+def _leftover(p: Path) -> bool:
+    """Whether `p`, in a directory that holds no run, is what a start that failed may leave: the
+    lock, or one of the layout's folders, empty. Such a directory counts as empty."""
+    return p.name == LOCK or (p.name in LAYOUT_DIRS and p.is_dir() and not any(p.iterdir()))
+
+
 def describe_skipped(skipped: list[Skipped]) -> str:
     """The skipped step dirs in one line: `000000000512 (payload.bin is truncated), ...`."""
     return ", ".join(f"{s.path.name} ({s.why})" for s in skipped)
@@ -324,26 +340,6 @@ def _read_meta(d: Path) -> dict | None:
     except (OSError, ValueError):
         return None
     return meta if isinstance(meta, dict) else None
-
-
-def _write_synced(path: Path, data: bytes) -> None:
-    with open(path, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-
-
-def _fsync_dir(path: Path) -> None:
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:  # some file systems can't fsync a directory
-        pass
-    finally:
-        os.close(fd)
 
 
 def _load_run_config(path: Path) -> Config:
