@@ -211,3 +211,12 @@ def test_a_full_disk_mid_run_keeps_the_checkpoints_and_says_how_to_go_on(tmp_pat
     kept = RunDir.open(run)
     assert [c.step for c in kept.checkpoints()] == [128] and not list(kept.ckpt_dir.glob(".tmp-*"))
     kept.load_checkpoint()  # whole: its sha256 matches
+
+
+def test_a_full_disk_while_writing_a_report_names_its_folder(tiny_suite, tmp_path, capsys, monkeypatch):
+    from twowheel.train.eval import report
+
+    monkeypatch.setattr(report, "write", _full_disk)  # a write() that fails names no file
+    out = tmp_path / "report"
+    assert cli.main(["eval", "lqr", "--sim", "mujoco", "--episodes", "1", "--out", str(out)]) == 2
+    assert _one_line(capsys).startswith(f"twowheel eval: {out}: cannot write: the disk is full on /")

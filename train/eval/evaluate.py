@@ -24,6 +24,7 @@ from twowheel.train.eval.scenarios import (
     suite,
     suite_env,
 )
+from twowheel.train.runs import atomic
 
 SETTLE_DEG = 2.0  # settled once |pitch| stays below this
 MUJOCO_LOG = "mujoco.log"  # C MuJoCo's warnings, in the report directory
@@ -194,7 +195,7 @@ def evaluate(
     scenarios = suite(suite_name, episodes, seed, plant, drive)
     results, traces, seconds, caps = {}, {}, {}, {}
     out.mkdir(parents=True, exist_ok=True)  # before the rollouts: C MuJoCo's warnings go in it
-    with mujoco_warnings(out / MUJOCO_LOG) as warned:
+    with mujoco_warnings(out / MUJOCO_LOG) as warned, atomic.naming(out):  # a full disk: DiskFull names out
         for ctrl in controllers:
             t0 = time.time()
             traces[ctrl.name], results[ctrl.name], caps[ctrl.name] = _score(ctrl, scenarios, sim, seed, plant)
