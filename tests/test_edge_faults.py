@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import dataclasses
 import errno
+import io
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -18,6 +20,7 @@ from twowheel.train import cli
 
 ROOT = Path(__file__).resolve().parents[1]
 QUICK = str(ROOT / "configs/balance_quick.yaml")
+SHIPPED = ROOT / "checkpoints/shipped-balance-cpu"
 
 
 @pytest.fixture
@@ -220,3 +223,80 @@ def test_a_full_disk_while_writing_a_report_names_its_folder(tiny_suite, tmp_pat
     out = tmp_path / "report"
     assert cli.main(["eval", "lqr", "--sim", "mujoco", "--episodes", "1", "--out", str(out)]) == 2
     assert _one_line(capsys).startswith(f"twowheel eval: {out}: cannot write: the disk is full on /")
+
+
+def _not_compiled(*args, **kwargs):
+    raise AssertionError("training started: the refusal came after the compile")
+
+
+def _edited_run(tmp_path: Path, old: str, new: str) -> Path:
+    """A copy of the shipped CPU balance run (config and checkpoint) with its config.yaml edited."""
+    run = tmp_path / "run"
+    shutil.copytree(
+        SHIPPED, run, ignore=shutil.ignore_patterns("eval*", "tensorboard", "*.png", "policy.pt2*")
+    )
+    config = run / "config.yaml"
+    assert old in config.read_text()
+    config.write_text(config.read_text().replace(old, new))
+    return run
+
+
+def test_resume_after_config_yaml_grew_the_policy_is_refused_before_compiling(tmp_path, capsys, monkeypatch):
+    from twowheel.train import launch
+
+    monkeypatch.setattr(launch, "train", _not_compiled)
+    run = _edited_run(tmp_path, "policy_hidden: [64, 64, 64]", "policy_hidden: [96, 96, 96]")
+    before = {p: p.stat().st_mtime_ns for p in run.rglob("*")}
+    assert cli.main(["train", str(run / "config.yaml"), "--run-dir", str(run), "--resume"]) == 2
+    line = _one_line(capsys)
+    assert "--resume needs the run's own config, but train.policy_hidden is [96, 96, 96]" in line, line
+    assert "[64, 64, 64] in its checkpoint at step" in line, line
+    assert {p: p.stat().st_mtime_ns for p in run.rglob("*")} == before  # the run is untouched
+
+
+def test_resume_after_config_yaml_changed_an_sb3_net_is_refused(tmp_path, capsys, monkeypatch):
+    from twowheel.train import launch
+    from twowheel.train.agents import sb3_ppo
+    from twowheel.train.config import load_config
+    from twowheel.train.runs.run_dir import RunDir, checkpoint_meta
+
+    cfg = load_config("configs/balance_sb3.yaml", SB3_CHECKPOINTED)  # net_arch [16, 16]
+    run = RunDir.create(tmp_path / "run", cfg)
+    model = sb3_ppo.new_model(sb3_ppo.make_vec_env(cfg.env, 1), cfg.train, 0)
+    zipped = io.BytesIO()
+    model.save(zipped)
+    run.save_checkpoint(128, zipped.getvalue(), checkpoint_meta(cfg))
+    run.config_path.write_text(
+        run.config_path.read_text().replace("net_arch: [16, 16]", "net_arch: [32, 32]")
+    )
+    monkeypatch.setattr(launch, "train", _not_compiled)  # SB3 would train the zip's [16, 16] unasked
+    assert cli.main(["train", str(run.config_path), "--run-dir", str(run.path), "--resume"]) == 2
+    line = _one_line(capsys)
+    assert "train.net_arch is [32, 32] in" in line and "[16, 16] in its checkpoint at step 128" in line, line
+
+
+def test_the_brax_check_names_each_key_a_checkpoint_does_not_fit():
+    from twowheel.train.agents.brax_ppo import config_mismatch
+    from twowheel.train.config import load_config
+
+    hp = load_config(QUICK).train  # obs_history 4, privileged critic, policy [64, 64, 64]
+
+    def params(inputs, policy=(64, 64, 64), privileged=True):
+        sizes = [inputs, *policy, 8]
+        layers = {f"hidden_{i}": {"kernel": np.zeros(k)} for i, k in enumerate(zip(sizes, sizes[1:]))}
+        value = [40, *hp.value_hidden, 1]
+        out = {"policy": {"params": layers}, "value": {"params": {}}}
+        out["value"]["params"] = {
+            f"hidden_{i}": {"kernel": np.zeros(k)} for i, k in enumerate(zip(value, value[1:]))
+        }
+        return {**out, "value_normalizer": {}} if privileged else out
+
+    assert config_mismatch(params(84), hp, 21, 6) is None
+    assert config_mismatch(params(84, (64, 64)), hp, 21, 6) == ("train.policy_hidden", [64, 64], [64, 64, 64])
+    assert config_mismatch(params(42), hp, 21, 6) == ("train.obs_history", 2, 4)
+    assert config_mismatch(params(108), hp, 21, 6) == ("train.estimate_obs", True, False)
+    assert config_mismatch(params(84, privileged=False), hp, 21, 6) == (
+        "train.privileged_critic",
+        False,
+        True,
+    )

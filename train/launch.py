@@ -12,8 +12,10 @@ import contextlib
 import pickle
 import sys
 import time
+from typing import Any
 
 from twowheel import envs
+from twowheel.envs import task
 from twowheel.train import controllers
 from twowheel.train.config import Config
 from twowheel.train.controllers.export import export
@@ -21,7 +23,8 @@ from twowheel.train.eval.evaluate import MUJOCO_LOG, evaluate
 from twowheel.train.eval.rollout import mujoco_warnings
 from twowheel.train.runs import atomic, stop
 from twowheel.train.runs.metrics import plot_curves
-from twowheel.train.runs.run_dir import RunDir, checkpoint_meta, describe_skipped
+from twowheel.train.runs.run_dir import RunDir, RunDirError, checkpoint_meta, describe_skipped
+from twowheel.train.validate import show
 
 
 def _format_s(s: float | None) -> str:
@@ -84,7 +87,29 @@ def restore_point(cfg: Config, run: RunDir) -> dict | None:
     if run.resume_from is None:
         return None
     ck_meta, payload = run.load_checkpoint(run.resume_from, expected=checkpoint_meta(cfg))
+    if (found := _config_mismatch(cfg, payload)) is not None:  # config.yaml edited since: refused
+        key, have, want = found
+        raise RunDirError(
+            f"{run.path}: --resume needs the run's own config, but {key} is {show(want)} in "
+            f"{run.config_path} and {show(have)} in its checkpoint at step {ck_meta['step']:,d}, whose "
+            "parameters do not fit it; set it back, or train that change in a new --run-dir"
+        )
     return {"step": ck_meta["step"], "payload": payload}
+
+
+def _config_mismatch(cfg: Config, payload: bytes) -> tuple[str, Any, Any] | None:
+    """(key, the checkpoint's value, the config's) where the networks of `cfg` cannot take the
+    checkpoint's parameters, or None; read off the payload, nothing built or compiled."""
+    from twowheel.train.control.in_loop import ESTIMATE_SIZE  # lazy, as the backends below
+
+    frame = task.OBS_SIZE + (ESTIMATE_SIZE if cfg.train.estimate_obs else 0)
+    if cfg.algo == "brax_ppo":
+        from twowheel.train.agents import brax_ppo  # lazy: jax, for brax runs only
+
+        return brax_ppo.config_mismatch(pickle.loads(payload), cfg.train, frame, ESTIMATE_SIZE)
+    from twowheel.train.agents import sb3_ppo  # lazy: torch and SB3, for SB3 runs only
+
+    return sb3_ppo.config_mismatch(payload, cfg.train, frame)
 
 
 def train(cfg: Config, run: RunDir, restore: dict | None = None) -> int:

@@ -127,6 +127,32 @@ def params_to_numpy(params: tuple[Any, Any, Any]) -> Params:
     return {**out, "policy": jax.tree.map(np.asarray, policy), "value": jax.tree.map(np.asarray, value)}
 
 
+def config_mismatch(params: Params, hp: BraxPPO, frame: int, estimate: int) -> tuple[str, Any, Any] | None:
+    """(key, the checkpoint's value, hp's) of the first network key of `hp` the numpy `params` (a
+    checkpoint's) do not fit, or None: read off their kernels, before anything is built or compiled.
+    `frame`: one observation's width, of which `estimate` is the in-loop estimate (estimate_obs)."""
+
+    def widths(net: str) -> list[tuple[int, int]]:
+        layers = params[net]["params"]
+        return [tuple(layers[f"hidden_{i}"]["kernel"].shape) for i in range(len(layers))]
+
+    policy, value = widths("policy"), widths("value")
+    for key, layers in (("policy_hidden", policy), ("value_hidden", value)):
+        if (have := [out for _, out in layers[:-1]]) != list(getattr(hp, key)):
+            return f"train.{key}", have, list(getattr(hp, key))
+    inputs = policy[0][0]
+    if inputs != hp.obs_history * frame:
+        other = frame - estimate if hp.estimate_obs else frame + estimate  # the frame of the other choice
+        if inputs % frame == 0:
+            return "train.obs_history", inputs // frame, hp.obs_history
+        if inputs % other == 0:
+            return "train.estimate_obs", not hp.estimate_obs, hp.estimate_obs
+        return "train.obs_history", inputs / frame, hp.obs_history
+    if ("value_normalizer" in params) != hp.privileged_critic:
+        return "train.privileged_critic", not hp.privileged_critic, hp.privileged_critic
+    return None
+
+
 def params_to_brax(params: Params | tuple[Any, Any, Any]) -> tuple[Any, Any, Any]:
     """Plain numpy params (from `params_to_numpy` or a checkpoint) -> brax's params tuple."""
     if not isinstance(params, dict):

@@ -36,7 +36,9 @@ from __future__ import annotations
 
 import dataclasses
 import io
+import json
 import time
+import zipfile
 from collections.abc import Callable
 from typing import Any
 
@@ -281,6 +283,23 @@ def train(
     finally:
         venv.close()
         torch.set_num_threads(threads)
+
+
+def config_mismatch(zip_bytes: bytes, hp: Any, obs_size: int) -> tuple[str, Any, Any] | None:
+    """(key, the checkpoint's value, hp's) of a network key of `hp` a checkpoint's zip does not fit,
+    or None: from the zip's `data` (JSON), before PPO.load builds a model (it keeps the zip's
+    net_arch and would train that, whatever the config says). `obs_size`: the policy's input width."""
+    try:
+        data = json.loads(zipfile.ZipFile(io.BytesIO(zip_bytes)).read("data"))
+        arch = data["policy_kwargs"]["net_arch"]["pi"]
+        inputs = data["observation_space"]["_shape"][0]
+    except (zipfile.BadZipFile, KeyError, TypeError, ValueError, IndexError):
+        return None  # a zip of another layout: PPO.load says what it makes of it
+    if list(arch) != list(hp.net_arch):
+        return "train.net_arch", list(arch), list(hp.net_arch)
+    if inputs != obs_size:
+        return "train.estimate_obs", not hp.estimate_obs, hp.estimate_obs
+    return None
 
 
 def load_policy(zip_bytes: bytes) -> PPO:
