@@ -17,6 +17,7 @@ import pytest
 from tiny import BRAX, SB3_CHECKPOINTED
 
 from twowheel.train import cli
+from twowheel.train.validate import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
 QUICK = str(ROOT / "configs/balance_quick.yaml")
@@ -300,3 +301,65 @@ def test_the_brax_check_names_each_key_a_checkpoint_does_not_fit():
         False,
         True,
     )
+
+
+SIZES = {  # name: (overrides of tiny.BRAX, words the one line must hold)
+    "more evaluations than updates": (
+        ["train.num_evals=1000000000"],
+        ["override train.num_evals=1000000000: must be at most 5: 2,048 env steps make 4 updates of 512"],
+    ),
+    "a billion envs": (
+        ["train.num_envs=1000000000", "train.batch_size=250000000", "train.num_evals=2"],
+        ["override train.batch_size=250000000: the run needs at least", "TB", "16.0 GB of RAM", "env state"],
+    ),
+    "layers of 100,000": (
+        ["train.policy_hidden=[100000,100000]"],
+        ["override train.policy_hidden=[100000,100000]: the run needs at least 160.", "parameters and Adam"],
+    ),
+}
+
+
+@pytest.mark.parametrize("name", list(SIZES))
+def test_sizes_that_cannot_fit_are_refused_before_anything_compiles(name, tmp_path, capsys, monkeypatch):
+    from twowheel.train import launch
+    from twowheel.train.agents import memory
+
+    monkeypatch.setattr(memory, "host_ram", lambda: 16 * 10**9)  # the same machine wherever it runs
+    monkeypatch.setattr(launch, "train", _not_compiled)
+    overrides, words = SIZES[name]
+    run = tmp_path / "run"
+    assert cli.main(["train", QUICK, *BRAX, *overrides, "--run-dir", str(run)]) == 2
+    line = _one_line(capsys)
+    assert all(w in line for w in words), line
+    assert not run.exists()
+
+
+def test_the_shipped_configs_fit_and_a_gpu_is_sized_by_its_own_memory(monkeypatch):
+    import jax
+
+    from twowheel.train.agents import memory
+    from twowheel.train.config import load_config
+
+    monkeypatch.setattr(memory, "host_ram", lambda: 16 * 10**9)
+    for config in sorted((ROOT / "configs").glob("*.yaml")):
+        memory.check(load_config(config), config)  # none refused on a 16 GB box
+
+    class GPU:
+        platform, device_kind = "gpu", "NVIDIA H100"
+
+        def __init__(self, limit):
+            self.limit = limit
+
+        def memory_stats(self):
+            return None if self.limit is None else {"bytes_limit": self.limit}
+
+    gpu = load_config(ROOT / "configs/balance.yaml")
+    monkeypatch.setattr(jax, "local_devices", lambda: [GPU(80 * 10**9)])
+    assert memory.available(gpu) == (80 * 10**9, "on 1 NVIDIA H100")
+    monkeypatch.setattr(jax, "local_devices", lambda: [GPU(10**8)])  # 100 MB: the env state alone is more
+    with pytest.raises(
+        ConfigError, match=r"configs/balance.yaml: train.batch_size: .* has 100.0 MB on 1 NVIDIA"
+    ):
+        memory.check(gpu, "configs/balance.yaml")
+    monkeypatch.setattr(jax, "local_devices", lambda: [GPU(None)])  # a backend that does not say: no check
+    assert memory.available(gpu) is None

@@ -19,6 +19,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 
+from twowheel.train.agents import memory  # noqa: E402
 from twowheel.train.config import ConfigError, env_overrides, load_config  # noqa: E402
 from twowheel.train.controllers import ControllerError, load  # noqa: E402
 from twowheel.train.eval import evaluate  # noqa: E402
@@ -121,6 +122,7 @@ def _train(args: argparse.Namespace) -> int:
     with contextlib.ExitStack() as held:
         try:
             cfg = load_config(args.config, args.overrides)  # validated before anything compiles
+            memory.check(cfg, args.config, args.overrides)  # and sized against this machine's memory
             path = args.run_dir
             if path is None and args.resume:
                 path = latest_run_dir(args.config)

@@ -29,6 +29,7 @@ from twowheel.train.runs import atomic, yaml_io
 from twowheel.train.validate import (
     ConfigError,
     Context,
+    check_evals,
     check_field,
     dotted,
     is_int,
@@ -274,6 +275,7 @@ def _build_config(raw: dict, ctx: Context) -> Config:
     values = {k: check_field(Config, top[k], raw[k], (k,), ctx) for k in scalars if k in raw}
     train = _section(TRAIN[values["algo"]], raw.get("train"), ("train",), ctx)
     _check_train(train, ctx)
+    check_evals(train, ctx)
     evaluation = _section(Eval, raw.get("eval"), ("eval",), ctx)
     env = _resolve_env(values["task"], raw.get("env"), ctx)
     return Config(**values, env=env, train=train, eval=evaluation)
@@ -306,8 +308,7 @@ def _schema_paths() -> list[tuple[str, ...]]:
 
 
 def _section(cls, raw: Any, path: tuple[str, ...], ctx: Context):
-    if raw is None:
-        raw = {}
+    raw = {} if raw is None else raw
     if not isinstance(raw, dict):
         ctx.fail(path, f"must be a mapping, got {show(raw)}")
     known = {f.name: f for f in dataclasses.fields(cls)}
@@ -317,8 +318,7 @@ def _section(cls, raw: Any, path: tuple[str, ...], ctx: Context):
 
 
 def _check_train(train: BraxPPO | SB3PPO, ctx: Context) -> None:
-    """What each trainer asserts (batch arithmetic) or would silently ignore, checked here so it
-    fails in a second, not a compile."""
+    """What the trainers assert (batch arithmetic) or would ignore: refused in a second, not a compile."""
     if isinstance(train, SB3PPO) and train.batch_size < 2:  # SB3 normalizes advantages per minibatch
         ctx.fail(("train", "batch_size"), f"must be at least 2 (SB3 asserts it), got {train.batch_size}")
     if isinstance(train, BraxPPO) and train.obs_history > MAX_OBS_HISTORY:

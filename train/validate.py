@@ -86,6 +86,23 @@ def check_field(cls, f: dataclasses.Field, value: Any, path: tuple[str, ...], ct
     raise TypeError(f"no check for {cls.__name__}.{f.name}: {kind}")  # a schema bug, not user input
 
 
+def check_evals(train: Any, ctx: Context) -> None:
+    """Brax's evaluations against its updates: each one after the first ends an epoch of whole
+    updates, so more of them than updates would run an update per evaluation, far past the budget."""
+    if not hasattr(train, "num_evals"):  # SB3 PPO logs by env steps
+        return
+    per_update = train.batch_size * train.num_minibatches * train.unroll_length * train.action_repeat
+    updates = math.ceil(train.num_timesteps / per_update)
+    if train.num_evals - 1 > updates:
+        ctx.fail(
+            ("train", "num_evals"),
+            f"must be at most {updates + 1:,d}: {train.num_timesteps:,d} env steps make {updates:,d} "
+            f"update{'s' * (updates != 1)} of {per_update:,d} (batch_size * num_minibatches * unroll_length "
+            f"* action_repeat) and brax runs one or more per evaluation after the first: "
+            f"{train.num_evals:,d} would run {(train.num_evals - 1) * per_update:,d} env steps",
+        )
+
+
 @functools.cache
 def _hints(cls) -> dict[str, Any]:
     return typing.get_type_hints(cls)

@@ -1,0 +1,138 @@
+"""The memory a training config needs against the machine's: sizes that cannot fit are refused before
+anything compiles (`twowheel train` checks after load_config, before the run dir is made).
+
+    check(cfg, "configs/balance.yaml", ["train.num_envs=1000000000"])   # ConfigError: one line
+
+The estimate is a floor, from three parts (the compiled step needs more besides: its temporaries):
+- env state: each env's MuJoCo data (MjData's buffer of the config's model; float32 on MJX, the
+  float64 original and a private MjModel per env on C MuJoCo) and its observations, for num_envs
+  envs (and brax's num_eval_envs while it evaluates);
+- the rollout buffer [T, B]: unroll_length x batch_size * num_minibatches transitions for brax
+  (observation and next observation, action, raw action, log-prob, reward, discount, truncation),
+  n_steps x n_envs for SB3 (observation, action, reward, return, value, log-prob, advantage, start);
+- parameters and Adam state: the policy and value nets four times over (parameters, gradients and
+  Adam's two moments).
+The machine's memory: brax on a GPU, its devices' memory (jax's memory_stats bytes_limit; no check
+where a backend does not say); otherwise host RAM (physical, or the cgroup's limit if lower).
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+import mujoco
+
+from twowheel.envs import task, terrain, transition
+from twowheel.train.config import BraxPPO, Config, ConfigError
+
+F32 = 4  # bytes
+ADAM_COPIES = 4  # parameters, gradients, first and second moments
+
+
+def check(cfg: Config, source: str | Path, overrides: Sequence[str] = ()) -> None:
+    """ConfigError (one line, naming the key of the largest part and where it was set, with the
+    estimate) if `cfg` cannot fit in the memory of the machine it would train on."""
+    machine = available(cfg)
+    if machine is None:
+        return
+    have, what = machine
+    parts = needs(cfg)
+    total = sum(size for size, _, _ in parts.values())
+    if total <= have:
+        return
+    key = max(parts.values())[1]
+    where = next((f"override {o}" for o in reversed(overrides) if o.partition("=")[0].strip() == key), None)
+    shown = ", ".join(f"{name} {_bytes(size)} ({how})" for name, (size, _, how) in parts.items())
+    raise ConfigError(
+        f"{where or f'{source}: {key}'}: the run needs at least {_bytes(total)} of memory and this "
+        f"machine has {_bytes(have)} {what}: {shown}"
+    )
+
+
+def needs(cfg: Config) -> dict[str, tuple[int, str, str]]:
+    """part -> (bytes, the key that sizes it most, how it was counted), for the three parts above."""
+    hp, model = cfg.train, terrain.model_for(cfg.env)
+    data = mujoco.MjData(model).nbuffer  # the arrays MjData holds (its arena is scratch, not counted)
+    frame = task.OBS_SIZE + (_estimate_size() if hp.estimate_obs else 0)
+    if isinstance(hp, BraxPPO):
+        obs = hp.obs_history * frame
+        value_in = transition.PRIVILEGED_SIZE if hp.privileged_critic else obs
+        envs = hp.num_envs + (hp.num_eval_envs if hp.run_evals else 0)
+        per_env = data // 2 + F32 * (obs + (value_in if hp.privileged_critic else 0))
+        steps, batch = hp.unroll_length, hp.batch_size * hp.num_minibatches
+        per_step = F32 * (2 * (obs + (value_in if hp.privileged_critic else 0)) + 2 * len(task.ACTIONS) + 4)
+        policy, value = _mlp(obs, hp.policy_hidden, 2 * len(task.ACTIONS)), _mlp(value_in, hp.value_hidden, 1)
+        big = "train.policy_hidden" if policy >= value else "train.value_hidden"
+        env_key, buffer_key = "train.num_envs", "train.batch_size"
+    else:
+        envs, per_env = hp.n_envs, model.nbuffer + data
+        steps, batch, per_step = hp.n_steps, hp.n_envs, F32 * (frame + len(task.ACTIONS) + 6)
+        policy = _mlp(frame, hp.net_arch, len(task.ACTIONS)) + _mlp(frame, hp.net_arch, 1)
+        value, big, env_key, buffer_key = 0, "train.net_arch", "train.n_envs", "train.n_steps"
+    params = policy + value
+    return {
+        "env state": (envs * per_env, env_key, f"{envs:,d} envs x {_bytes(per_env)}"),
+        "rollout buffer": (
+            steps * batch * per_step,
+            buffer_key,
+            f"[{steps:,d}, {batch:,d}] steps x {per_step:,d} B",
+        ),
+        "parameters and Adam state": (
+            ADAM_COPIES * F32 * params,
+            big,
+            f"{params:,d} parameters x {ADAM_COPIES}",
+        ),
+    }
+
+
+def available(cfg: Config) -> tuple[int, str] | None:
+    """(bytes, what they are) of the memory `cfg` would train in; None where it is not known."""
+    if isinstance(cfg.train, BraxPPO):
+        import jax  # lazy: a brax run loads it next anyway; only it knows where the run will go
+
+        devices = jax.local_devices()
+        if devices[0].platform != "cpu":
+            stats = [getattr(d, "memory_stats", lambda: None)() or {} for d in devices]
+            limits = [s.get("bytes_limit") for s in stats]
+            if not all(isinstance(b, int) and b > 0 for b in limits):
+                return None
+            return sum(limits), f"on {len(devices)} {devices[0].device_kind}"
+    return host_ram(), "of RAM"
+
+
+def host_ram() -> int:
+    """Physical memory in bytes, or the cgroup's limit (a container's) where that is lower."""
+    ram = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    for limit in ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"):
+        try:
+            text = Path(limit).read_text().strip()
+        except OSError:
+            continue
+        if text.isdigit():
+            ram = min(ram, int(text))
+    return ram
+
+
+def _mlp(inputs: int, hidden: Sequence[int], outputs: int) -> int:
+    """Parameters (weights and biases) of a dense net of these widths."""
+    sizes = [inputs, *hidden, outputs]
+    return sum(a * b + b for a, b in zip(sizes, sizes[1:]))
+
+
+@functools.cache
+def _estimate_size() -> int:
+    from twowheel.train.control.in_loop import ESTIMATE_SIZE  # lazy: the laws load for estimate_obs only
+
+    return ESTIMATE_SIZE
+
+
+def _bytes(n: float) -> str:
+    """1234567 -> '1.2 MB' (powers of 1000)."""
+    for unit in ("B", "KB", "MB", "GB", "TB", "PB"):
+        if n < 1000 or unit == "PB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1000
+    raise AssertionError("unreachable")
