@@ -55,6 +55,13 @@ TRAIN_CASES = {  # name: (config file maker, overrides, words the message must h
     "negative size": (None, ["train.num_timesteps=-5"], ["train.num_timesteps", "positive"]),
     "batches do not divide": (None, ["train.batch_size=100"], ["multiple of num_envs"]),
     "control period under physics step": (None, ["env.ctrl_dt=0.001"], ["env.ctrl_dt", "physics step"]),
+    "control period not whole physics steps": (
+        None,
+        ["env.ctrl_dt=0.0213"],
+        ["env.ctrl_dt", "not a whole number of physics steps"],
+    ),
+    "leg range outside the joint": (None, ["env.leg_range=[0.02,0.5]"], ["env.leg_range", "(leg joint)"]),
+    "leg range upside down": (None, ["env.leg_range=[0.1,0.05]"], ["env.leg_range", "lo < hi"]),
     "torque limit of the wrong sign": (
         None,
         ["env.motor_strength=[-1.0,-0.5]"],
