@@ -270,16 +270,22 @@ def lqr_episodes(steps: int, batch: int) -> np.ndarray:
     return np.stack(seen)
 
 
+@pytest.fixture(scope="module")
+def whole_episodes() -> np.ndarray:
+    """[500, 4, OBS]: four whole 10 s episodes, past the filters' 25-step restart into their steady gain."""
+    return lqr_episodes(steps=500, batch=4)
+
+
 @pytest.mark.parametrize("policy", SHIPPED, ids=[p.parent.name for p in SHIPPED])
-def test_shipped_policy_loads_with_torch_alone_and_matches_its_run(spec, policy, tmp_path):
+def test_shipped_policy_loads_with_torch_alone_and_matches_its_run(spec, policy, whole_episodes, tmp_path):
     from twowheel.train import controllers
 
-    obs = lqr_episodes(steps=16, batch=32)  # [T, B, OBS]: what a policy with a filter or history follows
+    obs = whole_episodes  # [T, B, OBS]: what a policy with a filter or history follows
     commands = run_torch_only([policy], obs, tmp_path)[str(policy)]
     run = controllers.load(str(policy.parent))
     meta = export.load(policy)[1]
     assert meta["kind"] == run.kind and meta["checkpoint_step"] == run.step
-    run.reset(32)
+    run.reset(obs.shape[1])
     ref = np.stack([run.act(o) for o in obs])  # a history policy's frames: its state in the file
     got = export.commands_to_actions(meta, commands)
     np.testing.assert_allclose(got, np.clip(ref, -1, 1), rtol=0, atol=ATOL)
