@@ -146,14 +146,14 @@ def _random_policy_reward(episodes: int = 64) -> tuple[float, float]:
 
 
 def test_a_short_run_beats_a_random_policy():
-    """~49k env steps (45-70 s on the 2-core box): episodes get longer and better than random ones.
+    """~49k env steps (25-70 s on the 2-core box): episodes get longer and better than random ones.
 
-    Measured (seed 0, balance with slip 0.3): random actions about -14 reward over ~14 steps (the
-    flailing wheels slip); this run ~-4 over ~15 steps at 16k (the length grows later than the
-    reward under the slip term), ~+6 over ~19 at 32k, ~+11 over ~21 at 49k."""
+    Measured (seed 0, balance, 2026-12-24): random actions -11.5 reward over 10.5 steps (the
+    flailing wheels slip), this run +5.3 over 15.1 steps at 49k: 16.8 above random and 1.44x as
+    long; the bars 12 and 1.3x."""
     random_reward, random_length = _random_policy_reward()
     hp = SB3PPO(total_timesteps=49152, n_envs=4, n_steps=256, batch_size=256, n_epochs=10, log_every=4096)
     _, _, progress = _train(hp, checkpoint_every=10**9)
     last = progress[-1]
-    assert last["eval/episode_reward"] > random_reward + 5.0, (last, random_reward)
+    assert last["eval/episode_reward"] > random_reward + 12.0, (last, random_reward)
     assert last["eval/episode_length"] > 1.3 * random_length, (last, random_length)

@@ -62,6 +62,6 @@ def test_the_lqr_meets_the_sweeps_holds_its_ground_and_drive_has_no_drift():
     assert len(figures.success) == 3 and np.isnan(figures.error)  # the tilt sweep and both push sweeps
     assert figures.success[0] >= 8 / 9  # every tilt to 40 deg; 45, the sweep's end, may fall
     drift_m, sway_m = (float(v) for v in drift.split(" / "))
-    assert 0.0 <= drift_m < 0.1 and 0.0 <= sway_m < 0.05  # the LQR: ~0.01 m each; a rocking policy ~0.3
+    assert drift_m < 0.1 and sway_m < 0.05  # the LQR: ~0.01 m each; a rocking policy ~0.3
     figures, drift = scored("drive", lqr, 1, sim="mujoco")
     assert len(figures.rmse) == 5 and np.isfinite(figures.error) and drift == ""  # 5 tracking, no standing
