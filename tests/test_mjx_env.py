@@ -46,13 +46,14 @@ def _synced(clean_env, gym_env, obs_c):
 def test_mjx_agrees_with_c_mujoco_under_the_same_controller(clean_env, lqr):
     """Same start, LQR closing the loop in each sim: 2 s of trajectory, rewards and dones.
 
-    Bars at ~10x the gaps measured at this seed on the CPU (2026-12-24): position and the reward's
-    travel error 0.40 mm, pitch 0.0062 deg, reward 0.0018 a step (|reward| ~3.8), no done differs.
-    Other seeds give up to 1.7 mm and 0.15 deg (the upright's instability amplifies float32 rounding).
+    Bars at ~10x the gaps measured at this seed on the CPU (2026-12-24): position 6.4 um and the
+    reward's travel error 4.6 um, pitch 0.00052 deg, reward 3.1e-4 a step (|reward| ~2.4), no done
+    differs. Other seeds give up to 1.7 mm and 0.15 deg (the upright's instability amplifies
+    float32 rounding along some trajectories).
     """
     _, _, step = clean_env
     gym_env = gymnasium.make("TwoWheel-Balance-v0", **CLEAN).unwrapped
-    obs_c, _ = gym_env.reset(seed=1)
+    obs_c, _ = gym_env.reset(seed=3)
     state = _synced(clean_env, gym_env, obs_c)
     worst_pos = worst_pitch = worst_reward = 0.0
     for _ in range(100):
@@ -67,8 +68,8 @@ def test_mjx_agrees_with_c_mujoco_under_the_same_controller(clean_env, lqr):
             worst_pitch,
             abs(sensors.pitch_roll_yaw(np, q_c[3:7])[0] - sensors.pitch_roll_yaw(np, q_j[3:7])[0]),
         )
-    assert worst_pos < 4e-3 and worst_pitch < np.deg2rad(0.06), (worst_pos, worst_pitch)
-    assert worst_reward < 0.02, worst_reward
+    assert worst_pos < 6e-5 and worst_pitch < np.deg2rad(0.005), (worst_pos, worst_pitch)
+    assert worst_reward < 3e-3, worst_reward
 
 
 def test_mjx_agrees_with_c_mujoco_under_the_same_actions(clean_env):
