@@ -270,6 +270,7 @@ def test_config_is_frozen(write):
 SHIPPED_FROM = {
     "shipped-balance": "balance",
     "shipped-balance-cpu": "balance_quick",
+    "shipped-balance-robust": "balance_robust",
     "shipped-drive": "drive",
     "shipped-drive-cpu": "drive_quick",
     "shipped-drive-terrain": "drive_terrain",
