@@ -1,4 +1,4 @@
-"""Faults at the edges (issue 49): each one line of ours and exit 2 (or a clean finish), nothing lost."""
+"""Faults at the edges: each one line of ours and exit 2 (or a clean finish), nothing lost."""
 
 from __future__ import annotations
 
