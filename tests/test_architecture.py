@@ -22,10 +22,11 @@ ROOT = Path(__file__).resolve().parents[1]
 HEAVY = ("jax", "jaxlib", "torch", "brax", "stable_baselines3", "tensorboardX", "matplotlib", "mujoco.mjx")
 MAX_LINES = 400
 # train/'s layers, read from its folders: each sub-package is one layer; the few modules at train/'s
-# top are named. 0 run directories and the config they hold; 1 learners and control laws;
-# 2 controllers (and their export); 3 evaluation; 4 the launcher; 5 the command line.
+# top are named. 0 run directories, the config they hold and the registry of algorithms and laws;
+# 1 learners and control laws; 2 controllers (and their export); 3 evaluation; 4 the launcher;
+# 5 the command line.
 TRAIN_LAYERS = {
-    0: ("__init__", "runs", "config", "validate"),
+    0: ("__init__", "runs", "config", "registry", "validate"),
     1: ("agents", "control"),
     2: ("controllers",),
     3: ("eval",),

@@ -8,6 +8,7 @@ and batch sizes the trainers would reject. A problem raises `ConfigError` with o
 the file (or the override) and the key. The `env` section is checked against the task's defaults
 (`envs.default_config(task)`) and resolved here, once, into the `EnvConfig` the envs take
 (`Config.env`); `save_config` writes it out in full, so the file reruns the run: `load_config(saved) == cfg`.
+Each algorithm's `train` schema, its defaults and its own checks, is in train/registry.py.
 """
 
 from __future__ import annotations
@@ -25,113 +26,31 @@ from typing import Any
 import yaml
 
 from twowheel import envs
+from twowheel.train import registry
+
+# the `train` schemas and the in-loop laws live in the registry; config's importers find them here too
+from twowheel.train.registry import IN_LOOP_LAWS, SB3PPO, BraxPPO  # noqa: F401
 from twowheel.train.runs import atomic, yaml_io
 from twowheel.train.validate import (
     ConfigError,
     Context,
-    check_evals,
     check_field,
     dotted,
     is_int,
     is_number,
     nonfinite,
+    nonneg,
+    one_of,
     plain,
+    positive,
+    required_one_of,
     show,
 )
 
 TASKS = ("balance", "drive")
-ALGOS = ("brax_ppo", "sb3_ppo")
+ALGOS = tuple(registry.ALGOS)
 SUITES = ("balance", "drive", "terrain", "all")
-IN_LOOP_LAWS = ("lqr-planar", "lqr")  # train/control/in_loop.py; the first is the default
-LENGTH_KEYS = ("train.num_timesteps", "train.total_timesteps")  # the keys --resume may change
-MAX_OBS_HISTORY = 50  # frames: one second of control steps at 50 Hz
-
-
-# Field constraints live next to the fields: positive(4096) is "a default of 4096, must be > 0".
-def positive(default):
-    return field(default=default, metadata={"check": "positive"})
-
-
-def nonneg(default):
-    return field(default=default, metadata={"check": "nonneg"})
-
-
-def unit(default):
-    return field(default=default, metadata={"check": "unit"})
-
-
-def one_of(default, *choices):
-    return field(default=default, metadata={"choices": choices})
-
-
-def required_one_of(*choices):
-    return field(metadata={"choices": choices})
-
-
-@dataclass(frozen=True)
-class BraxPPO:
-    """Brax PPO on the MJX env (arguments of brax.training.agents.ppo.train); sized for one GPU."""
-
-    num_timesteps: int = positive(50_000_000)  # env steps in total
-    num_envs: int = positive(4096)  # parallel MJX envs
-    batch_size: int = positive(1024)  # envs per minibatch (x unroll_length steps each)
-    num_minibatches: int = positive(16)  # minibatches per update
-    unroll_length: int = positive(20)  # env steps per rollout segment
-    num_updates_per_batch: int = positive(4)  # passes (epochs) over each batch
-    learning_rate: float = positive(3e-4)
-    entropy_cost: float = nonneg(1e-3)
-    discounting: float = unit(0.97)  # gamma, per control step
-    gae_lambda: float = unit(0.95)
-    clipping_epsilon: float = positive(0.2)
-    reward_scaling: float = positive(1.0)
-    normalize_observations: bool = True
-    max_grad_norm: float = positive(1.0)
-    policy_hidden: tuple[int, ...] = positive((128, 128, 128, 128))
-    value_hidden: tuple[int, ...] = positive((256, 256, 256, 256, 256))
-    num_evals: int = positive(10)  # evaluations over the run (brax's progress points)
-    # false: no evaluator (its episode-long unroll is about a third of a launch's compile); progress
-    # then comes from the episodes the training rollouts finished (stochastic policy, as SB3's)
-    run_evals: bool = True
-    num_eval_envs: int = positive(128)  # envs of brax's evaluator, one episode each (run_evals)
-    # true: an asymmetric actor-critic; the value net sees the true state and the episode's hidden
-    # draws (envs.transition.privileged), the policy the noisy sensors as before
-    privileged_critic: bool = False
-    # observation frames the policy sees, the current one included (1: the current alone). The env's
-    # observation holds the last action, so the frames are an observation-and-action history; the
-    # exported policy keeps it as its state (train/control/mlp_torch.py HistoryMLP). SB3 PPO has no such key.
-    obs_history: int = positive(1)
-    # true: the policy also sees in_loop_law's Kalman estimate, filtered with the env (control/in_loop.py)
-    estimate_obs: bool = False
-    # > 0: residual PPO on in_loop_law: the env gets clip(law + residual_scale * policy, -1, 1), and
-    # the policy's output layer starts at zero, so the untrained policy is the law (0: plain PPO)
-    residual_scale: float = nonneg(0.0)
-    # the classical law in the loop of estimate_obs and residual_scale: the planar one (its legs
-    # held), or the full model's (its legs hold roll and height too)
-    in_loop_law: str = one_of(IN_LOOP_LAWS[0], *IN_LOOP_LAWS)
-    episode_length: int = positive(1000)  # env steps per episode
-    action_repeat: int = positive(1)
-
-
-@dataclass(frozen=True)
-class SB3PPO:
-    """stable-baselines3 PPO on the Gymnasium env over C MuJoCo (arguments of sb3.PPO); CPU-sized."""
-
-    total_timesteps: int = positive(1_000_000)  # env steps in total
-    n_envs: int = positive(8)  # parallel Gymnasium envs
-    n_steps: int = positive(512)  # steps per env per rollout
-    batch_size: int = positive(512)  # minibatch size
-    n_epochs: int = positive(10)
-    learning_rate: float = positive(3e-4)
-    gamma: float = unit(0.99)
-    gae_lambda: float = unit(0.95)
-    ent_coef: float = nonneg(0.0)
-    clip_range: float = positive(0.2)
-    max_grad_norm: float = positive(0.5)
-    net_arch: tuple[int, ...] = positive((64, 64))  # hidden layers of policy and value nets
-    log_every: int = positive(10_000)  # env steps between metrics.jsonl lines
-    estimate_obs: bool = False  # as BraxPPO's: the law's estimate beside the observation
-    residual_scale: float = nonneg(0.0)  # as BraxPPO's: residual PPO on the law (action_net starts at zero)
-    in_loop_law: str = one_of(IN_LOOP_LAWS[0], *IN_LOOP_LAWS)  # as BraxPPO's
+LENGTH_KEYS = tuple(f"train.{a.length_key}" for a in registry.ALGOS.values())  # the keys --resume may change
 
 
 @dataclass(frozen=True)
@@ -143,9 +62,6 @@ class Eval:
     sim: str = one_of("mjx", "mjx", "mujoco")  # mjx compiles, then runs fast; mujoco (C) needs no compile
 
 
-TRAIN = {"brax_ppo": BraxPPO, "sb3_ppo": SB3PPO}
-
-
 @dataclass(frozen=True, kw_only=True)
 class Config:
     """One training run: task, algorithm and its settings, env overrides, evaluation, checkpoints."""
@@ -154,7 +70,7 @@ class Config:
     algo: str = required_one_of(*ALGOS)  # which trainer; picks the `train` schema
     seed: int = nonneg(0)
     env: envs.EnvConfig  # the task's env config, resolved: defaults merged with the file's overrides
-    train: BraxPPO | SB3PPO
+    train: Any  # the algorithm's schema: registry.ALGOS[algo].schema (BraxPPO, SB3PPO)
     eval: Eval = field(default_factory=Eval)
     checkpoint_every: int = positive(1_000_000)  # env steps between checkpoints
     keep_checkpoints: int = positive(3)  # complete checkpoints kept in ckpt/, newest first
@@ -162,7 +78,7 @@ class Config:
     @property
     def timesteps(self) -> int:
         """Training length in env steps, whichever the algorithm."""
-        return self.train.num_timesteps if isinstance(self.train, BraxPPO) else self.train.total_timesteps
+        return getattr(self.train, registry.algo(self.algo).length_key)
 
     def to_dict(self) -> dict:
         """Plain YAML-able dict (tuples as lists), keys in schema order; env without its task (the run's)."""
@@ -273,9 +189,8 @@ def _build_config(raw: dict, ctx: Context) -> Config:
             ctx.fail((key,), f"missing; one of {', '.join(top[key].metadata['choices'])}")
     scalars = ("task", "algo", "seed", "checkpoint_every", "keep_checkpoints")
     values = {k: check_field(Config, top[k], raw[k], (k,), ctx) for k in scalars if k in raw}
-    train = _section(TRAIN[values["algo"]], raw.get("train"), ("train",), ctx)
-    _check_train(train, ctx)
-    check_evals(train, ctx)
+    train = _section(registry.algo(values["algo"]).schema, raw.get("train"), ("train",), ctx)
+    train.check(ctx)  # what the trainer asserts or would ignore: refused in a second, not a compile
     evaluation = _section(Eval, raw.get("eval"), ("eval",), ctx)
     env = _resolve_env(values["task"], raw.get("env"), ctx)
     return Config(**values, env=env, train=train, eval=evaluation)
@@ -291,7 +206,7 @@ def _refuse_unknown(raw: dict, known: dict, path: tuple[str, ...], ctx: Context,
                 near = [dotted(p) for p in _schema_paths() if p[-1] == key][:1]
             elif near:
                 near = [dotted((*path, near[0]))]
-            other = [a for a, c in TRAIN.items() if path == ("train",) and key in _names(c)]
+            other = [n for n, a in registry.ALGOS.items() if path == ("train",) and key in _names(a.schema)]
             hint = f" (did you mean {near[0]}?)" if near else f" (a key of algo {other[0]})" if other else ""
             ctx.fail((*path, key), f"unknown key{note}{hint}")
 
@@ -302,7 +217,8 @@ def _names(cls) -> set[str]:
 
 def _schema_paths() -> list[tuple[str, ...]]:
     paths = [(f.name,) for f in dataclasses.fields(Config)]
-    for section, classes in (("train", TRAIN.values()), ("eval", [Eval])):
+    schemas = [a.schema for a in registry.ALGOS.values()]
+    for section, classes in (("train", schemas), ("eval", [Eval])):
         paths += [(section, f.name) for cls in classes for f in dataclasses.fields(cls)]
     return paths
 
@@ -312,33 +228,9 @@ def _section(cls, raw: Any, path: tuple[str, ...], ctx: Context):
     if not isinstance(raw, dict):
         ctx.fail(path, f"must be a mapping, got {show(raw)}")
     known = {f.name: f for f in dataclasses.fields(cls)}
-    algo = {c: name for name, c in TRAIN.items()}.get(cls)
+    algo = next((n for n, a in registry.ALGOS.items() if a.schema is cls), None)
     _refuse_unknown(raw, known, path, ctx, f" for algo {algo}" if algo else "")
     return cls(**{k: check_field(cls, known[k], v, (*path, k), ctx) for k, v in raw.items()})
-
-
-def _check_train(train: BraxPPO | SB3PPO, ctx: Context) -> None:
-    """What the trainers assert (batch arithmetic) or would ignore: refused in a second, not a compile."""
-    if isinstance(train, SB3PPO) and train.batch_size < 2:  # SB3 normalizes advantages per minibatch
-        ctx.fail(("train", "batch_size"), f"must be at least 2 (SB3 asserts it), got {train.batch_size}")
-    if isinstance(train, BraxPPO) and train.obs_history > MAX_OBS_HISTORY:
-        ctx.fail(("train", "obs_history"), f"must be at most {MAX_OBS_HISTORY}, got {train.obs_history}")
-    if train.in_loop_law != IN_LOOP_LAWS[0] and not (train.estimate_obs or train.residual_scale):
-        ctx.fail(("train", "in_loop_law"), "has no use without train.estimate_obs or train.residual_scale")
-    if isinstance(train, BraxPPO):
-        keys = ("batch_size", "num_minibatches", "num_envs")
-        b, m, n = (getattr(train, k) for k in keys)
-        bad = b * m % n != 0
-        msg = f"batch_size * num_minibatches ({b} * {m} = {b * m}) must be a multiple of num_envs ({n})"
-    else:
-        keys = ("n_steps", "n_envs", "batch_size")
-        s, n, b = (getattr(train, k) for k in keys)
-        bad = s * n % b != 0
-        msg = f"n_steps * n_envs ({s} * {n} = {s * n}) must be a multiple of batch_size ({b})"
-    if bad:
-        paths = [("train", k) for k in keys]
-        path = next((p for p in paths if ctx.from_override(p)), paths[0])
-        ctx.fail(path, msg)
 
 
 def _resolve_env(task: str, raw: Any, ctx: Context, base: dict | None = None) -> envs.EnvConfig:

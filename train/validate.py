@@ -1,4 +1,5 @@
-"""The pieces of config validation (train/config.py): where a value came from, and one value's check.
+"""The pieces of config validation (train/config.py): field constraints, where a value came from, and
+one value's check.
 
 Every message is one line that names the file or the override that set the key; every number must
 be finite (YAML reads .inf and .nan as floats, and no setting of a run means infinity).
@@ -13,6 +14,27 @@ import math
 import typing
 from collections.abc import Sequence
 from typing import Any, NoReturn
+
+
+# Field constraints live next to the fields: positive(4096) is "a default of 4096, must be > 0".
+def positive(default):
+    return dataclasses.field(default=default, metadata={"check": "positive"})
+
+
+def nonneg(default):
+    return dataclasses.field(default=default, metadata={"check": "nonneg"})
+
+
+def unit(default):
+    return dataclasses.field(default=default, metadata={"check": "unit"})
+
+
+def one_of(default, *choices):
+    return dataclasses.field(default=default, metadata={"choices": choices})
+
+
+def required_one_of(*choices):
+    return dataclasses.field(metadata={"choices": choices})
 
 
 class ConfigError(Exception):
@@ -84,23 +106,6 @@ def check_field(cls, f: dataclasses.Field, value: Any, path: tuple[str, ...], ct
             ctx.fail(path, f"must be a non-empty list of positive ints (layer sizes), got {show(value)}")
         return tuple(value)
     raise TypeError(f"no check for {cls.__name__}.{f.name}: {kind}")  # a schema bug, not user input
-
-
-def check_evals(train: Any, ctx: Context) -> None:
-    """Brax's evaluations against its updates: each one after the first ends an epoch of whole
-    updates, so more of them than updates would run an update per evaluation, far past the budget."""
-    if not hasattr(train, "num_evals"):  # SB3 PPO logs by env steps
-        return
-    per_update = train.batch_size * train.num_minibatches * train.unroll_length * train.action_repeat
-    updates = math.ceil(train.num_timesteps / per_update)
-    if train.num_evals - 1 > updates:
-        ctx.fail(
-            ("train", "num_evals"),
-            f"must be at most {updates + 1:,d}: {train.num_timesteps:,d} env steps make {updates:,d} "
-            f"update{'s' * (updates != 1)} of {per_update:,d} (batch_size * num_minibatches * unroll_length "
-            f"* action_repeat) and brax runs one or more per evaluation after the first: "
-            f"{train.num_evals:,d} would run {(train.num_evals - 1) * per_update:,d} env steps",
-        )
 
 
 @functools.cache

@@ -28,7 +28,7 @@ from brax.training.agents.ppo import train as ppo
 
 from twowheel.train.agents import jax_compat
 from twowheel.train.agents.brax_progress import CompileClock, TrainingEpisodes
-from twowheel.train.config import BraxPPO
+from twowheel.train.registry import BraxPPO
 
 Params = dict[str, Any]  # numpy pytree: {'normalizer': {...}, 'policy': {...}, 'value': {...}}
 ProgressCb = Callable[[dict[str, Any]], None]

@@ -1,6 +1,6 @@
 """A classical law in the policy's loop: the Kalman filter and the LQR of the Lagrange model run with the env.
 
-Three config keys use it (config.BraxPPO and config.SB3PPO):
+Three config keys use it (registry.BraxPPO and registry.SB3PPO):
 - `in_loop_law`: which law, `lqr-planar` (estimator.FilteredLQR: the planar filter and LQR on the
   wheels, the legs held at the command) or `lqr` (full_lqr.FullLQR: the same wheels, and the full
   model's LQR on the legs, which holds roll and height). Both filter states start with the planar
@@ -47,12 +47,12 @@ class InLoop:
 
     @classmethod
     def build(cls, env_cfg: EnvConfig, hp: Any) -> InLoop | None:
-        """For a run's env config and training hyperparameters (config.BraxPPO, config.SB3PPO); None
+        """For a run's env config and training hyperparameters (registry.BraxPPO, registry.SB3PPO); None
         where neither key is set."""
         estimate, scale = bool(hp.estimate_obs), float(hp.residual_scale)
         if not (estimate or scale):
             return None
-        law = LAWS[hp.in_loop_law]  # one of config.IN_LOOP_LAWS, the filtered laws
+        law = LAWS[hp.in_loop_law]  # one of registry.IN_LOOP_LAWS, the filtered laws
         return cls(law.build(robot.load_model(), env_cfg.ctrl_dt, env_cfg), estimate, scale)
 
     @property
