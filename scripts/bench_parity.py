@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 
 from twowheel.train import controllers
-from twowheel.train.eval.parity import Figures, checkpoint_policy, parity_scenarios, summarize
+from twowheel.train.eval.parity import Figures, parity_scenarios, summarize
 from twowheel.train.eval.rollout import run_suite
 from twowheel.train.runs.metrics import read_metrics
 from twowheel.train.runs.run_dir import RunDir
@@ -39,8 +39,6 @@ def main() -> None:
     args = ap.parse_args()
     run = RunDir.open(args.run)
     cfg = run.config
-    if cfg.algo != "brax_ppo":
-        raise SystemExit(f"{args.run}: parity is benchmarked for brax_ppo runs, not {cfg.algo}")
     scenarios = parity_scenarios(cfg.task, args.episodes)
     wall = {int(r["step"]): r.get("wall_s") for r in read_metrics(run.path)}
     lqr = controllers.load("lqr")
@@ -51,7 +49,7 @@ def main() -> None:
     print(f"| lqr | | {shown(base)} | |")
     metric, first = f"ppo_{cfg.task}_seconds_to_lqr_parity", None
     for ck in run.checkpoints():
-        mine = score(cfg.task, scenarios, checkpoint_policy(run, ck).act, args.sim)
+        mine = score(cfg.task, scenarios, controllers.checkpoint_policy(run, ck).act, args.sim)
         parity = mine.at_parity_with(base)
         t = wall.get(ck.step)
         clock = "?" if t is None else f"{t:.1f}"

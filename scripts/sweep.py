@@ -28,7 +28,7 @@ from pathlib import Path
 
 from twowheel.train import controllers
 from twowheel.train.eval.evaluate import metrics
-from twowheel.train.eval.parity import Figures, checkpoint_policy, parity_scenarios, summarize
+from twowheel.train.eval.parity import Figures, parity_scenarios, summarize
 from twowheel.train.eval.rollout import run_suite
 from twowheel.train.eval.scenarios import suite
 from twowheel.train.runs.run_dir import RunDir, is_run_dir
@@ -93,7 +93,7 @@ def variant_row(
         return f"| {name} | `{overrides}` | failed ({status}), no checkpoint | | | | | |", None
     scenarios = parity_scenarios(run.config.task, episodes)
     ck = run.checkpoints()[-1]
-    f, drift = scored(run.config.task, checkpoint_policy(run, ck).act, episodes)
+    f, drift = scored(run.config.task, controllers.checkpoint_policy(run, ck).act, episodes)
     cells = " ".join(
         f"{sc.name}: {s:.2f} {v:.2f}/{w:.2f}" for sc, s, (v, w) in zip(scenarios, f.success, f.rmse)
     )

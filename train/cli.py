@@ -19,6 +19,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 
+from twowheel.train import registry  # noqa: E402
 from twowheel.train.agents import memory  # noqa: E402
 from twowheel.train.config import ConfigError, env_overrides, load_config  # noqa: E402
 from twowheel.train.controllers import ControllerError, load  # noqa: E402
@@ -133,7 +134,7 @@ def _train(args: argparse.Namespace) -> int:
             path = Path(path or default_run_dir(args.config))
             held.enter_context(owning(path))  # one process per run directory, until it returns
             run = RunDir.create(path, cfg, resume=args.resume, keep=cfg.keep_checkpoints)
-            if cfg.algo == "brax_ppo":
+            if registry.algo(cfg.algo).sim == "mjx":
                 _import_mjx_quietly()
             from twowheel.train import launch  # lazy: torch and the backends load once the config is valid
 

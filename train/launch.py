@@ -1,22 +1,20 @@
 """`twowheel train`: config -> run directory -> trained policy, read top to bottom.
 
 1. the config was validated (train/config.py) and the run directory made (train/runs/run_dir.py) by the CLI;
-2. the backend trains (Brax PPO on MJX, or SB3 PPO on C MuJoCo), handing us checkpoints and
-   progress, which land in ckpt/, metrics.jsonl and the progress line;
+2. the algorithm's trainer (train/registry.py: Brax PPO on MJX, or SB3 PPO on C MuJoCo) trains,
+   handing us checkpoints and progress, which land in ckpt/, metrics.jsonl and the progress line;
 3. at the end: the training curve, the exported torch policy, the eval report against LQR.
 """
 
 from __future__ import annotations
 
 import contextlib
-import pickle
 import sys
 import time
 from typing import Any
 
-from twowheel import envs
 from twowheel.envs import task
-from twowheel.train import controllers
+from twowheel.train import controllers, registry
 from twowheel.train.config import Config
 from twowheel.train.controllers.export import export
 from twowheel.train.eval.evaluate import MUJOCO_LOG, evaluate
@@ -25,6 +23,8 @@ from twowheel.train.runs import atomic, stop
 from twowheel.train.runs.metrics import plot_curves
 from twowheel.train.runs.run_dir import RunDir, RunDirError, checkpoint_meta, describe_skipped
 from twowheel.train.validate import show
+
+TRAINS_ON = {"mjx": "MJX, compiling first", "mujoco": "C MuJoCo"}  # registry.Algo.sim, in the first line
 
 
 def _format_s(s: float | None) -> str:
@@ -100,16 +100,11 @@ def restore_point(cfg: Config, run: RunDir) -> dict | None:
 def _config_mismatch(cfg: Config, payload: bytes) -> tuple[str, Any, Any] | None:
     """(key, the checkpoint's value, the config's) where the networks of `cfg` cannot take the
     checkpoint's parameters, or None; read off the payload, nothing built or compiled."""
-    from twowheel.train.control.in_loop import ESTIMATE_SIZE  # lazy, as the backends below
+    from twowheel.train.control.in_loop import ESTIMATE_SIZE  # lazy, as the backend's check below
 
     frame = task.OBS_SIZE + (ESTIMATE_SIZE if cfg.train.estimate_obs else 0)
-    if cfg.algo == "brax_ppo":
-        from twowheel.train.agents import brax_ppo  # lazy: jax, for brax runs only
-
-        return brax_ppo.config_mismatch(pickle.loads(payload), cfg.train, frame, ESTIMATE_SIZE)
-    from twowheel.train.agents import sb3_ppo  # lazy: torch and SB3, for SB3 runs only
-
-    return sb3_ppo.config_mismatch(payload, cfg.train, frame)
+    check = registry.resolve(registry.algo(cfg.algo).resume_check)  # its backend's libraries load now
+    return check(payload, cfg.train, frame)
 
 
 def train(cfg: Config, run: RunDir, restore: dict | None = None) -> int:
@@ -119,6 +114,7 @@ def train(cfg: Config, run: RunDir, restore: dict | None = None) -> int:
     """
     t0 = time.time()
     meta = checkpoint_meta(cfg)
+    algo = registry.algo(cfg.algo)
     if run.skipped:
         print(
             f"[train] warning: skipped damaged checkpoints: {describe_skipped(run.skipped)}", file=sys.stderr
@@ -126,7 +122,7 @@ def train(cfg: Config, run: RunDir, restore: dict | None = None) -> int:
     if restore is not None:
         print(f"[train] resuming {run.path} from step {restore['step']:,d}", flush=True)
     # the first progress line follows the compile (a minute on 2 CPU cores): say what is coming
-    where = "MJX, compiling first" if cfg.algo == "brax_ppo" else "C MuJoCo"
+    where = TRAINS_ON[algo.sim]
     print(
         f"[train] {cfg.task} with {cfg.algo}, {cfg.timesteps:,d} env steps on {where} -> {run.path}",
         flush=True,
@@ -140,10 +136,8 @@ def train(cfg: Config, run: RunDir, restore: dict | None = None) -> int:
     progress = Progress(cfg.timesteps, metrics, tensorboard, t0)
     try:
         with stop.handling(), mujoco_warnings(run.path / MUJOCO_LOG):  # SB3's C MuJoCo envs warn there
-            if cfg.algo == "brax_ppo":
-                result = _train_brax(cfg, run, meta, restore, progress)
-            else:
-                result = _train_sb3(cfg, run, meta, restore, progress)
+            trainer = registry.resolve(algo.trainer)  # its libraries (jax, brax; torch, SB3) load now
+            result = trainer(cfg, run, meta, restore, progress)
     except stop.Interrupted:
         result = None
     except stop.Diverged as e:
@@ -199,63 +193,6 @@ def _close_tensorboard(tensorboard) -> None:
             with contextlib.suppress(Exception):
                 events._worker.stop()
             events._closed = True
-
-
-def _train_brax(cfg, run, meta, restore, progress):
-    import jax  # lazy: the backend's libraries load for its runs only
-
-    from twowheel.envs.wrappers import ObsHistory, PrivilegedObs, wrap_for_training  # lazy, as jax
-    from twowheel.train.agents import brax_ppo  # lazy, as jax
-    from twowheel.train.agents.brax_in_loop import LQRInLoop  # lazy, as jax
-    from twowheel.train.control.in_loop import InLoop
-
-    env = envs.make(cfg.env)
-    loop = InLoop.build(cfg.env, cfg.train)
-    if loop is not None:  # inside the history: each frame holds its estimate
-        env = LQRInLoop(env, loop)
-    if cfg.train.obs_history > 1:  # the policy's frames; the critic's privileged obs is not stacked
-        env = ObsHistory(env, cfg.train.obs_history)
-    if cfg.train.privileged_critic:
-        env = PrivilegedObs(env)
-
-    def save(step: int, params) -> None:
-        stop.check_finite(jax.tree.leaves(params), step)
-        run.save_checkpoint(step, pickle.dumps(params), meta)
-        if stop.requested():  # brax's loop cannot be left mid-epoch: stop at its next eval
-            raise stop.Interrupted
-
-    result = brax_ppo.train(
-        env,
-        cfg.train,
-        seed=cfg.seed,
-        episode_length=cfg.train.episode_length,
-        checkpoint_cb=save,
-        progress_cb=progress,
-        wrap_env_fn=wrap_for_training,
-        restore={"step": restore["step"], "params": pickle.loads(restore["payload"])} if restore else None,
-    )
-    if not run.checkpoints() or run.latest_checkpoint().step < result.step:
-        save(result.step, result.params)
-    return result
-
-
-def _train_sb3(cfg, run, meta, restore, progress):
-    # lazy: the backend's libraries (torch, SB3) load for its runs only
-    from twowheel.train.agents import sb3_ppo
-
-    def save(step: int, payload: bytes) -> None:
-        run.save_checkpoint(step, payload, meta)
-
-    result = sb3_ppo.train(
-        cfg.env,
-        cfg.train,
-        seed=cfg.seed,
-        checkpoint_every=cfg.checkpoint_every,
-        checkpoint_cb=save,
-        progress_cb=progress,
-        restore=restore["payload"] if restore else None,
-    )
-    return result
 
 
 def finish(run: RunDir) -> None:

@@ -22,11 +22,13 @@ import functools
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any, NamedTuple
 
 import mujoco
 
 from twowheel.envs import task, terrain, transition
-from twowheel.train.config import BraxPPO, Config, ConfigError
+from twowheel.train import registry
+from twowheel.train.config import Config, ConfigError
 
 F32 = 4  # bytes
 ADAM_COPIES = 4  # parameters, gradients, first and second moments
@@ -52,46 +54,80 @@ def check(cfg: Config, source: str | Path, overrides: Sequence[str] = ()) -> Non
     )
 
 
+class Sizes(NamedTuple):
+    """An algorithm's sizes behind the three parts, each with the key that sizes it most."""
+
+    envs: int  # envs held at once
+    per_env: int  # bytes of each one's state
+    env_key: str
+    steps: int  # the rollout buffer's [T, B]
+    batch: int
+    per_step: int  # bytes of each transition
+    buffer_key: str
+    params: int  # parameters of the policy and value nets
+    params_key: str
+
+
 def needs(cfg: Config) -> dict[str, tuple[int, str, str]]:
     """part -> (bytes, the key that sizes it most, how it was counted), for the three parts above."""
     hp, model = cfg.train, terrain.model_for(cfg.env)
     data = mujoco.MjData(model).nbuffer  # the arrays MjData holds (its arena is scratch, not counted)
     frame = task.OBS_SIZE + (_estimate_size() if hp.estimate_obs else 0)
-    if isinstance(hp, BraxPPO):
-        obs = hp.obs_history * frame
-        value_in = transition.PRIVILEGED_SIZE if hp.privileged_critic else obs
-        envs = hp.num_envs + (hp.num_eval_envs if hp.run_evals else 0)
-        per_env = data // 2 + F32 * (obs + (value_in if hp.privileged_critic else 0))
-        steps, batch = hp.unroll_length, hp.batch_size * hp.num_minibatches
-        per_step = F32 * (2 * (obs + (value_in if hp.privileged_critic else 0)) + 2 * len(task.ACTIONS) + 4)
-        policy, value = _mlp(obs, hp.policy_hidden, 2 * len(task.ACTIONS)), _mlp(value_in, hp.value_hidden, 1)
-        big = "train.policy_hidden" if policy >= value else "train.value_hidden"
-        env_key, buffer_key = "train.num_envs", "train.batch_size"
-    else:
-        envs, per_env = hp.n_envs, model.nbuffer + data
-        steps, batch, per_step = hp.n_steps, hp.n_envs, F32 * (frame + len(task.ACTIONS) + 6)
-        policy = _mlp(frame, hp.net_arch, len(task.ACTIONS)) + _mlp(frame, hp.net_arch, 1)
-        value, big, env_key, buffer_key = 0, "train.net_arch", "train.n_envs", "train.n_steps"
-    params = policy + value
+    s = registry.resolve(registry.algo(cfg.algo).memory)(hp, frame, model, data)
     return {
-        "env state": (envs * per_env, env_key, f"{envs:,d} envs x {_bytes(per_env)}"),
+        "env state": (s.envs * s.per_env, s.env_key, f"{s.envs:,d} envs x {_bytes(s.per_env)}"),
         "rollout buffer": (
-            steps * batch * per_step,
-            buffer_key,
-            f"[{steps:,d}, {batch:,d}] steps x {per_step:,d} B",
+            s.steps * s.batch * s.per_step,
+            s.buffer_key,
+            f"[{s.steps:,d}, {s.batch:,d}] steps x {s.per_step:,d} B",
         ),
         "parameters and Adam state": (
-            ADAM_COPIES * F32 * params,
-            big,
-            f"{params:,d} parameters x {ADAM_COPIES}",
+            ADAM_COPIES * F32 * s.params,
+            s.params_key,
+            f"{s.params:,d} parameters x {ADAM_COPIES}",
         ),
     }
 
 
+def brax_sizes(hp: Any, frame: int, model: mujoco.MjModel, data: int) -> Sizes:
+    """brax_ppo's: MJX's float32 MjData per env (eval envs too), [unroll_length, batch_size *
+    num_minibatches] transitions, the policy and value nets (a privileged critic's wider input)."""
+    obs = hp.obs_history * frame
+    value_in = transition.PRIVILEGED_SIZE if hp.privileged_critic else obs
+    envs = hp.num_envs + (hp.num_eval_envs if hp.run_evals else 0)
+    per_env = data // 2 + F32 * (obs + (value_in if hp.privileged_critic else 0))
+    per_step = F32 * (2 * (obs + (value_in if hp.privileged_critic else 0)) + 2 * len(task.ACTIONS) + 4)
+    policy, value = _mlp(obs, hp.policy_hidden, 2 * len(task.ACTIONS)), _mlp(value_in, hp.value_hidden, 1)
+    big = "train.policy_hidden" if policy >= value else "train.value_hidden"
+    steps, batch = hp.unroll_length, hp.batch_size * hp.num_minibatches
+    return Sizes(
+        envs, per_env, "train.num_envs", steps, batch, per_step, "train.batch_size", policy + value, big
+    )
+
+
+def sb3_sizes(hp: Any, frame: int, model: mujoco.MjModel, data: int) -> Sizes:
+    """sb3_ppo's: C MuJoCo's float64 MjData and a private MjModel per env, [n_steps, n_envs]
+    transitions, the policy and value nets of net_arch."""
+    per_step = F32 * (frame + len(task.ACTIONS) + 6)
+    params = _mlp(frame, hp.net_arch, len(task.ACTIONS)) + _mlp(frame, hp.net_arch, 1)
+    per_env = model.nbuffer + data
+    return Sizes(
+        hp.n_envs,
+        per_env,
+        "train.n_envs",
+        hp.n_steps,
+        hp.n_envs,
+        per_step,
+        "train.n_steps",
+        params,
+        "train.net_arch",
+    )
+
+
 def available(cfg: Config) -> tuple[int, str] | None:
     """(bytes, what they are) of the memory `cfg` would train in; None where it is not known."""
-    if isinstance(cfg.train, BraxPPO):
-        import jax  # lazy: a brax run loads it next anyway; only it knows where the run will go
+    if registry.algo(cfg.algo).sim == "mjx":  # MJX trains on jax's devices
+        import jax  # lazy: an MJX run loads it next anyway; only it knows where the run will go
 
         devices = jax.local_devices()
         if devices[0].platform != "cpu":

@@ -40,7 +40,7 @@ import json
 import time
 import zipfile
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
@@ -52,6 +52,10 @@ from twowheel.envs.config import EnvConfig
 from twowheel.train.agents.vec_env import BatchVecEnv, InLoopVecEnv
 from twowheel.train.control.in_loop import InLoop
 from twowheel.train.runs import stop
+
+if TYPE_CHECKING:
+    from twowheel.train.config import Config
+    from twowheel.train.runs.run_dir import RunDir
 
 ProgressCb = Callable[[dict[str, Any]], None]
 CheckpointCb = Callable[[int, bytes], None]
@@ -283,6 +287,27 @@ def train(
     finally:
         venv.close()
         torch.set_num_threads(threads)
+
+
+def train_run(
+    cfg: Config, run: RunDir, meta: dict, restore: dict | None, progress: ProgressCb
+) -> TrainResult:
+    """Train `cfg` into `run` (train/registry.py's trainer), continuing from `restore` ({step,
+    payload}); each checkpoint is the model's zip with `meta`. Raises stop.Diverged (non-finite
+    parameters, not saved)."""
+
+    def save(step: int, payload: bytes) -> None:
+        run.save_checkpoint(step, payload, meta)
+
+    return train(
+        cfg.env,
+        cfg.train,
+        seed=cfg.seed,
+        checkpoint_every=cfg.checkpoint_every,
+        checkpoint_cb=save,
+        progress_cb=progress,
+        restore=restore["payload"] if restore else None,
+    )
 
 
 def config_mismatch(zip_bytes: bytes, hp: Any, obs_size: int) -> tuple[str, Any, Any] | None:

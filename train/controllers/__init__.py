@@ -2,16 +2,17 @@
 
 from __future__ import annotations
 
-import pickle
 import sys
 from pathlib import Path
 
+from twowheel.train import registry
+from twowheel.train.config import Config
 from twowheel.train.controllers.base import Controller, ControllerError
-from twowheel.train.runs.run_dir import RunDir, RunDirError, checkpoint_meta, describe_skipped
+from twowheel.train.runs.run_dir import Checkpoint, RunDir, RunDirError, checkpoint_meta, describe_skipped
 
-__all__ = ["CLASSICAL", "Controller", "ControllerError", "load"]
+__all__ = ["CLASSICAL", "Controller", "ControllerError", "checkpoint_policy", "load"]
 
-CLASSICAL = ("lqr", "lqr-planar", "lqr-raw")  # full-model legs; estimator + LQR + held legs; on raw readings
+CLASSICAL = tuple(registry.LAWS)  # the classical controllers' names (registry.LAWS says what each is)
 
 
 def load(arg: str) -> Controller:
@@ -50,7 +51,6 @@ def _load_run(path: Path) -> Controller:
     """The policy of a run directory's newest complete checkpoint."""
     try:
         run = RunDir.open(path)
-        cfg = run.config
         complete, skipped = run.scan()
         if not complete:
             why = f" (skipped {describe_skipped(skipped)})" if skipped else " yet"
@@ -62,14 +62,24 @@ def _load_run(path: Path) -> Controller:
                 f"using the one at step {ckpt.step:,d}",
                 file=sys.stderr,
             )
-        _, payload = run.load_checkpoint(ckpt, expected=checkpoint_meta(cfg))
+        return checkpoint_policy(run, ckpt)
     except RunDirError as e:
         raise ControllerError(str(e)) from None
-    if cfg.algo == "brax_ppo":
-        from twowheel.train.controllers.brax_policy import BraxPolicy  # lazy: jax, for brax runs only
 
-        return BraxPolicy(path.name, pickle.loads(payload), cfg.train, cfg.env, ckpt.step)
-    from twowheel.train.agents import sb3_ppo  # lazy: torch and SB3, for SB3 runs only
-    from twowheel.train.controllers.sb3_policy import SB3Policy
 
-    return SB3Policy(path.name, sb3_ppo.load_policy(payload), cfg.env, cfg.train, ckpt.step)
+def checkpoint_policy(run: RunDir, ckpt: Checkpoint) -> Controller:
+    """The deterministic policy of one complete checkpoint of `run` (not only its newest).
+
+    Raises:
+        RunDirError: the checkpoint does not match the run (robot model, observation layout).
+        ControllerError: its parameters do not fit the run's config.
+    """
+    cfg = run.config
+    _, payload = run.load_checkpoint(ckpt, expected=checkpoint_meta(cfg))
+    return _policy_class(cfg).from_checkpoint(run.path.name, payload, cfg, ckpt.step)
+
+
+def _policy_class(cfg: Config) -> type:
+    """The Controller class of `cfg`'s algorithm, imported now: each loads its own libraries (jax;
+    torch and SB3), none the others'."""
+    return registry.resolve(registry.algo(cfg.algo).controller)

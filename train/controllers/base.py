@@ -23,9 +23,8 @@ class ControllerError(Exception):
 
 
 class Controller(abc.ABC):
-    """One controller, whatever made it; `name` labels it in reports, `kind` says what made it."""
-
-    KINDS = ("lqr", "brax_ppo", "sb3_ppo", "exported")
+    """One controller, whatever made it; `name` labels it in reports, `kind` says what made it: an
+    algorithm's name, registry.LAW_KIND (a classical law) or registry.FILE_KIND (an exported file)."""
 
     def __init__(self, name: str, kind: str) -> None:
         self.name, self.kind = name, kind

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pickle
 from typing import TYPE_CHECKING, Any
 
 import jax.numpy as jnp
@@ -16,9 +17,11 @@ from twowheel.train.controllers.base import Controller, ControllerError
 if TYPE_CHECKING:
     from torch import nn
 
+    from twowheel.train.config import Config
+
 
 class BraxPolicy(Controller):
-    """tanh(loc) of brax's policy network on numpy params (train.brax_ppo.Params).
+    """tanh(loc) of brax's policy network on numpy params (train.agents.brax_ppo.Params).
 
     A run with `obs_history` > 1 acts on its last frames, oldest first, kept here per episode as
     envs.wrappers.ObsHistory keeps them in training: `reset(B)`, or a batch of another size, fills
@@ -41,6 +44,16 @@ class BraxPolicy(Controller):
         self._act = brax_ppo.make_inference_fn(self.frames * self.frame_size, len(ACTIONS), hp, params)
         self._history: np.ndarray | None = None  # [B, frames, frame_size], oldest first
         self._looped = Looped(self.loop) if self.loop is not None else None
+
+    @classmethod
+    def from_checkpoint(cls, name: str, payload: bytes, cfg: Config, step: int) -> BraxPolicy:
+        """The policy of a brax_ppo checkpoint's bytes (pickled numpy params) in a run of `cfg`."""
+        return cls(name, pickle.loads(payload), cfg.train, cfg.env, step)
+
+    @classmethod
+    def from_result(cls, name: str, result: brax_ppo.TrainResult, cfg: Config) -> BraxPolicy:
+        """The policy brax_ppo.train has just returned, its numpy params as they are."""
+        return cls(name, result.params, cfg.train, cfg.env, result.step)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, np.float32)

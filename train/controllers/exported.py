@@ -9,6 +9,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from twowheel.train import registry
 from twowheel.train.controllers.base import Controller, ControllerError
 from twowheel.train.runs import policy_file
 
@@ -21,7 +22,8 @@ class ExportedPolicy(Controller):
             self.module, self.meta = policy_file.load(path)
         except policy_file.ExportError as e:  # its message names the file already
             raise ControllerError(str(e)) from None
-        super().__init__(path.stem if path.stem != "policy" else path.parent.name + "/policy.pt2", "exported")
+        name = path.stem if path.stem != "policy" else path.parent.name + "/policy.pt2"
+        super().__init__(name, registry.FILE_KIND)
         self.path = path
         self._state = torch.zeros(0, self.meta["state_size"])
 
@@ -40,7 +42,8 @@ class ExportedPolicy(Controller):
 
     def torque_cap(self) -> float | None:
         """An exported LQR's cap, from the max_action its file records (a policy's: None)."""
-        max_action = self.meta.get("network", {}).get("max_action") if self.meta["kind"] == "lqr" else None
+        law = self.meta["kind"] == registry.LAW_KIND
+        max_action = self.meta.get("network", {}).get("max_action") if law else None
         return None if max_action is None else float(max_action * self.meta["torque_limit"])
 
     def describe(self) -> dict[str, Any]:

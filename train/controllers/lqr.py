@@ -9,6 +9,7 @@ import numpy as np
 
 from twowheel import envs
 from twowheel.envs import robot
+from twowheel.train import registry
 from twowheel.train.control.estimator import StatefulController
 from twowheel.train.control.full_lqr import FullLQR
 from twowheel.train.control.laws import LAWS, Law, law_name
@@ -27,7 +28,7 @@ class LQR(Controller):
         self.law = law
         self.filtered = not isinstance(law, LQRPolicy)
         self._stateful = StatefulController(law) if self.filtered else None
-        super().__init__(law_name(law), "lqr")
+        super().__init__(law_name(law), registry.LAW_KIND)
 
     @classmethod
     def build(cls, name: str) -> LQR:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from stable_baselines3 import PPO
@@ -15,6 +15,9 @@ from twowheel.train.control.lqr_torch import InLoopModule
 from twowheel.train.control.mlp_torch import SB3Actor
 from twowheel.train.controllers.base import Controller
 
+if TYPE_CHECKING:
+    from twowheel.train.config import Config
+
 
 class SB3Policy(Controller):
     """An SB3 PPO model's deterministic action (predict clips it to [-1, 1]), with a classical law in its
@@ -25,6 +28,16 @@ class SB3Policy(Controller):
         self.model, self.env, self.step = model, env, step
         self.loop = InLoop.build(env, hp)
         self._looped = Looped(self.loop) if self.loop is not None else None
+
+    @classmethod
+    def from_checkpoint(cls, name: str, payload: bytes, cfg: Config, step: int) -> SB3Policy:
+        """The policy of an sb3_ppo checkpoint's bytes (PPO.save's zip) in a run of `cfg`."""
+        return cls(name, sb3_ppo.load_policy(payload), cfg.env, cfg.train, step)
+
+    @classmethod
+    def from_result(cls, name: str, result: sb3_ppo.TrainResult, cfg: Config) -> SB3Policy:
+        """The policy sb3_ppo.train has just returned: its PPO model as it is."""
+        return cls(name, result.model, cfg.env, cfg.train, result.step)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         if self._looped is None:

@@ -11,6 +11,7 @@ import numpy as np
 
 from twowheel.envs import randomize, robot
 from twowheel.envs.config import EnvConfig
+from twowheel.train import registry
 from twowheel.train.controllers.base import Controller
 from twowheel.train.eval import report
 from twowheel.train.eval.rollout import mujoco_warnings, run_suite
@@ -131,7 +132,7 @@ def in_training_range(env: EnvConfig, mismatch: tuple[str, float] | None) -> boo
 def _trained_on(ctrl: Controller) -> EnvConfig | None:
     """The env config a learned controller trained on (None: a classical one, or an exported file)."""
     env = getattr(ctrl, "env", None)
-    return env if ctrl.kind != "lqr" and isinstance(env, EnvConfig) else None
+    return env if ctrl.kind != registry.LAW_KIND and isinstance(env, EnvConfig) else None
 
 
 def _episodes(scenarios: list[Scenario]) -> int:

@@ -9,15 +9,12 @@ same figures.
 
 from __future__ import annotations
 
-import pickle
 from typing import NamedTuple
 
 import numpy as np
 
-from twowheel.train.controllers.base import Controller
 from twowheel.train.eval.evaluate import metrics
 from twowheel.train.eval.scenarios import Scenario, suite
-from twowheel.train.runs.run_dir import Checkpoint, RunDir, checkpoint_meta
 
 
 class Figures(NamedTuple):
@@ -41,15 +38,6 @@ def parity_scenarios(task_name: str, episodes: int) -> list[Scenario]:
     """Balance: the tilt-recovery and push sweeps; drive: the four tracking scenarios."""
     kinds = ("tilt", "push") if task_name == "balance" else ("tracking",)
     return [s for s in suite(task_name, episodes) if s.kind in kinds]
-
-
-def checkpoint_policy(run: RunDir, ck: Checkpoint) -> Controller:
-    """The deterministic policy of one checkpoint of a brax_ppo run (not only its newest)."""
-    from twowheel.train.controllers.brax_policy import BraxPolicy
-
-    cfg = run.config
-    _, payload = run.load_checkpoint(ck, expected=checkpoint_meta(cfg))
-    return BraxPolicy(run.path.name, pickle.loads(payload), cfg.train, cfg.env, ck.step)
 
 
 def summarize(task_name: str, scenarios: list[Scenario], traces: dict) -> Figures:

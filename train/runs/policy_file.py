@@ -28,12 +28,13 @@ import torch
 from torch import nn
 
 from twowheel.envs.task import ACTIONS, OBS_FIELDS, OBS_SIZE, TaskSpec
+from twowheel.train import registry
 from twowheel.train.runs import atomic
 
 FORMAT = "twowheel-policy"
 FORMAT_VERSION = 2  # 1 was TorchScript
 META_FILE = "meta.json"
-KINDS = ("brax_ppo", "sb3_ppo", "lqr")
+KINDS = registry.POLICY_KINDS  # an algorithm's trained policy, or a classical law
 _UNITS = {"wheel": "N m", "leg": "m"}
 
 

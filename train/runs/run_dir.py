@@ -40,6 +40,7 @@ from pathlib import Path
 from typing import Any
 
 from twowheel.envs import robot, task
+from twowheel.train import registry
 from twowheel.train.config import LENGTH_KEYS, Config, ConfigError, load_config, save_config
 from twowheel.train.runs import atomic
 from twowheel.train.runs.lock import LOCK
@@ -385,7 +386,7 @@ def _normal(value: Any) -> Any:
 def checkpoint_meta(cfg: Config) -> dict:
     """What a checkpoint must match to be resumed, evaluated or exported (robot + interface)."""
     return {
-        "format": "brax-pickle" if cfg.algo == "brax_ppo" else "sb3-zip",
+        "format": registry.algo(cfg.algo).checkpoint_format,
         "task": cfg.task,
         "obs_layout": [list(f) for f in task.OBS_FIELDS],
         "obs_size": task.OBS_SIZE,
