@@ -96,7 +96,7 @@ def train_in_process(monkeypatch, *args: str) -> int:
     """`twowheel train ARGS` in this process, without the final export and report (tiny_run has them)."""
     from twowheel.train import launch
 
-    monkeypatch.setattr(launch, "finish", lambda run: None)
+    monkeypatch.setattr(launch, "finish", lambda run, result: None)
     return cli.main(["train", *args])
 
 

@@ -31,7 +31,7 @@ def run(trained, tmp_path):
 @pytest.fixture
 def no_finish(monkeypatch):
     """Resumes here test the start of a run, not the final export and eval (tests/test_cli_train.py)."""
-    monkeypatch.setattr(launch, "finish", lambda run: None)
+    monkeypatch.setattr(launch, "finish", lambda run, result: None)
 
 
 def flip_byte(ckpt: Path) -> None:

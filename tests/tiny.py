@@ -36,6 +36,6 @@ def train_sb3_run(run_dir) -> None:
     from twowheel.train import cli, launch
 
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(launch, "finish", lambda run: None)
+        mp.setattr(launch, "finish", lambda run, result: None)
         args = ["train", "configs/balance_sb3.yaml", *SB3_CHECKPOINTED, "--run-dir", str(run_dir)]
         assert cli.main(args) == 0

@@ -3,7 +3,8 @@
 1. the config was validated (train/config.py) and the run directory made (train/runs/run_dir.py) by the CLI;
 2. the algorithm's trainer (train/registry.py: Brax PPO on MJX, or SB3 PPO on C MuJoCo) trains,
    handing us checkpoints and progress, which land in ckpt/, metrics.jsonl and the progress line;
-3. at the end: the training curve, the exported torch policy, the eval report against LQR.
+3. at the end: the training curve, and of the policy it returns, the exported torch policy and
+   the eval report against LQR.
 """
 
 from __future__ import annotations
@@ -170,7 +171,7 @@ def train(cfg: Config, run: RunDir, restore: dict | None = None) -> int:
             flush=True,
         )
         return 0
-    finish(run)
+    finish(run, result)
     print(
         f"[train] done: {result.step:,d} env steps in {_format_s(time.time() - t0)} "
         f"(compile {result.compile_s:.0f}s, training {result.train_s:.0f}s) -> {run.path}",
@@ -195,9 +196,10 @@ def _close_tensorboard(tensorboard) -> None:
             events._closed = True
 
 
-def finish(run: RunDir) -> None:
-    """The end of a run: policy.pt2 (torch only) and the eval report against the LQR."""
-    policy = controllers.load(str(run.path))
+def finish(run: RunDir, result: Any) -> None:
+    """The end of a run: policy.pt2 (torch only) and the eval report against the LQR, of the policy
+    `result` holds (the trainer's, in memory: the parameters its last checkpoint saved)."""
+    policy = controllers.trained_policy(run.path.name, run.config, result)
     export(policy, run.policy_path)
     print(f"[train] exported {run.policy_path}", flush=True)
     cfg = run.config

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import Any
 
 from twowheel.train import registry
 from twowheel.train.config import Config
 from twowheel.train.controllers.base import Controller, ControllerError
 from twowheel.train.runs.run_dir import Checkpoint, RunDir, RunDirError, checkpoint_meta, describe_skipped
 
-__all__ = ["CLASSICAL", "Controller", "ControllerError", "checkpoint_policy", "load"]
+__all__ = ["CLASSICAL", "Controller", "ControllerError", "checkpoint_policy", "load", "trained_policy"]
 
 CLASSICAL = tuple(registry.LAWS)  # the classical controllers' names (registry.LAWS says what each is)
 
@@ -77,6 +78,12 @@ def checkpoint_policy(run: RunDir, ckpt: Checkpoint) -> Controller:
     cfg = run.config
     _, payload = run.load_checkpoint(ckpt, expected=checkpoint_meta(cfg))
     return _policy_class(cfg).from_checkpoint(run.path.name, payload, cfg, ckpt.step)
+
+
+def trained_policy(name: str, cfg: Config, result: Any) -> Controller:
+    """The policy a trainer has just returned (registry.Algo.trainer's result), from the parameters it
+    holds in memory: the ones its last checkpoint saved."""
+    return _policy_class(cfg).from_result(name, result, cfg)
 
 
 def _policy_class(cfg: Config) -> type:
