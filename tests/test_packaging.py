@@ -1,5 +1,7 @@
-"""The distribution installs one top-level package, `twowheel`, and nothing called `envs` or `train`."""
+"""The distribution installs one top-level package, `twowheel`, and nothing called `envs` or `train`;
+its command (twowheel/__main__.py) renders headless by default."""
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -32,6 +34,22 @@ def test_installed_package_is_twowheel_only(tmp_path):
     assert ok.returncode == 0 and ok.stdout.startswith(str(site)), ok.stderr[-2000:]
     for name in ("envs", "train"):
         assert "No module named" in run(f"import {name}").stderr
-    assert run(
-        "import runpy, sys; sys.argv = ['twowheel', '--help']; runpy.run_module('twowheel')"
-    ).stdout.startswith("usage: twowheel")
+    as_main = "runpy.run_module('twowheel', run_name='__main__')"  # as `python -m twowheel` runs it
+    assert run(f"import runpy, sys; sys.argv = ['twowheel', '--help']; {as_main}").stdout.startswith(
+        "usage: twowheel"
+    )
+
+
+def test_the_command_renders_headless_and_importing_the_library_sets_nothing():
+    """`twowheel` (twowheel/__main__.py) sets MUJOCO_GL=egl where the user set none, before mujoco
+    reads it; importing the command line module, as the tests and scripts do, changes no variable."""
+    env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
+    command = (
+        "import contextlib, io, sys; sys.argv = ['twowheel', '--help']; from twowheel.__main__ import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()): main()\n"
+        "import mujoco; print(mujoco.GLContext.__module__)"
+    )
+    library = "import os, twowheel.train.cli; print(os.environ.get('MUJOCO_GL'))"
+    for code, printed in ((command, "mujoco.egl"), (library, "None")):
+        out = subprocess.run([sys.executable, "-c", code], env=env, cwd=ROOT, capture_output=True, text=True)
+        assert out.stdout.strip() == printed, out.stderr[-2000:]

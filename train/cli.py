@@ -1,4 +1,8 @@
-"""`twowheel` command line: model | train | eval | export (README.md, Commands)."""
+"""`twowheel` command line: model | train | eval | export (README.md, Commands).
+
+`main(argv)` runs one command; the `twowheel` script and `python -m twowheel` reach it through
+twowheel/__main__.py, which first picks the GL backend mujoco renders with.
+"""
 
 from __future__ import annotations
 
@@ -13,21 +17,17 @@ import time
 import traceback
 from pathlib import Path
 
-# The command renders headless (eval --video) unless the user chose a GL backend; mujoco reads
-# this when it is first imported, below. The library itself sets no environment variables.
-os.environ.setdefault("MUJOCO_GL", "egl")
+import numpy as np
 
-import numpy as np  # noqa: E402
-
-from twowheel.train import registry  # noqa: E402
-from twowheel.train.agents import memory  # noqa: E402
-from twowheel.train.config import ConfigError, env_overrides, load_config  # noqa: E402
-from twowheel.train.controllers import ControllerError, load  # noqa: E402
-from twowheel.train.eval import evaluate  # noqa: E402
-from twowheel.train.eval.scenarios import SUITE_ENV, SUITES  # noqa: E402
-from twowheel.train.runs.atomic import DiskFull, disk_full  # noqa: E402
-from twowheel.train.runs.lock import LOCK, LockError, owning  # noqa: E402
-from twowheel.train.runs.run_dir import RunDir, RunDirError, default_run_dir, latest_run_dir  # noqa: E402
+from twowheel.train import registry
+from twowheel.train.agents import memory
+from twowheel.train.config import ConfigError, env_overrides, load_config
+from twowheel.train.controllers import ControllerError, load
+from twowheel.train.eval import evaluate
+from twowheel.train.eval.scenarios import SUITE_ENV, SUITES
+from twowheel.train.runs.atomic import DiskFull, disk_full
+from twowheel.train.runs.lock import LOCK, LockError, owning
+from twowheel.train.runs.run_dir import RunDir, RunDirError, default_run_dir, latest_run_dir
 
 DEBUG_ENV = "TWOWHEEL_DEBUG"
 CACHE_ENV = "JAX_COMPILATION_CACHE_DIR"
@@ -364,7 +364,3 @@ def main(argv: list[str] | None = None) -> int:
             f"twowheel {args.command}: unexpected error: {type(e).__name__}: {first}{hint}", file=sys.stderr
         )
         return 1
-
-
-if __name__ == "__main__":
-    sys.exit(main())
