@@ -89,6 +89,21 @@ def test_the_brax_runs_history_policy_exports_with_its_frames(tiny_run, tmp_path
         np.testing.assert_allclose(exported.act(obs), np.clip(ctrl.act(obs), -1, 1), rtol=0, atol=1e-5)
 
 
+def test_the_exported_policy_is_the_newest_checkpoints(tiny_run):
+    """The run's end exports the policy training returned, from memory: its newest checkpoint's, to
+    the step and the action (before the resume below moves the newest checkpoint past it)."""
+    from twowheel.train import controllers
+    from twowheel.train.controllers.exported import ExportedPolicy
+
+    _, run, _ = tiny_run
+    ctrl, exported = controllers.load(str(run)), ExportedPolicy(run / "policy.pt2")
+    assert exported.meta["checkpoint_step"] == ctrl.step == max(int(p.name) for p in (run / "ckpt").iterdir())
+    obs = np.random.default_rng(1).normal(size=(4, 21)).astype(np.float32)
+    for c in (ctrl, exported):
+        c.reset(4)
+    np.testing.assert_allclose(exported.act(obs), np.clip(ctrl.act(obs), -1, 1), rtol=0, atol=1e-5)
+
+
 TIMING = {"wall_time", "wall_s", "steps_per_s", "compile_s", "train_jit_s", "train_s"}
 
 
