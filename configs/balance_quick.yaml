@@ -1,11 +1,11 @@
-# The main job's config: balance with Brax PPO on MJX, sized to finish on a 2-core CPU in ~10 minutes
-# (about a minute of compiling, then 3M env steps); lower train.num_timesteps if a machine is slower.
+# The main job's config: balance with Brax PPO on MJX, sized for a 2-core CPU (BENCHMARKS.md:
+# main_job_cpu_wall_seconds); lower train.num_timesteps if a machine is slower.
 # It stands still on this budget through three choices (docs/experiments.md E63-E81): many gradient
 # steps per sample (8 epochs over minibatches of 64 envs: 64 steps per 10,240 env steps; 4 epochs
-# over 256-env minibatches rock at ~0.4 Hz), a critic that sees the true state, and a policy that
-# reads its last 4 observations (E85-E86: every tilt to 45 deg at seeds 0-2, half the pitch RMS).
+# over 256-env minibatches leave it rocking), a critic that sees the true state, and a policy that
+# reads its last 4 observations (E85-E86: it recovers the steepest tilts and sways less).
 #   twowheel train configs/balance_quick.yaml [KEY=VALUE ...]
-# Every key is checked before anything compiles; defaults live in train/config.py.
+# Every key is checked before anything compiles; defaults: train/config.py, `train` train/registry.py.
 task: balance
 algo: brax_ppo
 seed: 0
@@ -13,7 +13,7 @@ checkpoint_every: 600_000     # env steps between checkpoints (brax checkpoints 
 
 # Overrides of the task's default env config (envs/config.py).
 env:
-  init_pitch_deg: 45.0         # starts tilted up to the sweep's last step (the task's 40 loses 35-45 deg at some seeds)
+  init_pitch_deg: 45.0         # starts up to the sweep's last tilt (from the task's 40, some seeds lose the steepest)
 
 train:
   num_timesteps: 3_000_000     # env steps in total
@@ -35,7 +35,7 @@ train:
   policy_hidden: [64, 64, 64]
   value_hidden: [128, 128, 128]
   num_evals: 5                 # progress points (metrics.jsonl lines, checkpoints)
-  run_evals: false             # progress from the training episodes: no evaluator to compile (~1/3 of the JIT)
+  run_evals: false             # progress from the training episodes: no evaluator to compile (much of the JIT)
   episode_length: 500          # env steps (10 s at 50 Hz)
   action_repeat: 1
 

@@ -1,6 +1,6 @@
-# Balance with stable-baselines3 PPO on the Gymnasium env over C MuJoCo (CPU; ~4-5k env steps/s).
+# Balance with stable-baselines3 PPO on the Gymnasium env over C MuJoCo (CPU; BENCHMARKS.md: its speed).
 #   twowheel train configs/balance_sb3.yaml [KEY=VALUE ...]
-# Every key is checked before anything starts; defaults live in train/config.py.
+# Every key is checked before anything starts; defaults: train/config.py, `train` train/registry.py.
 task: balance
 algo: sb3_ppo
 seed: 0
@@ -26,4 +26,4 @@ train:
 
 eval:
   episodes: 2                  # per swept value (CPU-sized; `twowheel eval` for more)
-  suite: balance               # balance | drive | all
+  suite: balance               # balance | drive | terrain | all

@@ -1,10 +1,9 @@
 # Drive with Brax PPO on MJX, sized for one GPU: track commanded speed, yaw rate and height. A
-# residual on `lqr` (its legs hold roll and height) with its estimate in view: speed RMSE 0.108 /
-# 0.060 / 0.020 / 0.066 m/s on the four tracking scenarios, median of seeds 0-2 (on `lqr-planar`:
-# 0.111 / 0.059 / 0.030 / 0.068 and 0.6-3.1 deg of roll; plain PPO 0.130 / 0.096 / 0.063 / 0.108;
-# lqr 0.105 / 0.070 / 0.018 / 0.064; docs/in_loop.md).
+# residual on `lqr` (its legs hold roll and height) with its estimate in view: it tracks better than
+# plain PPO, and as well as on `lqr-planar` without the roll that one leaves to the policy
+# (docs/in_loop.md has the figures, seeds 0-2).
 #   twowheel train configs/drive.yaml [KEY=VALUE ...]
-# Every key is checked before anything compiles; defaults live in train/config.py.
+# Every key is checked before anything compiles; defaults: train/config.py, `train` train/registry.py.
 task: drive            # envs/tasks/drive.py: commands resampled every few seconds, a fifth say "stand still"
 algo: brax_ppo
 seed: 0
@@ -14,8 +13,8 @@ checkpoint_every: 5_000_000   # env steps between checkpoints in <run>/ckpt/ (ta
 env: {}
 
 train:
-  num_timesteps: 100_000_000   # env steps in total (H200: 105.8M in 171 s from launch to the last)
-  num_envs: 16384              # parallel MJX envs: 1.4x the env steps/s of 8192 on an H100
+  num_timesteps: 100_000_000   # env steps in total (brax rounds up to whole epochs)
+  num_envs: 16384              # parallel MJX envs: more env steps/s than 8192 on an H100
   batch_size: 1024             # batch_size * num_minibatches must be a multiple of num_envs
   num_minibatches: 16
   unroll_length: 20            # one update = 1024 * 16 * 20 = 327_680 env steps, one unroll per env
@@ -31,7 +30,7 @@ train:
   policy_hidden: [128, 128, 128, 128]
   value_hidden: [256, 256, 256, 256, 256]
   num_evals: 20                # progress points (metrics.jsonl lines, checkpoints)
-  run_evals: false             # progress from the training episodes: no evaluator to compile (~1/3 of the JIT)
+  run_evals: false             # progress from the training episodes: no evaluator to compile (much of the JIT)
   estimate_obs: true           # the policy also sees the Kalman estimate (docs/in_loop.md)
   residual_scale: 0.3          # residual PPO: the env gets clip(lqr + 0.3 * policy); untrained, it is lqr
   in_loop_law: lqr             # the full model's: its legs hold roll (lqr-planar's leave it to the policy)
@@ -40,4 +39,4 @@ train:
 
 eval:
   episodes: 16                 # per scenario
-  suite: drive                 # balance | drive | all
+  suite: drive                 # balance | drive | terrain | all

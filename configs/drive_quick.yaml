@@ -1,12 +1,12 @@
-# Drive with Brax PPO on MJX, sized for a 2-core CPU (~20 minutes); the GPU config is drive.yaml.
-# (about a minute of compiling, then 8M env steps); lower train.num_timesteps if a machine is slower.
+# Drive with Brax PPO on MJX, sized for a 2-core CPU (BENCHMARKS.md: ppo_drive_cpu_wall_seconds);
+# the GPU config is drive.yaml. Lower train.num_timesteps if a machine is slower.
 # As the CPU main job (balance_quick.yaml), many gradient steps per sample (8 epochs over 64-env
-# minibatches) and a critic that sees the true state: over seeds 0-2 the median speed RMSE is about
-# half of what 4 epochs over 256-env minibatches gave at the same 8M steps (docs/experiments.md
-# E83-E84; seed 2 tracks the ramp worse). No observation history: balance_quick's 4 frames track
-# speed better here but yaw rate and height worse, at every seed (E89).
+# minibatches) and a critic that sees the true state: over seeds 0-2 they track speed far better
+# than 4 epochs over 256-env minibatches at the same 8M steps (docs/experiments.md E83-E84). No
+# observation history: balance_quick's 4 frames track speed better here but yaw rate and height
+# worse, at every seed (E89).
 #   twowheel train configs/drive_quick.yaml [KEY=VALUE ...]
-# Every key is checked before anything compiles; defaults live in train/config.py.
+# Every key is checked before anything compiles; defaults: train/config.py, `train` train/registry.py.
 task: drive
 algo: brax_ppo
 seed: 0
@@ -15,8 +15,8 @@ checkpoint_every: 600_000     # env steps between checkpoints (brax checkpoints 
 # Overrides of the task's default env config (envs/config.py, envs/tasks/drive.py).
 env:
   reward_scales:
-    # 3x the task's 0.5: at 8M steps the default leaves the policy standing 2.4-2.9 cm taller
-    # than commanded (docs/experiments.md E25); the GPU's 100M steps learn the height at 0.5.
+    # 3x the task's 0.5: at 8M steps the default leaves the policy standing taller than
+    # commanded (docs/experiments.md E25); the GPU's 100M steps learn the height at 0.5.
     height: 1.5
 
 train:
@@ -38,7 +38,7 @@ train:
   policy_hidden: [64, 64, 64]
   value_hidden: [128, 128, 128]
   num_evals: 10                # progress points (metrics.jsonl lines, checkpoints)
-  run_evals: false             # progress from the training episodes: no evaluator to compile (~1/3 of the JIT)
+  run_evals: false             # progress from the training episodes: no evaluator to compile (much of the JIT)
   episode_length: 600          # env steps (12 s at 50 Hz)
   action_repeat: 1
 

@@ -1,9 +1,9 @@
 # Drive over terrain (side slopes, ramps, bumps) with Brax PPO on MJX, sized for one GPU. A
-# residual on `lqr` (its legs level the body) with its estimate in view, median of seeds 0-2:
-# speed RMSE 0.07-0.15 m/s (the CPU plain PPO run: 0.25-0.67; lqr 0.06-0.14), side-slope roll
-# 1.2 / 1.8 deg (on `lqr-planar`: 4.1 / 3.2; lqr 1.1 / 1.7), 4 cm bumps 94% (docs/in_loop.md).
+# residual on `lqr` (its legs level the body) with its estimate in view: it tracks near `lqr` and
+# far better than the CPU's plain PPO, and rolls on the side slopes far less than on `lqr-planar`
+# (docs/in_loop.md has the figures, seeds 0-2).
 #   twowheel train configs/drive_terrain.yaml [KEY=VALUE ...]
-# Every key is checked before anything compiles; defaults live in train/config.py.
+# Every key is checked before anything compiles; defaults: train/config.py, `train` train/registry.py.
 task: drive            # envs/tasks/drive.py: commands resampled every few seconds, a fifth say "stand still"
 algo: brax_ppo
 seed: 0
@@ -33,7 +33,7 @@ train:
   policy_hidden: [128, 128, 128, 128]
   value_hidden: [256, 256, 256, 256, 256]
   num_evals: 12                # progress points (metrics.jsonl lines, checkpoints)
-  run_evals: false             # progress from the training episodes: no evaluator to compile (~1/3 of the JIT)
+  run_evals: false             # progress from the training episodes: no evaluator to compile (much of the JIT)
   estimate_obs: true           # the policy also sees the Kalman estimate (docs/in_loop.md)
   residual_scale: 0.3          # residual PPO: the env gets clip(lqr + 0.3 * policy); untrained, it is lqr
   in_loop_law: lqr             # the full model's: its legs hold roll (lqr-planar's leave it to the policy)

@@ -1,7 +1,7 @@
-# Drive over terrain (side slopes, ramps, bumps) with Brax PPO on MJX, sized for a 2-core CPU
-# (~15-20 minutes); the GPU config is drive_terrain.yaml.
+# Drive over terrain (side slopes, ramps, bumps) with Brax PPO on MJX, sized for a 2-core CPU;
+# the GPU config is drive_terrain.yaml.
 #   twowheel train configs/drive_terrain_quick.yaml [KEY=VALUE ...]
-# Every key is checked before anything compiles; defaults live in train/config.py.
+# Every key is checked before anything compiles; defaults: train/config.py, `train` train/registry.py.
 task: drive
 algo: brax_ppo
 seed: 0
@@ -31,7 +31,7 @@ train:
   policy_hidden: [64, 64, 64]
   value_hidden: [128, 128, 128]
   num_evals: 5                 # progress points (metrics.jsonl lines, checkpoints)
-  run_evals: false             # progress from the training episodes: no evaluator to compile (~1/3 of the JIT)
+  run_evals: false             # progress from the training episodes: no evaluator to compile (much of the JIT)
   episode_length: 600          # env steps (12 s at 50 Hz)
   action_repeat: 1
 

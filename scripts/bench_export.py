@@ -36,7 +36,7 @@ from twowheel.train.runs import policy_file  # noqa: E402
 
 
 def brax_params(hidden: tuple[int, ...], seed: int = 0) -> dict:
-    """Numpy params (train.brax_ppo.Params) with brax's layer shapes and lecun-uniform-like weights."""
+    """Numpy params (train.agents.brax_ppo.Params) with brax's layer shapes and lecun-uniform-like weights."""
     rng = np.random.default_rng(seed)
     sizes = [OBS_SIZE, *hidden, 2 * len(ACTIONS)]
     layers = {}

@@ -1,8 +1,9 @@
 """SB3-PPO training backend: stable-baselines3 2.9 PPO("MlpPolicy") on the Gymnasium env over C MuJoCo.
 
-The twin of `train.brax_ppo`: the same `train(...)` shape, the same progress-dict keys (compile_s is
-always 0 here), checkpoints as bytes (the `PPO.save` zip). No observation normalization: the env's
-observations are already O(1)-scaled, so the policy is obs -> MLP -> action, nothing else.
+The twin of `train.agents.brax_ppo`: the same `train(...)` shape, the same progress-dict keys
+(compile_s is always 0 here), checkpoints as bytes (the `PPO.save` zip). No observation
+normalization: the env's observations are already O(1)-scaled, so the policy is obs -> MLP ->
+action, nothing else.
 
 Checkpoints are taken at rollout boundaries (just before a rollout starts, i.e. right after the PPO
 update that used every step counted so far) once `checkpoint_every` more env steps have passed, and
@@ -10,26 +11,12 @@ once more at the end: a checkpoint's step is exactly the number of env steps its
 on. The zip holds policy, value net and Adam state, so a resumed run continues the optimizer too
 (unlike brax); it gets fresh environments (reset on load) and a fresh seed derived from (seed, step).
 
-Vectorized env: one train.vec_env.BatchVecEnv, every env in this process and each numpy call of
-the task code made once for all of them (envs/cpu_batch.py; only mj_step runs env by env). It
-replaced DummyVecEnv and SubprocVecEnv over TwoWheelGymEnv and runs the same episodes: a seed
-gives the same rollouts up to float rounding (Dummy and Batch runs of one seed below end on equal
-rewards). Measured on this project's 2-core CPU box (Python 3.11, mujoco 3.17, SB3 2.9.2, torch 1
-thread, balance task, SB3PPO defaults, rollouts of 4096 steps), env steps/s over whole PPO training
-(rollouts + updates), 16384 steps a run (episodes of ~16 steps, so a reset every ~16 env steps),
-three rounds in each of two sittings (the second after a few more numpy calls were cut), load
-average 0.3-1.3; DummyVecEnv over the TwoWheelGymEnv of before (commit 031952e):
-
-    n_envs=4, n_steps=1024  DummyVecEnv  2518 / 2598 / 2336, 1900 / 1951 / 2151
-                            BatchVecEnv  3090 / 3224 / 3673, 2792 / 2947 / 2905
-    n_envs=8, n_steps=512   DummyVecEnv  2097 / 2650 / 2976, 2971 / 2946 / 3121
-                            BatchVecEnv  3928 / 4696 / 5236, 4943 / 4780 / 4415
-    n_envs=16, n_steps=256  BatchVecEnv  6630 / 6513 / 6128, 5000 / 5610 / 6195
-    n_envs=32, n_steps=128  BatchVecEnv  6244 / 5840 / 5255, 6489 / 7084 / 6717
-
-SubprocVecEnv had never won on 2 cores (and cost 8-29 s of start-up); on more cores it was chosen
-without a measurement. Several batches in worker processes would be the way to use more cores; not
-built, as no such CPU box was at hand.
+Vectorized env: one train.agents.vec_env.BatchVecEnv, every env in this process and each numpy call
+of the task code made once for all of them (envs/cpu_batch.py; only mj_step runs env by env), with
+DummyVecEnv's semantics (tests/test_vec_env.py). On the project's 2-core machine it steps faster
+than DummyVecEnv over one TwoWheelGymEnv per env, the more so the more envs, and SubprocVecEnv does
+not win there (its workers take seconds to start); several batches in worker processes would be the
+way to use more cores. BENCHMARKS.md holds its env steps/s (sb3_balance_env_steps_per_s_n8).
 """
 
 from __future__ import annotations
@@ -75,8 +62,8 @@ class TrainResult:
 
 
 def make_vec_env(env_cfg: EnvConfig, n_envs: int, loop: InLoop | None = None) -> VecMonitor:
-    """`n_envs` envs of a resolved env config in a VecMonitor: one train.vec_env.BatchVecEnv (see
-    above), with `lqr` in the loop (InLoopVecEnv) when `loop` is given."""
+    """`n_envs` envs of a resolved env config in a VecMonitor: one train.agents.vec_env.BatchVecEnv
+    (see above), with `lqr` in the loop (InLoopVecEnv) when `loop` is given."""
     venv = BatchVecEnv(env_cfg, n_envs)
     return VecMonitor(venv if loop is None else InLoopVecEnv(venv, loop))
 
@@ -240,7 +227,7 @@ def train(
 ) -> TrainResult:
     """Train PPO on the env of `env_cfg` until hp.total_timesteps env steps; see the module docstring.
 
-    hp: `train.config.SB3PPO` or any object with its attributes. progress_cb(dict) every
+    hp: `train.registry.SB3PPO` or any object with its attributes. progress_cb(dict) every
     hp.log_every env steps and once at the end, with `step`, `wall_s`, `compile_s` (0.0), `train_s`,
     `steps_per_s` (this call's env steps / train_s), `eta_s`, `eval/episodes` (episodes finished in
     the window), and when that is > 0 `eval/episode_reward`, `eval/episode_length` and
