@@ -68,7 +68,6 @@ class CpuBatch:
         self.spec = task.TaskSpec.build(cfg, base)
         self._nominal = randomize.nominal(base)
         self._g = float(np.linalg.norm(base.opt.gravity))
-        self._scales = cfg.reward_scales
         # Copies of every MjData's qpos, qvel after the last step or reset (the MjData stay the truth).
         self.qpos, self.qvel = np.zeros((n, base.nq)), np.zeros((n, base.nv))
         self.down = np.tile([0.0, 0.0, -1.0], (n, 1))  # unit gravity direction (tilted on a slope)
