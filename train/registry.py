@@ -1,7 +1,7 @@
 """The training algorithms and the classical laws, each named once, with what differs between them.
 
     spec = registry.algo(cfg.algo)                # ValueError naming the known ones for any other
-    spec.schema(num_envs=256)                     # its `train` section (BraxPPO, SB3PPO below)
+    spec.schema()                                 # its `train` section's defaults (BraxPPO, SB3PPO)
     registry.resolve(spec.trainer)(cfg, run, ...) # its trainer, imported on this first use
 
 An algorithm (ALGOS) is its `train` schema, where it trains, the format of its checkpoints, and the
@@ -45,7 +45,7 @@ _LAWS = (
     Law("lqr-raw", "twowheel.train.control.lqr:LQRPolicy"),
 )
 LAWS: dict[str, Law] = {law.name: law for law in _LAWS}
-# the filtered laws, the default first (config.BraxPPO.in_loop_law's choices)
+# the filtered laws, the default first: the schemas' in_loop_law choices
 IN_LOOP_LAWS = tuple(
     sorted((n for n, law in LAWS.items() if law.in_loop), key=lambda n: not LAWS[n].in_loop_default)
 )
