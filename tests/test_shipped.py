@@ -163,9 +163,11 @@ def test_readme_tables_are_the_shipped_reports(run):
         for name, cell in zip((run, "lqr"), table[row]):
             results = report["results"][name]
             figures = [[results[sc][m] for sc in scenarios] for m in metrics]
-            # one figure per scenario and metric, or one for several scenarios: the worst of them
-            measured = [f for fs in figures for f in fs] if len(scenarios) <= 2 else [min(f) for f in figures]
-            for got, (value, half_unit) in zip(measured, _figures(cell), strict=True):
+            shown = _figures(cell)
+            # one figure per scenario and metric, or one per metric for several scenarios: their worst
+            flat = [f for fs in figures for f in fs]
+            measured = flat if len(shown) == len(flat) else [min(f) for f in figures]
+            for got, (value, half_unit) in zip(measured, shown, strict=True):
                 assert abs(got - value) <= half_unit + 1e-9, (run, name, row, got, cell)
 
 
