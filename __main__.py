@@ -9,7 +9,7 @@ def main() -> int:
     a GL backend. mujoco reads MUJOCO_GL once, when it is first imported, and the command's modules
     import it: so the default is set here, before them, and importing the library sets nothing."""
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from twowheel.train import cli  # after MUJOCO_GL: cli's modules import mujoco
+    from .train import cli  # after MUJOCO_GL: cli's modules import mujoco
 
     return cli.main()
 

@@ -5,7 +5,7 @@
 # over 256-env minibatches leave it rocking), a critic that sees the true state, and a policy that
 # reads its last 4 observations (E85-E86: it recovers the steepest tilts and sways less).
 #   twowheel train configs/balance_quick.yaml [KEY=VALUE ...]
-# Every key is checked before anything compiles; defaults: train/config.py, `train` train/registry.py.
+# Every key is checked before anything compiles; defaults: train/config/__init__.py, `train` train/config/registry.py.
 task: balance
 algo: brax_ppo
 seed: 0

@@ -2,7 +2,7 @@
 # trained with domain randomization widened to what a real robot brings (docs/robust.md). Sized
 # for one GPU, as configs/balance.yaml, whose residual design is more precise on the nominal plant.
 #   twowheel train configs/balance_robust.yaml [KEY=VALUE ...]
-# Every key is checked before anything compiles; defaults: train/config.py, `train` train/registry.py.
+# Every key is checked before anything compiles; defaults: train/config/__init__.py, `train` train/config/registry.py.
 task: balance          # envs/tasks/balance.py: stand up from a tilt, hold position and heading, take pushes
 algo: brax_ppo
 seed: 0

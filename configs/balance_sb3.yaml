@@ -1,6 +1,6 @@
 # Balance with stable-baselines3 PPO on the Gymnasium env over C MuJoCo (CPU; BENCHMARKS.md: its speed).
 #   twowheel train configs/balance_sb3.yaml [KEY=VALUE ...]
-# Every key is checked before anything starts; defaults: train/config.py, `train` train/registry.py.
+# Every key is checked before anything starts; defaults: train/config/__init__.py, `train` train/config/registry.py.
 task: balance
 algo: sb3_ppo
 seed: 0

@@ -3,7 +3,7 @@
 # plain PPO, and as well as on `lqr-planar` without the roll that one leaves to the policy
 # (docs/in_loop.md has the figures, seeds 0-2).
 #   twowheel train configs/drive.yaml [KEY=VALUE ...]
-# Every key is checked before anything compiles; defaults: train/config.py, `train` train/registry.py.
+# Every key is checked before anything compiles; defaults: train/config/__init__.py, `train` train/config/registry.py.
 task: drive            # envs/tasks/drive.py: commands resampled every few seconds, a fifth say "stand still"
 algo: brax_ppo
 seed: 0

@@ -6,7 +6,7 @@
 # observation history: balance_quick's 4 frames track speed better here but yaw rate and height
 # worse, at every seed (E89).
 #   twowheel train configs/drive_quick.yaml [KEY=VALUE ...]
-# Every key is checked before anything compiles; defaults: train/config.py, `train` train/registry.py.
+# Every key is checked before anything compiles; defaults: train/config/__init__.py, `train` train/config/registry.py.
 task: drive
 algo: brax_ppo
 seed: 0

@@ -1,6 +1,6 @@
 # Drive with stable-baselines3 PPO on the Gymnasium env over C MuJoCo (CPU).
 #   twowheel train configs/drive_sb3.yaml [KEY=VALUE ...]
-# Every key is checked before anything starts; defaults: train/config.py, `train` train/registry.py.
+# Every key is checked before anything starts; defaults: train/config/__init__.py, `train` train/config/registry.py.
 task: drive
 algo: sb3_ppo
 seed: 0

@@ -3,7 +3,7 @@
 # far better than the CPU's plain PPO, and rolls on the side slopes far less than on `lqr-planar`
 # (docs/in_loop.md has the figures, seeds 0-2).
 #   twowheel train configs/drive_terrain.yaml [KEY=VALUE ...]
-# Every key is checked before anything compiles; defaults: train/config.py, `train` train/registry.py.
+# Every key is checked before anything compiles; defaults: train/config/__init__.py, `train` train/config/registry.py.
 task: drive            # envs/tasks/drive.py: commands resampled every few seconds, a fifth say "stand still"
 algo: brax_ppo
 seed: 0

@@ -1,7 +1,7 @@
 # Drive over terrain (side slopes, ramps, bumps) with Brax PPO on MJX, sized for a 2-core CPU;
 # the GPU config is drive_terrain.yaml.
 #   twowheel train configs/drive_terrain_quick.yaml [KEY=VALUE ...]
-# Every key is checked before anything compiles; defaults: train/config.py, `train` train/registry.py.
+# Every key is checked before anything compiles; defaults: train/config/__init__.py, `train` train/config/registry.py.
 task: drive
 algo: brax_ppo
 seed: 0

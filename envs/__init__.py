@@ -14,9 +14,9 @@ from typing import Any
 
 import gymnasium
 
-from twowheel.envs import config, robot
-from twowheel.envs.config import EnvConfig
-from twowheel.envs.tasks import balance, drive
+from . import config, robot
+from .config import EnvConfig
+from .tasks import balance, drive
 
 TASKS = {"balance": balance, "drive": drive}
 _KEYS = {f.name for f in dataclasses.fields(EnvConfig)} - {"task"}  # what overrides may set
@@ -84,7 +84,7 @@ def make(task: str | EnvConfig, **overrides):
     Raises:
         KeyError: an unknown task or override key. Values are checked by config_problem.
     """
-    from twowheel.envs.mjx_env import TwoWheelEnv  # lazy: jax loads when an MJX env is made
+    from .mjx_env import TwoWheelEnv  # lazy: jax loads when an MJX env is made
 
     return TwoWheelEnv(resolve_config(task, overrides))
 

@@ -13,7 +13,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from twowheel.envs.robot import CONTROL_DT
+from .robot import CONTROL_DT
 
 # The two groups are tables keyed by name (observation fields of envs.task.OBS_FIELDS, reward
 # terms of envs.task.reward_terms) that the task code looks up and iterates by name, so they stay

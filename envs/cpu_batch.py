@@ -18,8 +18,8 @@ import gymnasium
 import mujoco
 import numpy as np
 
-from twowheel.envs import randomize, task, terrain, transition
-from twowheel.envs.config import EnvConfig
+from . import randomize, task, terrain, transition
+from .config import EnvConfig
 
 # C MuJoCo resets the data itself when it meets NaN/Inf (and warns): the step counts that as a blow-up.
 _W = mujoco.mjtWarning

@@ -29,7 +29,7 @@ import functools
 import numpy as np
 import sympy as sp
 
-from twowheel.envs.robot import Params
+from .robot import Params
 
 STATE = ("x", "pitch", "yaw", "v", "pitch_rate", "yaw_rate")
 INPUTS = ("tau_wheel_L", "tau_wheel_R")

@@ -43,7 +43,7 @@ import scipy.optimize
 import sympy as sp
 import sympy.physics.vector as spv
 
-from twowheel.envs.robot import LeggedParams
+from .robot import LeggedParams
 
 STATE = ("x", "pitch", "yaw", "height", "roll", "v", "pitch_rate", "yaw_rate", "height_rate", "roll_rate")
 INPUTS = ("tau_wheel_L", "tau_wheel_R", "leg_target_L", "leg_target_R")

@@ -8,9 +8,9 @@ import gymnasium
 import mujoco
 import numpy as np
 
-from twowheel import envs
-from twowheel.envs.config import EnvConfig
-from twowheel.envs.cpu_batch import CpuBatch, spaces, split_info
+from .. import envs
+from .config import EnvConfig
+from .cpu_batch import CpuBatch, spaces, split_info
 
 
 def _row(name: str, cast: type | None = None) -> property:

@@ -19,8 +19,8 @@ import numpy as np
 from brax.envs.base import Env, State
 from mujoco import mjx
 
-from twowheel.envs import randomize, task, terrain, transition
-from twowheel.envs.config import EnvConfig
+from . import randomize, task, terrain, transition
+from .config import EnvConfig
 
 
 class TwoWheelEnv(Env):

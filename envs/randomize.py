@@ -15,9 +15,9 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from twowheel.envs import terrain
-from twowheel.envs.config import EnvConfig
-from twowheel.envs.robot import Layout
+from . import terrain
+from .config import EnvConfig
+from .robot import Layout
 
 Array = Any
 ROBOT_FIELDS = (

@@ -12,7 +12,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from twowheel.envs.robot import Layout
+from .robot import Layout
 
 Array = Any
 

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from twowheel.envs import sensors
+from . import sensors
 
 # task.reset_state uniforms: upright, at rest, heading 0.6 pi, legs mid travel, no latency
 UPRIGHT_START = np.array([0.5, 0.5, 0.5, 0.6, 0.5, 0.5, 0.0])

@@ -16,10 +16,10 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from twowheel.envs import sensors, terrain
-from twowheel.envs.arrays import written
-from twowheel.envs.config import EnvConfig
-from twowheel.envs.robot import Layout, leg_range, params_at
+from . import sensors, terrain
+from .arrays import written
+from .config import EnvConfig
+from .robot import Layout, leg_range, params_at
 
 Array = Any
 

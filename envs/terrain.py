@@ -16,9 +16,9 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from twowheel.envs.arrays import written
-from twowheel.envs.config import EnvConfig
-from twowheel.envs.robot import MJCF_PATH, WHEEL_JOINTS, load_model
+from .arrays import written
+from .config import EnvConfig
+from .robot import MJCF_PATH, WHEEL_JOINTS, load_model
 
 Array = Any
 UNIFORMS = 5  # slope angle, slope direction, bump heading, bump phase, bump height

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple
 
-from twowheel.envs import randomize, sensors, task
+from . import randomize, sensors, task
 
 Array = Any
 

@@ -13,8 +13,8 @@ import jax.numpy as jnp
 from brax.envs.base import Env, State, Wrapper
 from brax.envs.wrappers.training import EpisodeWrapper, VmapWrapper
 
-from twowheel.envs import transition
-from twowheel.envs.mjx_env import restart_episode
+from . import transition
+from .mjx_env import restart_episode
 
 
 class RedrawResetWrapper(Wrapper):

@@ -13,6 +13,7 @@ Imports under `if TYPE_CHECKING:` (annotations only) are not run, so they do not
 from __future__ import annotations
 
 import ast
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -21,18 +22,27 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 HEAVY = ("jax", "jaxlib", "torch", "brax", "stable_baselines3", "tensorboardX", "matplotlib", "mujoco.mjx")
 MAX_LINES = 400
-# train/'s layers, read from its folders: each sub-package is one layer; the few modules at train/'s
-# top are named. 0 run directories, the config they hold and the registry of algorithms and laws;
-# 1 learners and control laws; 2 controllers (and their export); 3 evaluation; 4 the launcher;
-# 5 the command line.
-TRAIN_LAYERS = {
-    0: ("__init__", "runs", "config", "registry", "validate"),
-    1: ("agents", "control"),
-    2: ("controllers",),
-    3: ("eval",),
-    4: ("launch",),
-    5: ("cli",),
-}
+# train/'s layers are read from the tree: each sub-package and each module at train/'s top opens its
+# docstring with "Layer N: ..." (0 the config and run directories, 1 learners and control laws,
+# 2 controllers, 3 evaluation, 4 the launcher, 5 the command line), so the layers are drawn where
+# the code is, and a new package says its own.
+LAYER_LINE = re.compile(r"Layer (\d+): ")
+
+
+def train_layers(root: Path) -> dict[str, int]:
+    """train/'s top-level names (packages and modules) -> the layer their docstring declares (-1: none)."""
+    layers = {}
+    for path in sorted((root / "train").iterdir()):
+        source = path / "__init__.py" if path.is_dir() else path
+        if source.suffix != ".py" or not source.is_file() or source.name == "__init__.py" == path.name:
+            continue
+        doc = ast.get_docstring(ast.parse(source.read_text())) or ""
+        found = LAYER_LINE.match(doc)
+        layers[path.stem if path.is_file() else path.name] = int(found.group(1)) if found else -1
+    return layers
+
+
+TRAIN_LAYERS = train_layers(ROOT)
 
 
 @dataclass
@@ -164,8 +174,8 @@ def train_layer(name: str) -> int | None:
     """The layer of a twowheel.train module (None: not a train module)."""
     if not name.startswith("twowheel.train"):
         return None
-    top = (name.split(".")[2:] or ["__init__"])[0]
-    return next((layer for layer, names in TRAIN_LAYERS.items() if top in names), -1)
+    top = (name.split(".")[2:] or [None])[0]
+    return 0 if top is None else TRAIN_LAYERS.get(top, -1)
 
 
 @pytest.fixture(scope="module")
@@ -186,7 +196,7 @@ def test_envs_import_nothing_from_train(modules):
 
 def test_train_imports_only_its_layer_or_below(modules):
     unknown = [m for m in modules if train_layer(m) == -1]
-    assert unknown == [], "put new train/ modules in TRAIN_LAYERS"
+    assert unknown == [], 'open these train/ modules\' package docstring with "Layer N: "'
     upward = [
         (m.name, train_layer(m.name), i.target, train_layer(i.target))
         for m in modules.values()
@@ -197,10 +207,12 @@ def test_train_imports_only_its_layer_or_below(modules):
 
 
 def test_train_is_folders_by_layer():
-    folders = {p.name for p in (ROOT / "train").iterdir() if (p / "__init__.py").is_file()}
-    tops = {p.stem for p in (ROOT / "train").glob("*.py")}
-    named = {n for names in TRAIN_LAYERS.values() for n in names}
-    assert folders == {"runs", "agents", "control", "controllers", "eval"} and folders | tops == named
+    """Every package and top module of train/ declares a layer, and the tree has the layers we draw."""
+    assert all(layer >= 0 for layer in TRAIN_LAYERS.values()), TRAIN_LAYERS
+    assert set(TRAIN_LAYERS.values()) == set(range(6))
+    assert {n for n, layer in TRAIN_LAYERS.items() if layer <= 2} == {
+        "config", "runs", "agents", "control", "controllers"
+    }  # fmt: skip
 
 
 def test_eval_and_export_meet_only_through_controllers(modules):

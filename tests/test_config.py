@@ -1,4 +1,4 @@
-"""train/config.py: YAML -> typed config; every bad key or value is one line naming file and key."""
+"""train/config/__init__.py: YAML -> typed config; every bad key or value is one line naming file and key."""
 
 import subprocess
 import sys
@@ -9,7 +9,7 @@ import pytest
 
 from twowheel import envs
 from twowheel.train import config as C
-from twowheel.train.config import SB3PPO, BraxPPO, Config, ConfigError, load_config, save_config
+from twowheel.train.config import SB3PPO, BraxPPO, Config, ConfigError, dump_config, load_config
 
 CONFIGS = sorted((Path(__file__).parent.parent / "configs").glob("*.yaml"))
 BALANCE = envs.default_config("balance")
@@ -208,11 +208,11 @@ def test_round_trip(write, tmp_path):
             "checkpoint_every=123",
         ],
     )
-    save_config(cfg, tmp_path / "out" / "config.yaml")
-    again = load_config(tmp_path / "out" / "config.yaml")
+    (tmp_path / "out.yaml").write_text(dump_config(cfg))
+    again = load_config(tmp_path / "out.yaml")
     assert again == cfg and again.to_dict() == cfg.to_dict()
     sb3 = load_config(write(SB3))
-    save_config(sb3, tmp_path / "sb3.yaml")
+    (tmp_path / "sb3.yaml").write_text(dump_config(sb3))
     assert load_config(tmp_path / "sb3.yaml") == sb3
     assert list(cfg.to_dict()) == [
         "task",

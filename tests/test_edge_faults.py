@@ -17,7 +17,7 @@ import pytest
 from tiny import BRAX, SB3_CHECKPOINTED
 
 from twowheel.train import cli
-from twowheel.train.validate import ConfigError
+from twowheel.train.config.validate import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
 QUICK = str(ROOT / "configs/balance_quick.yaml")

@@ -1,4 +1,4 @@
-"""train/registry.py: the one place that names the algorithms, the laws and the controller kinds.
+"""train/config/registry.py: the one place that names the algorithms, the laws and the controller kinds.
 
 - no product module outside it branches on those names (==, !=, in, a match case, a dict keyed by
   them), read with ast: a branch there would be a second place a new algorithm must be added to;
@@ -14,11 +14,11 @@ from pathlib import Path
 
 import pytest
 
-from twowheel.train import registry
+from twowheel.train.config import registry
 
 ROOT = Path(__file__).resolve().parents[1]
 FOLDERS = ("envs", "train", "scripts")  # the product; tests/ may name what it tests
-REGISTRY = ROOT / "train" / "registry.py"
+REGISTRY = ROOT / "train" / "config" / "registry.py"
 
 
 def registered_names() -> set[str]:
@@ -69,7 +69,7 @@ def product_files(root: Path = ROOT) -> list[Path]:
 def test_no_module_outside_the_registry_branches_on_its_names():
     names = registered_names()
     hits = [h for p in product_files() if p != REGISTRY for h in dispatches(p, names)]
-    assert hits == [], "dispatch through train/registry.py, not on these names:\n" + "\n".join(hits)
+    assert hits == [], "dispatch through train/config/registry.py, not on these names:\n" + "\n".join(hits)
 
 
 def test_the_scan_finds_each_kind_of_branch(tmp_path):

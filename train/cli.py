@@ -1,4 +1,4 @@
-"""`twowheel` command line: model | train | eval | export (README.md, Commands).
+"""Layer 5: the `twowheel` command line: model | train | eval | export (README.md, Commands).
 
 `main(argv)` runs one command; the `twowheel` script and `python -m twowheel` reach it through
 twowheel/__main__.py, which first picks the GL backend mujoco renders with.
@@ -19,15 +19,14 @@ from pathlib import Path
 
 import numpy as np
 
-from twowheel.train import registry
-from twowheel.train.agents import memory
-from twowheel.train.config import ConfigError, env_overrides, load_config
-from twowheel.train.controllers import ControllerError, load
-from twowheel.train.eval import evaluate
-from twowheel.train.eval.scenarios import SUITE_ENV, SUITES
-from twowheel.train.runs.atomic import DiskFull, disk_full
-from twowheel.train.runs.lock import LOCK, LockError, owning
-from twowheel.train.runs.run_dir import RunDir, RunDirError, default_run_dir, latest_run_dir
+from .agents import memory
+from .config import ConfigError, env_overrides, load_config, registry
+from .controllers import ControllerError, load
+from .eval import evaluate
+from .eval.scenarios import SUITE_ENV, SUITES
+from .runs.atomic import DiskFull, disk_full
+from .runs.lock import LOCK, LockError, owning
+from .runs.run_dir import RunDir, RunDirError, default_run_dir, latest_run_dir
 
 DEBUG_ENV = "TWOWHEEL_DEBUG"
 CACHE_ENV = "JAX_COMPILATION_CACHE_DIR"
@@ -52,8 +51,8 @@ def _import_mjx_quietly() -> None:
 
 def _model(args: argparse.Namespace) -> None:
     # lazy: sympy's derivation and scipy's Riccati solvers load for `model` only
-    from twowheel.envs import default_config, dynamics, full_dynamics, robot
-    from twowheel.train.control import full_lqr, kalman, lqr
+    from ..envs import default_config, dynamics, full_dynamics, robot
+    from .control import full_lqr, kalman, lqr
 
     model = robot.load_model()
     lo, hi = robot.leg_range(model)
@@ -136,7 +135,7 @@ def _train(args: argparse.Namespace) -> int:
             run = RunDir.create(path, cfg, resume=args.resume, keep=cfg.keep_checkpoints)
             if registry.algo(cfg.algo).sim == "mjx":
                 _import_mjx_quietly()
-            from twowheel.train import launch  # lazy: torch and the backends load once the config is valid
+            from . import launch  # lazy: torch and the backends load once the config is valid
 
             restore = launch.restore_point(cfg, run)
         except (ConfigError, LockError, RunDirError) as e:
@@ -235,7 +234,7 @@ def _eval(args: argparse.Namespace) -> None:
 
 
 def _export(args: argparse.Namespace) -> None:
-    from twowheel.train.controllers.export import export  # lazy: torch loads for `export` only
+    from .controllers.export import export  # lazy: torch loads for `export` only
 
     run_dir = Path(args.run_dir)
     out = Path(args.out) if args.out else (run_dir / "policy.pt2" if run_dir.is_dir() else Path("lqr.pt2"))

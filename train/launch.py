@@ -1,7 +1,7 @@
-"""`twowheel train`: config -> run directory -> trained policy, read top to bottom.
+"""Layer 4: `twowheel train`: config -> run directory -> trained policy, read top to bottom.
 
-1. the config was validated (train/config.py) and the run directory made (train/runs/run_dir.py) by the CLI;
-2. the algorithm's trainer (train/registry.py: Brax PPO on MJX, or SB3 PPO on C MuJoCo) trains,
+1. the config was validated (train/config/) and the run directory made (train/runs/run_dir.py) by the CLI;
+2. the algorithm's trainer (train/config/registry.py: Brax PPO on MJX, or SB3 PPO on C MuJoCo) trains,
    handing us checkpoints and progress, which land in ckpt/, metrics.jsonl and the progress line;
 3. at the end: the training curve, and of the policy it returns, the exported torch policy and
    the eval report against LQR.
@@ -14,16 +14,16 @@ import sys
 import time
 from typing import Any
 
-from twowheel.envs import task
-from twowheel.train import controllers, registry
-from twowheel.train.config import Config
-from twowheel.train.controllers.export import export
-from twowheel.train.eval.evaluate import MUJOCO_LOG, evaluate
-from twowheel.train.eval.rollout import mujoco_warnings
-from twowheel.train.runs import atomic, stop
-from twowheel.train.runs.metrics import plot_curves
-from twowheel.train.runs.run_dir import RunDir, RunDirError, checkpoint_meta, describe_skipped
-from twowheel.train.validate import show
+from ..envs import task
+from . import controllers
+from .config import Config, registry
+from .config.validate import show
+from .controllers.export import export
+from .eval.evaluate import MUJOCO_LOG, evaluate
+from .eval.rollout import mujoco_warnings
+from .runs import atomic, stop
+from .runs.metrics import plot_curves
+from .runs.run_dir import RunDir, RunDirError, checkpoint_meta, describe_skipped
 
 TRAINS_ON = {"mjx": "MJX, compiling first", "mujoco": "C MuJoCo"}  # registry.Algo.sim, in the first line
 
@@ -101,7 +101,7 @@ def restore_point(cfg: Config, run: RunDir) -> dict | None:
 def _config_mismatch(cfg: Config, payload: bytes) -> tuple[str, Any, Any] | None:
     """(key, the checkpoint's value, the config's) where the networks of `cfg` cannot take the
     checkpoint's parameters, or None; read off the payload, nothing built or compiled."""
-    from twowheel.train.control.in_loop import ESTIMATE_SIZE  # lazy, as the backend's check below
+    from .control.in_loop import ESTIMATE_SIZE  # lazy, as the backend's check below
 
     frame = task.OBS_SIZE + (ESTIMATE_SIZE if cfg.train.estimate_obs else 0)
     check = registry.resolve(registry.algo(cfg.algo).resume_check)  # its backend's libraries load now

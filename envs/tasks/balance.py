@@ -4,7 +4,7 @@
 further drags its post along, so it comes back at most that far instead of driving metres back.
 """
 
-from twowheel.envs.config import REWARD_SCALES, EnvConfig
+from ..config import REWARD_SCALES, EnvConfig
 
 
 def default_config() -> EnvConfig:

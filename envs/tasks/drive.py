@@ -1,6 +1,6 @@
 """Drive: track commanded forward speed, yaw rate and body height, resampled during an episode."""
 
-from twowheel.envs.config import REWARD_SCALES, EnvConfig
+from ..config import REWARD_SCALES, EnvConfig
 
 
 def default_config() -> EnvConfig:

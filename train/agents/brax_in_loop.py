@@ -6,8 +6,8 @@ import jax
 import jax.numpy as jnp
 from brax.envs.base import Env, State, Wrapper
 
-from twowheel.envs.mjx_env import restart_episode
-from twowheel.train.control.in_loop import InLoop
+from ...envs.mjx_env import restart_episode
+from ..control.in_loop import InLoop
 
 
 class LQRInLoop(Wrapper):

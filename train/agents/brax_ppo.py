@@ -26,9 +26,9 @@ from brax.training.acme import running_statistics
 from brax.training.agents.ppo import networks as ppo_networks
 from brax.training.agents.ppo import train as ppo
 
-from twowheel.train.agents import jax_compat
-from twowheel.train.agents.brax_progress import CompileClock, TrainingEpisodes
-from twowheel.train.registry import BraxPPO
+from ..config.registry import BraxPPO
+from . import jax_compat
+from .brax_progress import CompileClock, TrainingEpisodes
 
 Params = dict[str, Any]  # numpy pytree: {'normalizer': {...}, 'policy': {...}, 'value': {...}}
 ProgressCb = Callable[[dict[str, Any]], None]

@@ -17,7 +17,7 @@ from typing import Any
 
 import jax
 
-from twowheel.train.runs.metrics import HEARTBEAT_S
+from ..runs.metrics import HEARTBEAT_S
 
 
 class CompileClock:

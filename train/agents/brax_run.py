@@ -1,4 +1,4 @@
-"""A brax_ppo run, as train/registry.py names it: the config's MJX env wrapped as the policy trains
+"""A brax_ppo run, as train/config/registry.py names it: the config's MJX env wrapped as the policy trains
 on it, brax_ppo.train with its checkpoints in the run directory, and the check of a resume."""
 
 from __future__ import annotations
@@ -8,16 +8,16 @@ from typing import TYPE_CHECKING, Any
 
 import jax
 
-from twowheel import envs
-from twowheel.envs.wrappers import ObsHistory, PrivilegedObs, wrap_for_training
-from twowheel.train.agents import brax_ppo
-from twowheel.train.agents.brax_in_loop import LQRInLoop
-from twowheel.train.control.in_loop import ESTIMATE_SIZE, InLoop
-from twowheel.train.runs import stop
+from ... import envs
+from ...envs.wrappers import ObsHistory, PrivilegedObs, wrap_for_training
+from ..control.in_loop import ESTIMATE_SIZE, InLoop
+from ..runs import stop
+from . import brax_ppo
+from .brax_in_loop import LQRInLoop
 
 if TYPE_CHECKING:
-    from twowheel.train.config import Config
-    from twowheel.train.runs.run_dir import RunDir
+    from ..config import Config
+    from ..runs.run_dir import RunDir
 
 
 def make_env(cfg: Config) -> Any:

@@ -26,9 +26,8 @@ from typing import Any, NamedTuple
 
 import mujoco
 
-from twowheel.envs import task, terrain, transition
-from twowheel.train import registry
-from twowheel.train.config import Config, ConfigError
+from ...envs import task, terrain, transition
+from ..config import Config, ConfigError, registry
 
 F32 = 4  # bytes
 ADAM_COPIES = 4  # parameters, gradients, first and second moments
@@ -160,7 +159,7 @@ def _mlp(inputs: int, hidden: Sequence[int], outputs: int) -> int:
 
 @functools.cache
 def _estimate_size() -> int:
-    from twowheel.train.control.in_loop import ESTIMATE_SIZE  # lazy: the laws load for estimate_obs only
+    from ..control.in_loop import ESTIMATE_SIZE  # lazy: the laws load for estimate_obs only
 
     return ESTIMATE_SIZE
 

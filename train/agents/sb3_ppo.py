@@ -35,14 +35,14 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecMonitor
 
-from twowheel.envs.config import EnvConfig
-from twowheel.train.agents.vec_env import BatchVecEnv, InLoopVecEnv
-from twowheel.train.control.in_loop import InLoop
-from twowheel.train.runs import stop
+from ...envs.config import EnvConfig
+from ..control.in_loop import InLoop
+from ..runs import stop
+from .vec_env import BatchVecEnv, InLoopVecEnv
 
 if TYPE_CHECKING:
-    from twowheel.train.config import Config
-    from twowheel.train.runs.run_dir import RunDir
+    from ..config import Config
+    from ..runs.run_dir import RunDir
 
 ProgressCb = Callable[[dict[str, Any]], None]
 CheckpointCb = Callable[[int, bytes], None]
@@ -279,7 +279,7 @@ def train(
 def train_run(
     cfg: Config, run: RunDir, meta: dict, restore: dict | None, progress: ProgressCb
 ) -> TrainResult:
-    """Train `cfg` into `run` (train/registry.py's trainer), continuing from `restore` ({step,
+    """Train `cfg` into `run` (train/config/registry.py's trainer), continuing from `restore` ({step,
     payload}); each checkpoint is the model's zip with `meta`. Raises stop.Diverged (non-finite
     parameters, not saved)."""
 

@@ -19,9 +19,9 @@ from stable_baselines3.common.vec_env.base_vec_env import (
     VecEnvWrapper,
 )
 
-from twowheel.envs.config import EnvConfig
-from twowheel.envs.cpu_batch import PER_ENV, CpuBatch, spaces, split_info
-from twowheel.train.control.in_loop import InLoop, Looped
+from ...envs.config import EnvConfig
+from ...envs.cpu_batch import PER_ENV, CpuBatch, spaces, split_info
+from ..control.in_loop import InLoop, Looped
 
 
 class BatchVecEnv(VecEnv):

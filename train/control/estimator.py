@@ -24,11 +24,11 @@ import dataclasses
 import mujoco
 import numpy as np
 
-from twowheel.envs import default_config, sensors
-from twowheel.envs.config import EnvConfig
-from twowheel.envs.robot import Params, leg_sag, params_at
-from twowheel.envs.task import obs_slices
-from twowheel.train.control.kalman import (
+from ...envs import default_config, sensors
+from ...envs.config import EnvConfig
+from ...envs.robot import Params, leg_sag, params_at
+from ...envs.task import obs_slices
+from .kalman import (
     AUGMENTED,
     GATE,
     LEARN_GATE,
@@ -43,7 +43,7 @@ from twowheel.train.control.kalman import (
     design_at,
     measurement_noise,
 )
-from twowheel.train.control.lqr import (
+from .lqr import (
     LQRPolicy,
     grid_weights,
     measured_state,

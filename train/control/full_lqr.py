@@ -34,14 +34,14 @@ import mujoco
 import numpy as np
 import scipy.linalg
 
-from twowheel.envs import default_config, full_dynamics
-from twowheel.envs.config import EnvConfig
-from twowheel.envs.robot import LeggedParams, legged_params
-from twowheel.envs.task import obs_slices
-from twowheel.train.control.estimator import FILTERED_DEVIATION, FILTERED_MAX_TORQUE, FilteredLQR
-from twowheel.train.control.estimator import STATE_SIZE as PLANAR_STATE_SIZE
-from twowheel.train.control.kalman import ESTIMATE
-from twowheel.train.control.lqr import discretize, grid_weights, lqr_gain, weights
+from ...envs import default_config, full_dynamics
+from ...envs.config import EnvConfig
+from ...envs.robot import LeggedParams, legged_params
+from ...envs.task import obs_slices
+from .estimator import FILTERED_DEVIATION, FILTERED_MAX_TORQUE, FilteredLQR
+from .estimator import STATE_SIZE as PLANAR_STATE_SIZE
+from .kalman import ESTIMATE
+from .lqr import discretize, grid_weights, lqr_gain, weights
 
 LEG_STATES = ("height", "roll", "height_rate", "roll_rate")  # of full_dynamics.STATE
 GYRO_BIASES = slice(

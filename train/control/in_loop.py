@@ -25,11 +25,11 @@ from typing import Any
 
 import numpy as np
 
-from twowheel.envs import robot
-from twowheel.envs.config import EnvConfig
-from twowheel.train.control.estimator import FilteredLQR
-from twowheel.train.control.full_lqr import FullLQR
-from twowheel.train.control.laws import LAWS, law_name
+from ...envs import robot
+from ...envs.config import EnvConfig
+from .estimator import FilteredLQR
+from .full_lqr import FullLQR
+from .laws import LAWS, law_name
 
 # z in the env's observation units: position error x2, angles and speed as they are, rates x0.25
 # (envs.task's scales for pos_error and gyro).

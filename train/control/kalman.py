@@ -15,10 +15,10 @@ import mujoco
 import numpy as np
 import scipy.linalg
 
-from twowheel.envs import dynamics
-from twowheel.envs.config import EnvConfig
-from twowheel.envs.robot import Layout, Params, params_at
-from twowheel.train.control.lqr import MAX_TORQUE, discretize
+from ...envs import dynamics
+from ...envs.config import EnvConfig
+from ...envs.robot import Layout, Params, params_at
+from .lqr import MAX_TORQUE, discretize
 
 MEASUREMENTS = ("pitch", "gyro_pitch", "gyro_yaw", "wheel_L", "wheel_R", "pos_error", "heading_error")
 PHYSICAL = len(dynamics.STATE)  # the robot's states, first in the estimate

@@ -1,13 +1,13 @@
 """The classical laws by controller name, one mapping for the eval controllers (controllers/lqr.py)
 and the law in a policy's loop (control/in_loop.py, which takes the filtered ones:
-registry.IN_LOOP_LAWS). The names, and which class each one builds, are train/registry.py's LAWS."""
+registry.IN_LOOP_LAWS). The names, and which class each one builds, are train/config/registry.py's LAWS."""
 
 from __future__ import annotations
 
-from twowheel.train import registry
-from twowheel.train.control.estimator import FilteredLQR
-from twowheel.train.control.full_lqr import FullLQR
-from twowheel.train.control.lqr import LQRPolicy
+from ..config import registry
+from .estimator import FilteredLQR
+from .full_lqr import FullLQR
+from .lqr import LQRPolicy
 
 Law = FullLQR | FilteredLQR | LQRPolicy
 LAWS: dict[str, type[Law]] = {name: registry.resolve(law.law) for name, law in registry.LAWS.items()}

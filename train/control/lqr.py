@@ -30,9 +30,9 @@ import mujoco
 import numpy as np
 import scipy.linalg
 
-from twowheel.envs import default_config, dynamics
-from twowheel.envs.robot import leg_range, params_at
-from twowheel.envs.task import TaskSpec, obs_slices
+from ...envs import default_config, dynamics
+from ...envs.robot import leg_range, params_at
+from ...envs.task import TaskSpec, obs_slices
 
 MAX_DEVIATION = {"x": 0.30, "pitch": 0.05, "yaw": 0.10, "v": 1.0, "pitch_rate": 0.5, "yaw_rate": 0.5}
 MAX_TORQUE = 1.5  # N m, Bryson scale of each wheel torque

@@ -22,12 +22,12 @@ import numpy as np
 import torch
 from torch import nn
 
-from twowheel.train.control.estimator import FilteredLQR
-from twowheel.train.control.full_lqr import FullLQR
-from twowheel.train.control.lqr import LQRPolicy
+from .estimator import FilteredLQR
+from .full_lqr import FullLQR
+from .lqr import LQRPolicy
 
 if TYPE_CHECKING:
-    from twowheel.train.control.in_loop import InLoop
+    from .in_loop import InLoop
 
 
 def on_torch(law: Any, seen: dict[int, torch.Tensor] | None = None) -> Any:

@@ -1,4 +1,4 @@
-"""A CONTROLLER on the command line (a word, a run directory, an exported policy.pt2) -> a Controller."""
+"""Layer 2: a CONTROLLER on the command line (a word, a run directory, a policy.pt2) -> a Controller."""
 
 from __future__ import annotations
 
@@ -6,10 +6,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from twowheel.train import registry
-from twowheel.train.config import Config
-from twowheel.train.controllers.base import Controller, ControllerError
-from twowheel.train.runs.run_dir import Checkpoint, RunDir, RunDirError, checkpoint_meta, describe_skipped
+from ..config import Config, registry
+from ..runs.run_dir import Checkpoint, RunDir, RunDirError, checkpoint_meta, describe_skipped
+from .base import Controller, ControllerError
 
 __all__ = ["CLASSICAL", "Controller", "ControllerError", "checkpoint_policy", "load", "trained_policy"]
 
@@ -34,14 +33,14 @@ def load(arg: str) -> Controller:
     """
     if arg in CLASSICAL:
         # lazy, as below: each kind loads its own libraries (scipy; jax; torch), none the others'
-        from twowheel.train.controllers.lqr import LQR
+        from .lqr import LQR
 
         return LQR.build(arg)
     path = Path(arg)
     if path.is_dir():
         return _load_run(path)
     if path.is_file():
-        from twowheel.train.controllers.exported import ExportedPolicy
+        from .exported import ExportedPolicy
 
         return ExportedPolicy(path)
     words = ", ".join(f"'{w}'" for w in CLASSICAL)

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from twowheel.envs.config import EnvConfig
+from ...envs.config import EnvConfig
 
 if TYPE_CHECKING:
     from torch import nn

@@ -8,16 +8,16 @@ from typing import TYPE_CHECKING, Any
 import jax.numpy as jnp
 import numpy as np
 
-from twowheel.envs.config import EnvConfig
-from twowheel.envs.task import ACTIONS, OBS_SIZE
-from twowheel.train.agents import brax_ppo
-from twowheel.train.control.in_loop import InLoop, Looped
-from twowheel.train.controllers.base import Controller, ControllerError
+from ...envs.config import EnvConfig
+from ...envs.task import ACTIONS, OBS_SIZE
+from ..agents import brax_ppo
+from ..control.in_loop import InLoop, Looped
+from .base import Controller, ControllerError
 
 if TYPE_CHECKING:
     from torch import nn
 
-    from twowheel.train.config import Config
+    from ..config import Config
 
 
 class BraxPolicy(Controller):
@@ -90,8 +90,8 @@ class BraxPolicy(Controller):
 
     def to_torch(self) -> nn.Module:
         # lazy: torch loads for export only, not for `twowheel eval RUN_DIR`
-        from twowheel.train.control.lqr_torch import InLoopModule
-        from twowheel.train.control.mlp_torch import BraxMLP, HistoryMLP
+        from ..control.lqr_torch import InLoopModule
+        from ..control.mlp_torch import BraxMLP, HistoryMLP
 
         mlp = BraxMLP(self.params, bool(self.hp.normalize_observations))
         policy = mlp if self.frames == 1 else HistoryMLP(mlp, self.frames, self.frame_size)

@@ -9,10 +9,10 @@ from __future__ import annotations
 import os
 from typing import Any
 
-from twowheel.envs import robot
-from twowheel.envs.task import TaskSpec
-from twowheel.train.controllers.base import Controller
-from twowheel.train.runs import policy_file
+from ...envs import robot
+from ...envs.task import TaskSpec
+from ..runs import policy_file
+from .base import Controller
 
 
 def export(ctrl: Controller, out: str | os.PathLike) -> dict[str, Any]:

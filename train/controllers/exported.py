@@ -9,9 +9,9 @@ import numpy as np
 import torch
 from torch import nn
 
-from twowheel.train import registry
-from twowheel.train.controllers.base import Controller, ControllerError
-from twowheel.train.runs import policy_file
+from ..config import registry
+from ..runs import policy_file
+from .base import Controller, ControllerError
 
 
 class ExportedPolicy(Controller):

@@ -7,14 +7,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from twowheel import envs
-from twowheel.envs import robot
-from twowheel.train import registry
-from twowheel.train.control.estimator import StatefulController
-from twowheel.train.control.full_lqr import FullLQR
-from twowheel.train.control.laws import LAWS, Law, law_name
-from twowheel.train.control.lqr import LQRPolicy
-from twowheel.train.controllers.base import Controller
+from ... import envs
+from ...envs import robot
+from ..config import registry
+from ..control.estimator import StatefulController
+from ..control.full_lqr import FullLQR
+from ..control.laws import LAWS, Law, law_name
+from ..control.lqr import LQRPolicy
+from .base import Controller
 
 if TYPE_CHECKING:
     from torch import nn
@@ -72,7 +72,7 @@ class LQR(Controller):
 
     def to_torch(self) -> nn.Module:
         # lazy: torch loads for export only, not for `twowheel eval lqr`
-        from twowheel.train.control import lqr_torch
+        from ..control import lqr_torch
 
         if self.filtered:
             return lqr_torch.FilteredLQRModule(self.law)

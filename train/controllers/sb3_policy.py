@@ -8,15 +8,15 @@ import numpy as np
 from stable_baselines3 import PPO
 from torch import nn
 
-from twowheel.envs.config import EnvConfig
-from twowheel.train.agents import sb3_ppo
-from twowheel.train.control.in_loop import InLoop, Looped
-from twowheel.train.control.lqr_torch import InLoopModule
-from twowheel.train.control.mlp_torch import SB3Actor
-from twowheel.train.controllers.base import Controller
+from ...envs.config import EnvConfig
+from ..agents import sb3_ppo
+from ..control.in_loop import InLoop, Looped
+from ..control.lqr_torch import InLoopModule
+from ..control.mlp_torch import SB3Actor
+from .base import Controller
 
 if TYPE_CHECKING:
-    from twowheel.train.config import Config
+    from ..config import Config
 
 
 class SB3Policy(Controller):

@@ -9,13 +9,14 @@ from pathlib import Path
 
 import numpy as np
 
-from twowheel.envs import randomize, robot
-from twowheel.envs.config import EnvConfig
-from twowheel.train import registry
-from twowheel.train.controllers.base import Controller
-from twowheel.train.eval import report
-from twowheel.train.eval.rollout import mujoco_warnings, run_suite
-from twowheel.train.eval.scenarios import (
+from ...envs import randomize, robot
+from ...envs.config import EnvConfig
+from ..config import registry
+from ..controllers.base import Controller
+from ..runs import atomic
+from . import report
+from .rollout import mujoco_warnings, run_suite
+from .scenarios import (
     DRIFT_FROM_S,
     ROBUST_KICK_S,
     ROBUST_STEP_S,
@@ -25,7 +26,6 @@ from twowheel.train.eval.scenarios import (
     suite,
     suite_env,
 )
-from twowheel.train.runs import atomic
 
 SETTLE_DEG = 2.0  # settled once |pitch| stays below this
 MUJOCO_LOG = "mujoco.log"  # C MuJoCo's warnings, in the report directory

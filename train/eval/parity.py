@@ -13,8 +13,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from twowheel.train.eval.evaluate import metrics
-from twowheel.train.eval.scenarios import Scenario, suite
+from .evaluate import metrics
+from .scenarios import Scenario, suite
 
 
 class Figures(NamedTuple):

@@ -8,9 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from twowheel.envs.gym_env import TwoWheelGymEnv
-from twowheel.train.eval.rollout import heading_kick
-from twowheel.train.eval.scenarios import SUITE_ENV
+from ...envs.gym_env import TwoWheelGymEnv
+from .rollout import heading_kick
+from .scenarios import SUITE_ENV
 
 # Rows of the side-by-side table: (metric key, label, format).
 ROWS = (

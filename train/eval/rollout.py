@@ -13,12 +13,12 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from twowheel import envs
-from twowheel.envs import randomize, sensors, task
-from twowheel.envs.config import EnvConfig
-from twowheel.envs.cpu_batch import CpuBatch
-from twowheel.train.eval.scenarios import SUITE_ENV, Episode, Scenario
-from twowheel.train.runs.metrics import HEARTBEAT_S
+from ... import envs
+from ...envs import randomize, sensors, task
+from ...envs.config import EnvConfig
+from ...envs.cpu_batch import CpuBatch
+from ..runs.metrics import HEARTBEAT_S
+from .scenarios import SUITE_ENV, Episode, Scenario
 
 Act = Callable[[np.ndarray], np.ndarray]  # obs [B, OBS_SIZE] -> action [B, 4]
 Reset = Callable[[int], None]  # batch size -> None: a controller's episodes start

@@ -14,8 +14,8 @@ import dataclasses
 
 import numpy as np
 
-from twowheel import envs
-from twowheel.envs import randomize
+from ... import envs
+from ...envs import randomize
 
 # One env config for the whole suite, so it compiles once: default sensor noise; no random pushes
 # (scenarios push on purpose); randomization ranges wide enough for every plant the suites run,

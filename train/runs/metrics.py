@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from twowheel.train.runs import atomic
+from . import atomic
 
 METRICS = "metrics.jsonl"
 CURVE = "training_curve.png"

@@ -27,9 +27,9 @@ import numpy as np
 import torch
 from torch import nn
 
-from twowheel.envs.task import ACTIONS, OBS_FIELDS, OBS_SIZE, TaskSpec
-from twowheel.train import registry
-from twowheel.train.runs import atomic
+from ...envs.task import ACTIONS, OBS_FIELDS, OBS_SIZE, TaskSpec
+from ..config import registry
+from . import atomic
 
 FORMAT = "twowheel-policy"
 FORMAT_VERSION = 2  # 1 was TorchScript

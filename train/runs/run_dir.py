@@ -39,12 +39,11 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-from twowheel.envs import robot, task
-from twowheel.train import registry
-from twowheel.train.config import LENGTH_KEYS, Config, ConfigError, load_config, save_config
-from twowheel.train.runs import atomic
-from twowheel.train.runs.lock import LOCK
-from twowheel.train.runs.metrics import CURVE, METRICS, MetricsLog, jsonable
+from ...envs import robot, task
+from ..config import LENGTH_KEYS, Config, ConfigError, dump_config, load_config, registry
+from . import atomic
+from .lock import LOCK
+from .metrics import CURVE, METRICS, MetricsLog, jsonable
 
 CONFIG = "config.yaml"
 CKPT = "ckpt"
@@ -147,7 +146,9 @@ class RunDir:
             made = not (path / CKPT).exists()
             try:
                 (path / CKPT).mkdir(parents=True, exist_ok=True)
-                save_config(cfg, path / CONFIG)  # a full disk: DiskFull, and the run dir as it was
+                atomic.write(
+                    path / CONFIG, dump_config(cfg)
+                )  # a full disk: DiskFull, and the run dir as it was
             except BaseException:
                 if made:
                     shutil.rmtree(path / CKPT, ignore_errors=True)
@@ -174,7 +175,7 @@ class RunDir:
                 "to train again from step 0, use a new --run-dir"
             )
         if old.timesteps != cfg.timesteps:
-            save_config(cfg, path / CONFIG)
+            atomic.write(path / CONFIG, dump_config(cfg))
         run._remove_temps()
         run.resumed, run.resume_from = True, complete[-1]
         run.skipped = [s for s in skipped if s.step > complete[-1].step]

@@ -1,4 +1,4 @@
-"""YAML -> typed, validated training config (see configs/ for commented examples).
+"""Layer 0: YAML -> typed, validated training config (see configs/ for commented examples).
 
     cfg = load_config("configs/balance.yaml", ["train.num_envs=256", "env.push_interval_s=2.0"])
 
@@ -7,8 +7,8 @@ Every key, from the file or from a KEY=VALUE override, is checked before anythin
 and batch sizes the trainers would reject. A problem raises `ConfigError` with one line that names
 the file (or the override) and the key. The `env` section is checked against the task's defaults
 (`envs.default_config(task)`) and resolved here, once, into the `EnvConfig` the envs take
-(`Config.env`); `save_config` writes it out in full, so the file reruns the run: `load_config(saved) == cfg`.
-Each algorithm's `train` schema, its defaults and its own checks, is in train/registry.py.
+(`Config.env`); `dump_config` writes it out in full, so the file reruns the run: `load_config(saved) == cfg`.
+Each algorithm's `train` schema, its defaults and its own checks, is in train/config/registry.py.
 """
 
 from __future__ import annotations
@@ -25,13 +25,12 @@ from typing import Any
 
 import yaml
 
-from twowheel import envs
-from twowheel.train import registry
+from ... import envs
+from . import registry, yaml_io
 
 # the `train` schemas and the in-loop laws live in the registry; config's importers find them here too
-from twowheel.train.registry import IN_LOOP_LAWS, SB3PPO, BraxPPO  # noqa: F401
-from twowheel.train.runs import atomic, yaml_io
-from twowheel.train.validate import (
+from .registry import IN_LOOP_LAWS, SB3PPO, BraxPPO  # noqa: F401
+from .validate import (
     ConfigError,
     Context,
     check_field,
@@ -117,14 +116,12 @@ def env_overrides(base: envs.EnvConfig, overrides: Sequence[str]) -> tuple[envs.
         raise ConfigError(str(e).replace("override env.", "--env ", 1)) from None
 
 
-def save_config(cfg: Config, path: str | Path) -> None:
-    """Write the fully resolved config as YAML (atomically); `load_config(path) == cfg`."""
-    path = Path(path)
-    text = (
+def dump_config(cfg: Config) -> str:
+    """The fully resolved config as YAML text; a file of it loads back equal: `load_config(path) == cfg`."""
+    return (
         "# Fully resolved config written by `twowheel train`; `twowheel train <this file>` reruns it.\n"
         + yaml.dump(cfg.to_dict(), Dumper=yaml_io.Dumper, sort_keys=False, width=100)
     )
-    atomic.write(path, text)
 
 
 # --- reading -------------------------------------------------------------------------------------

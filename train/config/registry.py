@@ -21,7 +21,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from twowheel.train.validate import Context, nonneg, one_of, positive, unit
+from .validate import Context, nonneg, one_of, positive, unit
 
 # --- the classical laws --------------------------------------------------------------------------
 

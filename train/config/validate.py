@@ -1,4 +1,4 @@
-"""The pieces of config validation (train/config.py): field constraints, where a value came from, and
+"""The pieces of config validation (train/config/__init__.py): field constraints, where a value came from, and
 one value's check.
 
 Every message is one line that names the file or the override that set the key; every number must

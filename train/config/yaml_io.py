@@ -12,7 +12,7 @@ from typing import Any
 
 import yaml
 
-from twowheel.train.validate import show
+from .validate import show
 
 MAX_BYTES = 1 << 20
 MAX_DEPTH = 20
