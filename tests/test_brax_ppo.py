@@ -1,13 +1,9 @@
-"""Brax-PPO backend on a tiny MJX pendulum: train, checkpoints, resume, inference, numpy export, shims."""
+"""Brax-PPO backend on a tiny MJX pendulum: train, checkpoints, resume, inference, numpy export, progress."""
 
 from __future__ import annotations
 
 import dataclasses
 import importlib.metadata
-import os
-import subprocess
-import sys
-import textwrap
 from pathlib import Path
 
 import jax
@@ -160,10 +156,10 @@ def test_progress_from_training_rollouts_without_evals() -> None:
     reports = [p for p in progress if not p.get("heartbeat")]  # a slow machine adds 20 s heartbeats
     assert [p["step"] for p in reports] == [64, 128]  # no eval at step 0
     assert not any("eval" in name for name in compiled), compiled
-    # two epochs, one compile of the epoch: the pmap matches the state's placement (jax_compat.matching_pmap)
-    assert len([n for n in compiled if "training_epoch" in n or n.endswith("(_fun)")]) == 1, compiled
+    # two epochs of two training steps each: one compile of the step
+    assert [n for n in compiled if "training_step" in n] == ["jit(_training_step)"], compiled
     last = reports[-1]
-    # every env finishes a 4-step episode every 4 steps: brax's logger has seen them all
+    # every env finishes a 4-step episode every 4 steps: the epoch's totals hold them all
     assert last["eval/episode_length"] == pytest.approx(4.0)
     terms = last["eval/episode_reward/upright"] + last["eval/episode_reward/effort"]
     assert last["eval/episode_reward"] == pytest.approx(terms, rel=1e-5)
@@ -171,31 +167,36 @@ def test_progress_from_training_rollouts_without_evals() -> None:
     assert 0 < result.train_jit_s <= result.compile_s and last["train_jit_s"] == result.train_jit_s
 
 
-def test_training_episodes_keep_brax_loggers_means_under_the_evaluators_keys():
-    episodes = brax_progress.TrainingEpisodes()
-    assert episodes.take() == {} and episodes.mean_reward() is None
-    episodes.update(64, {"episode/sps": 1e4})  # brax's logger before any episode finished
-    assert episodes.take() == {}
-    logged = {"episode/sps": 1e4, "episode/sum_reward": 8.0, "episode/length": 400.0}
-    logged["episode/reward/alive"] = 7
-    episodes.update(128, logged)
-    assert episodes.mean_reward() == 8.0
-    assert episodes.take() == {
+def test_progress_gives_the_training_episodes_means_under_the_evaluators_keys():
+    progress = brax_progress.Progress(t0=0.0, step0=0, planned=128, send=None)
+    assert progress.episode_means({"episodes": 0.0, "episode/sum_reward": 0.0}) == {}
+    totals = {
+        "episodes": 2.0,
+        "episode/sum_reward": 16.0,
+        "episode/length": 800.0,
+        "episode/reward/alive": 14.0,
+    }
+    assert progress.episode_means(totals) == {
         "eval/episode_reward": 8.0,
         "eval/episode_length": 400.0,
         "eval/episode_reward/alive": 7.0,
     }
+    # an epoch in which no episode finished keeps the last means
+    assert progress.episode_means({**totals, "episodes": 0.0})["eval/episode_reward"] == 8.0
 
 
-def test_training_episodes_beat_with_the_env_steps_when_due():
-    beats: list[int] = []
-    episodes = brax_progress.TrainingEpisodes(heartbeat=beats.append, beat_s=0.0)
-    episodes.update(20, {"episode/sps": 1.0})
-    episodes.update(40, {"episode/sps": 1.0})
-    assert beats == [20, 40]
-    slow = brax_progress.TrainingEpisodes(heartbeat=beats.append, beat_s=3600.0)
-    slow.update(60, {"episode/sps": 1.0})
-    assert beats == [20, 40]  # not due yet
+def test_progress_heartbeat_counts_the_epochs_booked_and_the_steps_inside_one(monkeypatch):
+    sent: list[dict] = []
+    progress = brax_progress.Progress(t0=0.0, step0=1000, planned=1400, send=sent.append)
+    monkeypatch.setattr(brax_progress, "HEARTBEAT_S", 3600.0)
+    assert not progress.beat_due()
+    monkeypatch.setattr(brax_progress, "HEARTBEAT_S", 0.0)
+    assert progress.beat_due()
+    progress.epoch_done(200, seconds=0.0)
+    progress.heartbeat(50, {"episodes": 1.0, "episode/sum_reward": 3.0})
+    beat = sent[-1]
+    assert beat["heartbeat"] and beat["step"] == 1250 and beat["total_steps"] == 1400
+    assert beat["eval/episode_reward"] == 3.0
 
 
 def test_brax_is_the_version_these_notes_describe():
@@ -304,88 +305,3 @@ def test_privileged_critic_over_a_history_trains_resumes_and_acts_on_the_frames_
     assert resumed.step > ckpts[-1][0]
     assert int(resumed.params["normalizer"]["count"]) > int(params["normalizer"]["count"])
     assert int(resumed.params["value_normalizer"]["count"]) > int(params["value_normalizer"]["count"])
-
-
-def _python(code: str, **env: str) -> str:
-    """Run code in a fresh interpreter (XLA flags and jax patches must precede `import jax`)."""
-    out = subprocess.run(
-        [sys.executable, "-c", textwrap.dedent(code)],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=300,
-        env={
-            **os.environ,
-            "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
-            **env,
-        },
-    )
-    assert out.returncode == 0, out.stdout + out.stderr
-    return out.stdout
-
-
-def test_device_put_replicated_shim_matches_jax() -> None:
-    out = _python(
-        """
-        import warnings
-        import jax, jax.numpy as jnp
-        from twowheel.train.agents import jax_compat
-        devs = jax.local_devices()
-        tree = {"a": jnp.arange(6.0).reshape(2, 3), "b": jnp.int32(7), "c": 1.5}
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            native = getattr(jax, "device_put_replicated", None)  # gone in jax >= 0.10
-        want = native(tree, devs) if native else jax.tree.map(lambda x: jnp.stack([x] * len(devs)), tree)
-        pmapped = jax.pmap(lambda t: t, axis_name="i")(want)
-        orig = jax.__getattr__
-        def removed(name):  # what jax >= 0.10 does: its deprecation table raises AttributeError
-            if name in ("device_put_replicated", "device_put_sharded"):
-                raise AttributeError(name)
-            return orig(name)
-        jax.__getattr__ = removed  # delattr won't do: jax 0.9 serves these from __getattr__
-        assert not hasattr(jax, "device_put_replicated")
-        with jax_compat.patched() as names:
-            assert names == ["device_put_replicated", "device_put_sharded"]
-            with jax_compat.patched() as again:
-                assert again == []  # present now: nothing to set
-            got = jax.device_put_replicated(tree, devs)
-            sh = jax.device_put_sharded([tree] * len(devs), devs)
-        assert not hasattr(jax, "device_put_replicated")  # put back as it was: absent
-        assert not hasattr(jax, "device_put_sharded")
-        for k in tree:
-            g, w, p = got[k], want[k], pmapped[k]
-            assert g.shape == w.shape == (len(devs),) + jnp.shape(tree[k]), k
-            assert g.dtype == w.dtype and not g.weak_type, k
-            assert (g == w).all(), k
-            assert g.sharding == p.sharding, (g.sharding, p.sharding)  # laid out as pmap returns
-        assert sh["a"].sharding == pmapped["a"].sharding and (sh["a"] == want["a"]).all()
-        print("ok", len(devs), bool(native))
-    """,
-        XLA_FLAGS="--xla_force_host_platform_device_count=2",
-        JAX_PLATFORMS="cpu",
-    )
-    assert out.split()[:2] == ["ok", "2"]
-
-
-@pytest.mark.slow
-@pytest.mark.skipif(
-    tuple(int(v) for v in jax.__version__.split(".")[:2]) >= (0, 10),
-    reason="jaxlib 0.11.2's XLA:CPU segfaults compiling pmap(vmap(mjx.forward)) on forced host devices",
-)
-def test_train_on_two_host_devices() -> None:
-    out = _python(
-        """
-        import jax
-        from tests.test_brax_ppo import HP, EPISODE, Pendulum
-        from twowheel.train.agents import brax_ppo
-        import dataclasses
-        assert jax.local_device_count() == 2
-        hp = dataclasses.replace(HP, num_timesteps=64, num_evals=1, run_evals=False)
-        r = brax_ppo.train(Pendulum(), hp, seed=1, episode_length=EPISODE, checkpoint_cb=None,
-                           progress_cb=None)
-        print("step", r.step)
-    """,
-        XLA_FLAGS="--xla_force_host_platform_device_count=2",
-        JAX_PLATFORMS="cpu",
-    )
-    assert "step 64" in out

@@ -104,7 +104,7 @@ def test_the_exported_policy_is_the_newest_checkpoints(tiny_run):
     np.testing.assert_allclose(exported.act(obs), np.clip(ctrl.act(obs), -1, 1), rtol=0, atol=1e-5)
 
 
-TIMING = {"wall_time", "wall_s", "steps_per_s", "compile_s", "train_jit_s", "train_s"}
+TIMING = {"wall_time", "wall_s", "steps_per_s", "compile_s", "train_jit_s", "step_compile_s", "train_s"}
 
 
 def train_in_process(monkeypatch, *args: str) -> int:

@@ -57,6 +57,7 @@ class Progress:
             "reward": reward,
             "compile_s": p.get("compile_s"),
             "train_jit_s": p.get("train_jit_s"),  # of compile_s, inside training epochs
+            "step_compile_s": p.get("step_compile_s"),  # of train_jit_s, XLA's compile of the step
             "train_s": p.get("train_s"),
             "episode_length": p.get("eval/episode_length"),
             "nonfinite": p.get("eval/episode_nonfinite"),  # fraction of episodes whose physics blew up

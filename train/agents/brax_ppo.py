@@ -1,11 +1,11 @@
-"""Brax-PPO training backend: a thin, typed layer over `brax.training.agents.ppo.train` (0.14.2).
+"""Brax-PPO training backend: brax's PPO (0.14.2) as a typed config in, numpy parameters out.
 
-Resume: brax 0.14.2 restores only network parameters (`restore_params`, or
-`restore_checkpoint_path` which loads the same (normalizer, policy, value) tuple); it
-re-initialises the Adam state and always counts env steps from 0. So a resumed run continues from
-the saved params and observation normalizer with a fresh optimizer state, fresh environments and
-a seed derived from (seed, step); this module adds the saved step to every step it reports.
-Checkpoints go through `policy_params_fn` (brax's own `save_checkpoint_path` is not used).
+The training step is brax's own, run by brax_loop.Loop (whose docstring says why it does not call
+`ppo.train`); this module splits the budget into epochs, checkpoints and reports progress.
+Resume: checkpoints hold the network parameters and the observation normalizer (brax's
+`restore_params` tuple), so a resumed run continues from them with a fresh optimizer state,
+fresh environments and a seed derived from (seed, step); every step it reports counts the
+restored run's steps too.
 """
 
 from __future__ import annotations
@@ -24,11 +24,10 @@ from brax.training import networks as brax_networks
 from brax.training import types as brax_types
 from brax.training.acme import running_statistics
 from brax.training.agents.ppo import networks as ppo_networks
-from brax.training.agents.ppo import train as ppo
 
 from ..config.registry import BraxPPO
-from . import jax_compat
-from .brax_progress import CompileClock, TrainingEpisodes
+from . import brax_loop
+from .brax_progress import CompileClock, Progress
 
 Params = dict[str, Any]  # numpy pytree: {'normalizer': {...}, 'policy': {...}, 'value': {...}}
 ProgressCb = Callable[[dict[str, Any]], None]
@@ -47,17 +46,6 @@ class TrainResult:
     train_s: float  # seconds inside training epochs, compiles excluded
     wall_s: float
     make_policy: Callable[..., Any]  # brax's own make_policy(brax_params, deterministic=...)
-
-
-def _check(hp: BraxPPO, devices: int) -> None:
-    """Raise ValueError for batch shapes brax would reject with a bare assert (or mis-reshape)."""
-    n, b, m = hp.num_envs, hp.batch_size, hp.num_minibatches
-    if n % devices:
-        raise ValueError(f"num_envs={n} must divide by the device count {devices}")
-    if (b * m) % n:
-        raise ValueError(f"batch_size*num_minibatches={b * m} must divide by num_envs={n}")
-    if b % devices:  # each device reshapes its share of the batch into num_minibatches
-        raise ValueError(f"batch_size={b} must divide by the device count {devices}")
 
 
 def _network_factory(hp: BraxPPO) -> Callable[..., ppo_networks.PPONetworks]:
@@ -179,11 +167,6 @@ def params_to_brax(params: Params | tuple[Any, Any, Any]) -> tuple[Any, Any, Any
     return norm, as_jax(dict(params["policy"])), as_jax(dict(params["value"]))
 
 
-def _floats(metrics: dict[str, Any]) -> dict[str, float]:
-    """brax metrics (0-d arrays) -> Python floats."""
-    return {k: float(np.asarray(v)) for k, v in metrics.items() if np.ndim(v) == 0}
-
-
 def train(
     env: Any,
     hp: BraxPPO,
@@ -195,149 +178,78 @@ def train(
     restore: dict[str, Any] | None = None,
     wrap_env_fn: Callable[..., Any] | None = None,
 ) -> TrainResult:
-    """Train PPO on `env`; call checkpoint_cb(step, numpy params) then progress_cb(dict) per eval.
+    """Train PPO on `env`; call checkpoint_cb(step, numpy params) then progress_cb(dict) per epoch.
 
-    Progress dicts hold `step`, `wall_s`, `compile_s`, `train_jit_s` (the part of compile_s inside
-    training epochs), `train_s`, `steps_per_s` (training time, compiles excluded), `eta_s` and every
-    brax metric as a float (`eval/episode_reward`, `eval/episode_reward/<term>` for each
-    `reward/<term>` in state.metrics, `training/...`). With `hp.run_evals` off brax's evaluator
-    never runs, which saves compiling its episode-long unroll (about a third of a launch's JIT,
-    measured), and the `eval/episode_*` figures are brax's own means over the last 100 episodes
-    the training rollouts finished (stochastic policy, as SB3 reports), with no report at step 0.
-    `restore={'step': int, 'params': params}` resumes: see the module docstring for what carries.
+    The run is `num_evals - 1` epochs of whole training steps (brax_loop.Loop), as `ppo.train`
+    splits it. Progress dicts hold `step`, `wall_s`, `compile_s`, `train_jit_s` (the part of
+    compile_s inside training epochs), `train_s`, `steps_per_s` (training time, compiles
+    excluded), `eta_s`, the epoch's mean losses (`training/<term>`) and `eval/episode_reward`,
+    `eval/episode_length` and `eval/episode_reward/<term>` for each `reward/<term>` in
+    state.metrics: with `hp.run_evals` brax's evaluator's (deterministic policy, one episode of
+    each of `num_eval_envs` envs, a report at step 0 too), else the means over the episodes the
+    training rollouts finished in the epoch (stochastic policy, as SB3 reports), which cost no
+    program of their own. Between reports a heartbeat dict (`heartbeat: True`) comes every
+    HEARTBEAT_S. `restore={'step': int, 'params': params}` resumes: see the module docstring.
     """
-    devices = jax.local_device_count() * jax.process_count()
-    _check(hp, devices)
     step0 = int(restore["step"]) if restore else 0
-    total = int(hp.num_timesteps)
-    num_timesteps, num_evals = total, int(hp.num_evals)
+    total, num_evals = int(hp.num_timesteps), int(hp.num_evals)
     per_step = hp.batch_size * hp.unroll_length * hp.num_minibatches * hp.action_repeat
+    # brax's split: num_evals - 1 epochs of whole training steps, the budget rounded up
+    epochs = max(num_evals - 1, 1)
+    steps_per_epoch = math.ceil(total / (epochs * per_step))
     if restore:
-        # Keep the original run's epoch length (same compiled scan, so the persistent compile
-        # cache hits) and run only the epochs still missing.
-        per_epoch = math.ceil(total / (max(num_evals - 1, 1) * per_step)) * per_step
-        epochs = math.ceil(max(total - step0, 0) / per_epoch)
-        num_timesteps, num_evals = epochs * per_epoch, epochs + 1
+        # the original run's epoch length (the same compiled step either way) for the epochs left
+        epochs = math.ceil(max(total - step0, 0) / (steps_per_epoch * per_step))
         seed = (seed * 1_000_003 + step0) % 2**31  # fresh rollouts, not a replay of the first run
+    planned = step0 + epochs * steps_per_epoch * per_step  # the steps it will really run
 
     t0 = time.time()
-    clock: dict[str, Any] = {"epoch_end": t0, "walltime": 0.0, "train_s": 0.0, "train_jit_s": 0.0, "last": {}}
-    box: dict[str, Any] = {"step": step0}
-    run_evals = bool(hp.run_evals)
-    # brax rounds the budget up to whole epochs: the progress shows the steps it will really run
-    epochs_left = max(num_evals - 1, 1)
-    planned = step0 + epochs_left * math.ceil(num_timesteps / (epochs_left * per_step)) * per_step
-
-    def heartbeat(steps: int) -> None:
-        now = time.time()
-        compile_s = CompileClock.seconds(t0, now)
-        train_s = max(now - t0 - compile_s, 1e-9)
-        if progress_cb is not None:
-            progress_cb(
-                {
-                    "heartbeat": True,
-                    "step": step0 + steps,
-                    "total_steps": planned,
-                    "steps_per_s": steps / train_s,
-                    "eta_s": max(planned - step0 - steps, 0) * train_s / steps,
-                    "compile_s": compile_s,
-                    "eval/episode_reward": episodes.mean_reward(),  # only TrainingEpisodes calls this
-                }
-            )
-
-    episodes = None if run_evals else TrainingEpisodes(heartbeat)
-
-    def report(step: int, metrics: dict[str, Any]) -> None:
-        now = time.time()
-        m = _floats(metrics)
-        if episodes is not None:
-            m.update(episodes.take())
-        if "training/walltime" in m:
-            # brax times each epoch (compile included); its window ends just before on_params ran
-            dt = m["training/walltime"] - clock["walltime"]
-            clock["walltime"] = m["training/walltime"]
-            end = clock["epoch_end"]
-            jit = CompileClock.seconds(end - dt, end)
-            clock["train_s"] += max(dt - jit, 0.0)
-            clock["train_jit_s"] += jit
-        train_s, compile_s = clock["train_s"], CompileClock.seconds(t0, now)
-        left = max(planned - step0 - step, 0)
-        out = {
-            "step": step0 + step,
-            "total_steps": planned,
-            "wall_s": now - t0,
-            "compile_s": compile_s,
-            "train_jit_s": clock["train_jit_s"],
-            "train_s": train_s,
-            "steps_per_s": step / train_s if step and train_s > 0 else 0.0,
-            "eta_s": left * (now - t0 - compile_s) / step if step else None,  # evals included
-            **m,
-        }
-        clock["last"] = out
-        if progress_cb is not None:
-            progress_cb(out)
-
-    def progress(step: int, metrics: dict[str, Any]) -> None:
-        if episodes is not None and TrainingEpisodes.KEY in metrics:  # brax's episode logger
-            episodes.update(step, metrics)
-        else:  # an epoch's end (or, with evals on, an eval)
-            report(step, metrics)
-
-    def on_params(step: int, make_policy: Callable[..., Any], params: Any) -> None:
-        clock["epoch_end"] = time.time()
-        box["make_policy"], box["step"] = make_policy, step0 + step
-        if step > 0 and checkpoint_cb is not None:  # step 0: the initial (or restored) params
-            checkpoint_cb(step0 + step, params_to_numpy(params))
-
     CompileClock.start()
     try:
-        if num_timesteps == 0:
-            params = params_to_brax(restore["params"])  # nothing left to train
-        else:
-            # each sets only what this jax needs, for this call alone: docs/brax.md
-            with jax_compat.patched(), jax_compat.matching_pmap():
-                box["make_policy"], params, _ = ppo.train(
-                    environment=env,
-                    num_timesteps=num_timesteps,
-                    num_evals=num_evals,
-                    episode_length=episode_length,
-                    action_repeat=hp.action_repeat,
-                    num_envs=hp.num_envs,
-                    batch_size=hp.batch_size,
-                    num_minibatches=hp.num_minibatches,
-                    unroll_length=hp.unroll_length,
-                    num_updates_per_batch=hp.num_updates_per_batch,
-                    learning_rate=hp.learning_rate,
-                    entropy_cost=hp.entropy_cost,
-                    discounting=hp.discounting,
-                    gae_lambda=hp.gae_lambda,
-                    clipping_epsilon=hp.clipping_epsilon,
-                    reward_scaling=hp.reward_scaling,
-                    normalize_observations=hp.normalize_observations,
-                    max_grad_norm=hp.max_grad_norm,
-                    network_factory=_network_factory(hp),
-                    num_eval_envs=hp.num_eval_envs,
-                    deterministic_eval=True,  # judge the policy that gets exported
-                    run_evals=run_evals,
-                    log_training_metrics=not run_evals,
-                    seed=seed,
-                    progress_fn=progress,
-                    policy_params_fn=on_params,
-                    restore_params=params_to_brax(restore["params"]) if restore else None,
-                    wrap_env_fn=wrap_env_fn,
-                )
+        loop = brax_loop.Loop(
+            env,
+            hp,
+            seed=seed,
+            episode_length=episode_length,
+            wrap_env_fn=wrap_env_fn,
+            network_factory=_network_factory(hp),
+            restore_params=params_to_brax(restore["params"]) if restore else None,
+        )
+        progress = Progress(t0, step0, planned, progress_cb)
+        evaluator = loop.evaluator(env) if hp.run_evals and epochs else None
+        state = loop.state
+        if evaluator is not None:
+            progress.report(0, evaluator.run_evaluation(loop.params(state), {}), epoch_s=0.0)
+        for _ in range(epochs):
+            state = state._replace(key=loop.epoch_key(), totals=loop.zero_totals())
+            start, losses = time.time(), []
+            for i in range(steps_per_epoch):
+                state, step_losses = loop.step(state)
+                losses.append(step_losses)
+                if progress.beat_due():  # reads the totals: waits for this step to finish
+                    progress.heartbeat((i + 1) * per_step, jax.device_get(state.totals))
+            totals, losses = jax.device_get((state.totals, losses))  # the epoch's end
+            progress.epoch_done((steps_per_epoch * per_step), time.time() - start)
+            params = loop.params(state)
+            if checkpoint_cb is not None:
+                checkpoint_cb(progress.step, params_to_numpy(params))
+            metrics = {f"training/{k}": np.mean([s[k] for s in losses]) for k in losses[0]}
+            if evaluator is not None:
+                metrics = evaluator.run_evaluation(params, metrics)
+            else:
+                metrics.update(progress.episode_means(totals))
+            progress.report(progress.step - step0, metrics)
         wall = time.time() - t0
-        last = clock["last"]
+        last = progress.last
         return TrainResult(
-            params=params_to_numpy(params),
-            step=box["step"],
+            params=params_to_numpy(loop.params(state)),
+            step=progress.step,
             metrics=last,
             compile_s=CompileClock.seconds(t0, time.time()),
-            train_jit_s=clock["train_jit_s"],
+            train_jit_s=progress.train_jit_s,
             train_s=last.get("train_s", 0.0),
             wall_s=wall,
-            make_policy=box.get("make_policy")
-            or ppo_networks.make_inference_fn(_networks(env.observation_size, env.action_size, hp)),
+            make_policy=loop.make_policy,
         )
     finally:
         CompileClock.stop()
