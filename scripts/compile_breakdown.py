@@ -73,7 +73,9 @@ def main() -> None:
     for i in range(args.launches):
         out = Path(tempfile.mkdtemp()) / f"launch{i}.json"
         cmd = [sys.executable, __file__, args.config, *args.overrides, "--child", str(out)]
-        subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL)
+        code = subprocess.run(cmd, env=env, stdout=subprocess.DEVNULL).returncode
+        if code:  # its own line (a bad config, say) is on stderr already
+            sys.exit(code)
         launches.append(json.loads(out.read_text()))
     first = launches[0]["programs"]
     names = sorted(first, key=lambda n: -(first[n]["compile"] + first[n]["trace"]))

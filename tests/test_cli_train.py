@@ -174,9 +174,11 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(args, needle, tmp_path)
 
 def test_the_compile_cache_defaults_to_the_users_cache_folder(monkeypatch, tmp_path):
     monkeypatch.delenv(cli.CACHE_ENV, raising=False)
+    monkeypatch.delenv(cli.CACHE_MIN_S_ENV, raising=False)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     cli.default_compile_cache()
     assert cli.os.environ[cli.CACHE_ENV] == str(tmp_path / "twowheel" / "jax")
+    assert cli.os.environ[cli.CACHE_MIN_S_ENV] == "0"  # the small programs are kept too
     monkeypatch.setenv(cli.CACHE_ENV, "/elsewhere")  # a choice of the user's stays
     cli.default_compile_cache()
     assert cli.os.environ[cli.CACHE_ENV] == "/elsewhere"

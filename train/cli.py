@@ -30,6 +30,7 @@ from .runs.run_dir import RunDir, RunDirError, default_run_dir, latest_run_dir
 
 DEBUG_ENV = "TWOWHEEL_DEBUG"
 CACHE_ENV = "JAX_COMPILATION_CACHE_DIR"
+CACHE_MIN_S_ENV = "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"
 # XLA's C++ log (absl/TSL) goes to stderr; level 3 keeps its INFO, WARNING and ERROR lines off it
 XLA_LOG_ENV = "TF_CPP_MIN_LOG_LEVEL"
 
@@ -318,14 +319,16 @@ def build_parser() -> argparse.ArgumentParser:
 def default_compile_cache() -> None:
     """Give JAX's persistent compilation cache the user's cache folder, unless one is chosen already.
 
-    A repeat launch of the same shapes then loads its programs instead of compiling them; with
-    `run_evals: false` brax's training-episode logger is a host callback, which JAX does not persist,
-    so the training step itself compiles each launch (docs/perf.md, "Repeat launches").
+    A repeat launch of the same shapes then loads its programs, the training step among them,
+    instead of compiling them (docs/perf.md, "Repeat launches"); it still traces them. Programs
+    that compile in under JAX's default second are kept too: a launch compiles about a hundred
+    of them (random draws, the normalizer), 4-5 s together on 2 CPU cores.
     JAX_COMPILATION_CACHE_DIR moves it; JAX_ENABLE_COMPILATION_CACHE=false turns it off. Set before
     jax is imported, which reads it then.
     """
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     os.environ.setdefault(CACHE_ENV, os.path.join(base, "twowheel", "jax"))
+    os.environ.setdefault(CACHE_MIN_S_ENV, "0")
 
 
 def main(argv: list[str] | None = None) -> int:
