@@ -100,10 +100,10 @@ def params_to_numpy(params: tuple[Any, Any, Any]) -> Params:
 
     def half(key: str | None) -> dict[str, np.ndarray]:
         pick = (lambda x: x) if key is None else (lambda x: x[key])
-        return {
-            "mean": np.asarray(pick(norm.mean)),
-            "std": np.asarray(pick(norm.std)),
-            "summed_variance": np.asarray(pick(norm.summed_variance)),
+        return {  # copies: a device array's numpy view is read-only, and torch warns on those
+            "mean": np.array(pick(norm.mean)),
+            "std": np.array(pick(norm.std)),
+            "summed_variance": np.array(pick(norm.summed_variance)),
             "count": np.asarray(int(norm.count), dtype=np.uint64),
             "std_eps": np.asarray(norm.std_eps, dtype=np.float32),
         }
@@ -112,7 +112,7 @@ def params_to_numpy(params: tuple[Any, Any, Any]) -> Params:
     out = {"normalizer": half("state" if split else None)}
     if split:
         out["value_normalizer"] = half("privileged_state")
-    return {**out, "policy": jax.tree.map(np.asarray, policy), "value": jax.tree.map(np.asarray, value)}
+    return {**out, "policy": jax.tree.map(np.array, policy), "value": jax.tree.map(np.array, value)}
 
 
 def config_mismatch(params: Params, hp: BraxPPO, frame: int, estimate: int) -> tuple[str, Any, Any] | None:
