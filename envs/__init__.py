@@ -2,8 +2,13 @@
 
 `envs.resolve_config(task, overrides)` resolves an env config (envs/config.py: EnvConfig), once;
 `envs.make(config)` builds the MJX env (brax Env API) from it. Importing this package registers the
-Gymnasium twins `TwoWheel-Balance-v0` and `TwoWheel-Drive-v0` (C MuJoCo). Nothing here imports jax
-until an MJX env is made.
+tasks (envs/tasks/) and with each its Gymnasium twin on C MuJoCo (`TwoWheel-Balance-v0`,
+`TwoWheel-Drive-v0`). Nothing here imports jax until an MJX env is made.
+
+A task is one file: envs/tasks/<name>.py defines `TASK = task.Task(...)` (its default config and
+reward scales, reward terms, command sampler, termination and eval scenarios), and
+`envs.tasks.register(TASK)` (or, inside the package, an entry in envs/tasks/__init__.py's PACKAGED)
+makes it a task of every command: `envs.make(name)`, `task: name` in a config, `--suite` of its suites.
 """
 
 from __future__ import annotations
@@ -12,21 +17,15 @@ import dataclasses
 from collections.abc import Mapping
 from typing import Any
 
-import gymnasium
-
-from . import config, robot
+from . import config, robot, tasks
 from .config import EnvConfig
-from .tasks import balance, drive
 
-TASKS = {"balance": balance, "drive": drive}
 _KEYS = {f.name for f in dataclasses.fields(EnvConfig)} - {"task"}  # what overrides may set
 
 
 def default_config(task: str) -> EnvConfig:
-    """The task's default env config."""
-    if task not in TASKS:
-        raise KeyError(f"unknown task {task!r}; known: {', '.join(TASKS)}")
-    return TASKS[task].default_config()
+    """The task's default env config (a copy: its groups are dicts); KeyError for an unknown task."""
+    return dataclasses.replace(tasks.get(task).config)
 
 
 def config_problem(cfg: EnvConfig) -> tuple[str, str] | None:
@@ -39,7 +38,7 @@ def resolve_config(task: str | EnvConfig, overrides: Mapping[str, Any]) -> EnvCo
     """An env config: the task's defaults (or a resolved config) with `overrides` merged in.
 
     Args:
-        task: "balance" or "drive", or an EnvConfig to start from.
+        task: a registered task's name (envs.tasks.names()), or an EnvConfig to start from.
         overrides: field -> value; groups (obs_noise, reward_scales) merge key by key.
 
     Returns:
@@ -70,7 +69,7 @@ def make(task: str | EnvConfig, **overrides):
     """The MJX environment of a task, brax's `Env` API: jit- and vmap-able, one robot per env.
 
     Args:
-        task: "balance" or "drive", or an EnvConfig that resolve_config returned.
+        task: a registered task's name, or an EnvConfig that resolve_config returned.
         **overrides: env config fields (envs/config.py), e.g. init_pitch_deg=10.0; groups such as
             obs_noise={"gyro": 0.1} merge key by key.
 
@@ -87,12 +86,3 @@ def make(task: str | EnvConfig, **overrides):
     from .mjx_env import TwoWheelEnv  # lazy: jax loads when an MJX env is made
 
     return TwoWheelEnv(resolve_config(task, overrides))
-
-
-for _task in TASKS:
-    gymnasium.register(
-        id=f"TwoWheel-{_task.capitalize()}-v0",
-        entry_point="twowheel.envs.gym_env:TwoWheelGymEnv",
-        kwargs={"config": _task},
-        max_episode_steps=round(default_config(_task).episode_s / default_config(_task).ctrl_dt),
-    )

@@ -2,7 +2,8 @@
 
 The MJX env, the C MuJoCo batch and its Gymnasium view, the eval rollouts and the training config all
 take an `EnvConfig`; it names its task, so it is all an env needs. The defaults here are shared by
-every task; a task module (envs/tasks/) changes only what makes it that task. `config_problem` is
+every task; a task's file (envs/tasks/) changes only what makes it that task and gives its reward
+scales, which have no shared default: each names the terms of its task's `terms`. `config_problem` is
 the range and consistency check of a config against the robot's own bounds.
 """
 
@@ -16,7 +17,7 @@ from typing import Any
 from .robot import CONTROL_DT
 
 # The two groups are tables keyed by name (observation fields of envs.task.OBS_FIELDS, reward
-# terms of envs.task.reward_terms) that the task code looks up and iterates by name, so they stay
+# terms of the task's `terms`) that the task code looks up and iterates by name, so they stay
 # mappings: typed fields would repeat those name lists. EnvConfig copies them into fresh dicts.
 OBS_NOISE = {  # standard deviation per observation field, in its physical units
     "gravity": 0.02,
@@ -26,21 +27,6 @@ OBS_NOISE = {  # standard deviation per observation field, in its physical units
     "leg_vel": 0.02,
     "pos_error": 0.01,
     "heading_error": 0.01,
-}
-REWARD_SCALES = {
-    "alive": 1.0,
-    "speed": 0.0,
-    "yaw_rate": 0.0,
-    "position": 1.0,
-    "heading": 0.5,
-    "height": 0.5,
-    "pitch": 1.0,
-    "pitch_rate": 0.05,
-    "roll": 5.0,
-    "slip": 0.0,  # drive 1.0, balance 0.3 (envs/tasks/): a big tilt is won at the traction limit
-    "torque": 0.05,
-    "action_rate": 0.1,
-    "fall": 10.0,
 }
 
 
@@ -53,7 +39,7 @@ class EnvConfig:
     equal; nothing writes into the groups.
     """
 
-    task: str  # the task these values belong to (envs.TASKS)
+    task: str  # the task these values belong to (envs.tasks.names())
     ctrl_dt: float = CONTROL_DT  # control period [s]; physics substeps = ctrl_dt / MJCF timestep
     # Newton solver caps, set on the compiled model (both sims; the MJCF says 4 and 8). MJX runs
     # them out in float32 where C MuJoCo stops early: 3 and 4 gave the same MJX-vs-C agreement
@@ -105,7 +91,7 @@ class EnvConfig:
     bumps: int = 0  # capsules across the floor; 0: none
     bump_height: float = 0.03  # the most of a bump that shows, U(0, h) per episode [m]
     bump_spacing: float = 1.5  # between neighbouring bumps [m]
-    reward_scales: Mapping[str, float] = dataclasses.field(default_factory=lambda: REWARD_SCALES)
+    reward_scales: Mapping[str, float]  # reward term -> its weight, the task's terms each (envs/tasks/)
 
     def __post_init__(self) -> None:
         """Pairs as tuples, groups as fresh dicts, whatever the input (YAML and JSON give lists)."""

@@ -1,4 +1,4 @@
-"""N envs on C MuJoCo stepped as one: the task math (envs/task.py) batched, only the physics per env.
+"""N envs on C MuJoCo stepped as one: the task math (envs/task.py and its task's) batched, physics per env.
 
 numpy costs ~1 us a call whatever the array size, and a step of the task makes ~150 calls: for one
 env that is several times its physics. Here each call covers all N envs, so the task's share of a
@@ -18,7 +18,7 @@ import gymnasium
 import mujoco
 import numpy as np
 
-from . import randomize, task, terrain, transition
+from . import randomize, task, tasks, terrain, transition
 from .config import EnvConfig
 
 # C MuJoCo resets the data itself when it meets NaN/Inf (and warns): the step counts that as a blow-up.
@@ -58,7 +58,7 @@ class CpuBatch:
     """N envs of one resolved env config: private MjModels (randomization writes them), MjDatas, state."""
 
     def __init__(self, cfg: EnvConfig, n: int):
-        self.cfg, self.n = cfg, n
+        self.cfg, self.n, self.task = cfg, n, tasks.get(cfg.task)
         base = terrain.model_for(cfg)
         self.models = [copy.deepcopy(base) for _ in range(n)]
         self.datas = [mujoco.MjData(m) for m in self.models]
@@ -105,7 +105,7 @@ class CpuBatch:
                 fixed[j] = opt["command"]
             self.countdown[i] = [self._countdown(rng, p) for p in (spec.push_steps, spec.command_steps)]
             rng.standard_normal(out=noise[j])
-        command = task.sample_command(np, spec, cmd_u)
+        command = self.task.sample_command(np, spec, cmd_u)
         for j, value in fixed.items():
             command[j] = value
         down = randomize.down(np, self.cfg, model_u)
@@ -151,7 +151,8 @@ class CpuBatch:
         for rng, row in zip(self.rngs, noise):
             rng.standard_normal(out=row)
         carry = transition.Carry(*(getattr(self, name) for name in transition.Carry._fields))
-        out = transition.step(np, spec, carry, self.qpos, self.qvel, self.down, actions, ctrl, finite, noise)
+        physics = transition.Simulated(self.qpos, self.qvel, self.down, actions, ctrl, finite, noise)
+        out = transition.step(np, spec, carry, physics)
         for name, value in out.carry._asdict().items():
             setattr(self, name, value)
         info = {**out.terms, "nonfinite": ~finite, "torque": force[:, spec.layout.wheel_act]}
@@ -173,5 +174,5 @@ class CpuBatch:
             self.countdown[i, 0] = self._countdown(rng, self.spec.push_steps)
         for i in np.flatnonzero(due[:, 1]):
             rng = self.rngs[i]
-            self.command[i] = task.sample_command(np, self.spec, rng.uniform(size=task.COMMAND_UNIFORMS))
+            self.command[i] = self.task.sample_command(np, self.spec, rng.uniform(size=task.COMMAND_UNIFORMS))
             self.countdown[i, 1] = self._countdown(rng, self.spec.command_steps)

@@ -9,6 +9,7 @@ import mujoco
 import numpy as np
 
 from .. import envs
+from . import tasks
 from .config import EnvConfig
 from .cpu_batch import CpuBatch, spaces, split_info
 
@@ -27,7 +28,8 @@ def _row(name: str, cast: type | None = None) -> property:
 
 
 class TwoWheelGymEnv(gymnasium.Env):
-    """`TwoWheel-Balance-v0` / `TwoWheel-Drive-v0` of a resolved env config, or of a task and overrides."""
+    """A task's Gymnasium twin (`TwoWheel-Balance-v0`, envs.tasks.gym_id) of a resolved env config, or of
+    a task's name and overrides."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
     command = _row("command")
@@ -40,7 +42,7 @@ class TwoWheelGymEnv(gymnasium.Env):
     latency = _row("latency", int)
     down = _row("down")
 
-    def __init__(self, config: EnvConfig | str = "balance", render_mode: str | None = None, **overrides):
+    def __init__(self, config: EnvConfig | str = tasks.DEFAULT, render_mode: str | None = None, **overrides):
         self.cfg = envs.resolve_config(config, overrides)
         self._batch = CpuBatch(self.cfg, 1)
         self.task_spec = self._batch.spec

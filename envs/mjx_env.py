@@ -19,15 +19,16 @@ import numpy as np
 from brax.envs.base import Env, State
 from mujoco import mjx
 
-from . import randomize, task, terrain, transition
+from . import randomize, task, tasks, terrain, transition
 from .config import EnvConfig
 
 
 class TwoWheelEnv(Env):
-    """Balance or drive on MJX; `config` is a resolved env config (envs.resolve_config)."""
+    """A registered task on MJX; `config` is a resolved env config (envs.resolve_config)."""
 
     def __init__(self, config: EnvConfig, model: mujoco.MjModel | None = None):
         self.cfg = config
+        self.task = tasks.get(config.task)
         self.mj_model = model if model is not None else terrain.model_for(config)
         self.spec = task.TaskSpec.build(config, self.mj_model)
         self.mjx_model = mjx.put_model(self.mj_model)
@@ -59,7 +60,7 @@ class TwoWheelEnv(Env):
             rng,
             jax.random.uniform(k_start, (task.RESET_UNIFORMS,)),
             jax.random.uniform(k_model, (randomize.UNIFORMS,)),
-            task.sample_command(jnp, self.spec, jax.random.uniform(k_cmd, (task.COMMAND_UNIFORMS,))),
+            self.task.sample_command(jnp, self.spec, jax.random.uniform(k_cmd, (task.COMMAND_UNIFORMS,))),
         )
 
     def reset_with(self, rng: jax.Array, start: jax.Array, model_u: jax.Array, command: jax.Array) -> State:
@@ -117,7 +118,7 @@ class TwoWheelEnv(Env):
             )
         if spec.command_steps:
             resample = info["command_countdown"] == 0
-            new_cmd = task.sample_command(jnp, spec, jax.random.uniform(k_cmd, (task.COMMAND_UNIFORMS,)))
+            new_cmd = self.task.sample_command(jnp, spec, jax.random.uniform(k_cmd, (task.COMMAND_UNIFORMS,)))
             info["command"] = jnp.where(resample, new_cmd, info["command"])
             info["command_countdown"] = jnp.where(
                 resample, self._countdown(k_cmd_next, spec.command_steps), info["command_countdown"] - 1
@@ -128,9 +129,8 @@ class TwoWheelEnv(Env):
         data = jax.tree.map(lambda new, old: jnp.where(finite, new, old), data, state.pipeline_state)
         carry = transition.Carry(**{k: info[k] for k in transition.Carry._fields})
         noise = jax.random.normal(k_noise, (task.OBS_SIZE,))
-        out = transition.step(
-            jnp, spec, carry, data.qpos, data.qvel, info["down"], action, ctrl, finite, noise
-        )
+        physics = transition.Simulated(data.qpos, data.qvel, info["down"], action, ctrl, finite, noise)
+        out = transition.step(jnp, spec, carry, physics)
         info.update(out.carry._asdict(), rng=rng)
         # Keep keys that wrappers added (brax's EvalWrapper puts 'reward' in at reset).
         metrics = {**state.metrics, **out.terms, "nonfinite": (~finite).astype(jnp.float32)}

@@ -1,17 +1,22 @@
-"""The task, defined once for both simulators: observation, action map, reward, termination, resets.
+"""What every task shares, defined once for both simulators, and what a task is made of (`Task`).
+
+Shared: the observation, the action map, resets, references, the sensors' reading, the true motion
+the rewards read, and the step context (`Step`) a task's reward terms and termination take. A task
+(envs/tasks/<name>.py) gives the rest: its default config, reward terms and scales, command
+sampler, termination and eval scenarios; envs/rewards.py holds the terms tasks pick from.
 
 Functions take `xp` (numpy or jax.numpy) and uniform/normal samples drawn by the caller, so the
 MJX env (jax.random) and the Gymnasium env (numpy Generator) run the very same definitions; the
 parity tests in tests/test_mjx_env.py prove it. Every function takes leading batch dims (`x[..., i]`,
 stacks and reductions on the last axis): the MJX env calls them per env under jax.vmap, the C
 MuJoCo batch (envs/cpu_batch.py) once for all of its envs, so numpy's per-call cost is paid once.
-Balance and drive differ only in their configs (envs/tasks/): command ranges, reward scales, pushes.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import mujoco
 import numpy as np
@@ -20,6 +25,10 @@ from . import sensors, terrain
 from .arrays import written
 from .config import EnvConfig
 from .robot import Layout, leg_range, params_at
+
+if TYPE_CHECKING:
+    from .scenario import Suite
+    from .transition import Carry
 
 Array = Any
 
@@ -123,6 +132,39 @@ class TaskSpec:
     @property
     def leg_half(self) -> float:
         return 0.5 * (self.leg_hi - self.leg_lo)
+
+
+class Step(NamedTuple):
+    """One control step as a task's reward terms and termination read it (leading batch dims)."""
+
+    xp: Any  # numpy or jax.numpy: the namespace of every array here
+    spec: TaskSpec
+    reading: sensors.Reading  # the sensors after the step's physics
+    qpos: Array
+    qvel: Array
+    carry: Carry  # after the step: references advanced, the step's action applied (clipped)
+    action: Array  # [..., 4] the step's action as the policy gave it (ACTIONS order, unclipped)
+    previous_action: Array  # [..., 4] the step before's, as applied
+    ground_speed: Array  # [...] the axle's true forward speed over the floor [m/s] (ground_speed)
+    fell: Array | None = None  # [...] bool: the episode ends here; None while the termination decides
+
+
+@dataclasses.dataclass(frozen=True)
+class Task:
+    """What makes a task that task, given by its one file (envs/tasks/<name>.py) and registered once."""
+
+    config: EnvConfig  # its default env config: `config.task` names it, `config.reward_scales` weigh `terms`
+    terms: Callable[[Step], dict[str, Array]]  # its unscaled reward terms by name, one per scale
+    terminated: Callable[[Step], Array]  # [...] bool: its episode ends (a blown-up physics ends it too)
+    # (xp, spec, u [..., COMMAND_UNIFORMS]) -> [..., 3] command; resets and resamples draw with it
+    sample_command: Callable[[Any, TaskSpec, Array], Array]
+    suites: tuple[Suite, ...]  # its eval suites; the first is its own: what its runs are evaluated on
+    parity: tuple[str, ...] = ()  # the kinds of its own suite's scenarios a policy must match the LQR on
+    robust_speed_step: float = 0.0  # [m/s] the robust suite's speed step for its controllers (0: none)
+
+    @property
+    def name(self) -> str:
+        return self.config.task
 
 
 def _lerp(lo, hi, u):
@@ -272,16 +314,14 @@ def travel_error(xp, spec: TaskSpec, s: sensors.Reading, qpos, axle_prev, error,
     return axle, xp.clip(error + moved - command[..., 0] * spec.cfg.ctrl_dt, -leash, leash)
 
 
-def observe(
-    xp, spec: TaskSpec, s: sensors.Reading, qpos, qvel, command, pos_ref, yaw_ref, last_action, noise,
-    noise_scale, offset,
-):  # fmt: skip
-    """[..., OBS_SIZE] scaled observation; `noise` is a standard normal sample of the same shape,
-    scaled by the episode's `noise_scale` [...]; `offset` [..., OBS_SIZE] its sensor biases."""
-    lay = spec.layout
+def observe(ctx: Step, noise: Array) -> Array:
+    """[..., OBS_SIZE] scaled observation of a step; `noise` is a standard normal sample of the same
+    shape, scaled by the episode's noise level, and the carry adds the episode's sensor biases."""
+    xp, spec, c = ctx.xp, ctx.spec, ctx.carry
+    s, qpos, qvel, lay = ctx.reading, ctx.qpos, ctx.qvel, spec.layout
     leg = (qpos[..., lay.leg_qpos] - spec.leg_mid) / spec.leg_half
     cmd = xp.stack(
-        [command[..., 0], command[..., 1], (command[..., 2] - spec.leg_mid) / spec.leg_half], axis=-1
+        [c.command[..., 0], c.command[..., 1], (c.command[..., 2] - spec.leg_mid) / spec.leg_half], axis=-1
     )
     raw = xp.concatenate(
         [
@@ -290,14 +330,14 @@ def observe(
             qvel[..., lay.wheel_qvel],
             leg,
             qvel[..., lay.leg_qvel],
-            xp.clip(s.odometry - pos_ref, -1.0, 1.0)[..., None],
-            sensors.wrap_angle(xp, s.yaw - yaw_ref)[..., None],
+            xp.clip(s.odometry - c.pos_ref, -1.0, 1.0)[..., None],
+            sensors.wrap_angle(xp, s.yaw - c.yaw_ref)[..., None],
             cmd,
-            last_action,
+            c.last_action,
         ],
         axis=-1,
     )
-    noisy = raw * spec.obs_scale + noise * noise_scale[..., None] * spec.noise_std + offset
+    noisy = raw * spec.obs_scale + noise * c.noise_scale[..., None] * spec.noise_std + c.obs_offset
     return xp.clip(noisy, -OBS_BOUND, OBS_BOUND)
 
 
@@ -323,40 +363,19 @@ def action_to_ctrl(xp, spec: TaskSpec, action: Array) -> Array:
     return (xp.clip(action, -1.0, 1.0) * spec.action_gain + spec.action_offset)[..., spec.ctrl_order]
 
 
-def fallen(xp, spec: TaskSpec, s: sensors.Reading) -> Array:
-    """True once the body tips past the fall angle (or rolls over)."""
-    limit = xp.deg2rad(spec.cfg.fall_deg)
+def tipped_over(ctx: Step) -> Array:
+    """True once the body tips past the config's fall angle (or rolls over): a termination."""
+    xp, s = ctx.xp, ctx.reading
+    limit = xp.deg2rad(ctx.spec.cfg.fall_deg)
     return (xp.abs(s.pitch) > limit) | (xp.abs(s.roll) > limit)
 
 
-def reward_terms(
-    xp, spec: TaskSpec, s: sensors.Reading, qpos, qvel, command, travel_err, yaw_ref, action,
-    last_action, fell,
-):  # fmt: skip
-    """Named, unscaled reward terms; the reward is sum(scale[k] * term[k]).
+def closeness(xp, error: Array, width: float) -> Array:
+    """exp(-(error / width)^2): 1 on target, falling off over `width`; the tracking terms' shape."""
+    return xp.exp(-((error / width) ** 2))
 
-    `travel_err` is travel_error's, the true position error: the policy sees the odometry's.
-    """
-    pitch = s.pitch
-    yaw_err = sensors.wrap_angle(xp, s.yaw - yaw_ref)
-    left, right = spec.layout.leg_qpos  # two reads: .mean() costs numpy more than the sum
-    leg = 0.5 * (qpos[..., left] + qpos[..., right])
-    speed_width, yaw_rate_width = spec.cfg.tracking_width
-    true_speed = ground_speed(xp, spec, s, qpos, qvel)
-    return {
-        "alive": xp.ones_like(pitch),
-        "speed": xp.exp(-(((true_speed - command[..., 0]) / speed_width) ** 2)),
-        "yaw_rate": xp.exp(-(((qvel[..., 5] - command[..., 1]) / yaw_rate_width) ** 2)),
-        "position": xp.exp(-((travel_err / spec.cfg.position_width) ** 2)),
-        "heading": xp.exp(-((yaw_err / 0.2) ** 2)),
-        "height": xp.exp(-(((leg - command[..., 2]) / 0.02) ** 2)),
-        "pitch": -(pitch**2),
-        "pitch_rate": -(qvel[..., 4] ** 2),
-        "roll": -(s.roll**2),
-        # Encoder speed (mean of both wheels) minus the axle's true speed: wheels slipping or spun in
-        # the air. The odometry counts them as progress, and a drive policy bought position reward so.
-        "slip": -((s.speed - true_speed) ** 2),
-        "torque": -0.5 * (action[..., :2] ** 2).sum(axis=-1),  # means; .mean costs numpy twice the sum
-        "action_rate": -0.25 * ((action - last_action) ** 2).sum(axis=-1),
-        "fall": -xp.asarray(fell, dtype=pitch.dtype),
-    }
+
+def leg_height(ctx: Step) -> Array:
+    """[...] the legs' mean slide-joint position [m]: the body height the height command sets."""
+    left, right = ctx.spec.layout.leg_qpos  # two reads: .mean() costs numpy more than the sum
+    return 0.5 * (ctx.qpos[..., left] + ctx.qpos[..., right])

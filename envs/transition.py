@@ -3,14 +3,15 @@
 A simulator steps the physics (latency, substeps) and draws its events (pushes, command
 resamples) from its own random source; everything after that is `transition`, over the array
 namespace `xp`: jax.numpy per env under vmap in the MJX env, numpy over a batch in the C MuJoCo
-one (envs/cpu_batch.py). The carry is what the task keeps between steps besides the physics.
+one (envs/cpu_batch.py). The carry is what the task keeps between steps besides the physics; the
+step's reward terms and termination are its task's (envs/tasks/), read off one task.Step.
 """
 
 from __future__ import annotations
 
 from typing import Any, NamedTuple
 
-from . import randomize, sensors, task
+from . import randomize, sensors, task, tasks
 
 Array = Any
 
@@ -31,6 +32,18 @@ class Carry(NamedTuple):
     obs_offset: Array  # [..., OBS_SIZE] the episode's sensor biases, scaled (task.sensor_offset)
 
 
+class Simulated(NamedTuple):
+    """A control step's physics, as a simulator hands it to `step` (leading batch dims)."""
+
+    qpos: Array  # after the step's substeps and events (pushes, command resamples)
+    qvel: Array
+    down: Array  # [..., 3] unit gravity direction (tilted on a slope)
+    action: Array  # [..., 4] what the policy asked for
+    ctrl: Array  # [..., nu] its actuator commands (task.action_to_ctrl), which the physics used
+    finite: Array  # [...] bool: the physics stayed finite
+    noise: Array  # [..., task.OBS_SIZE] a standard normal sample: the observation's sensor noise
+
+
 class Transition(NamedTuple):
     """One control step's outcome: what the env hands back, and the carry for the next step."""
 
@@ -42,7 +55,7 @@ class Transition(NamedTuple):
 
 
 def start(xp, spec: task.TaskSpec, qpos, qvel, down, command, leg, noise, model_u) -> tuple[Carry, Array]:
-    """(carry, first observation) of episodes reset to (qpos, qvel) with `command` (sample_command's).
+    """(carry, first observation) of episodes reset to (qpos, qvel) with `command` (its task's sampler's).
 
     The legs start held where they are: that is the last action the policy sees, and the odometry
     starts at 0 (reset_state), so the commanded position does too. `model_u` is the episode's
@@ -65,39 +78,42 @@ def start(xp, spec: task.TaskSpec, qpos, qvel, down, command, leg, noise, model_
         noise_scale=noise_scale + zero,
         obs_offset=task.sensor_offset(xp, spec, gyro_bias + zero[..., None]),
     )
-    return carry, _observe(xp, spec, reading, qpos, qvel, carry, noise)
+    return carry, task.observe(_held(xp, spec, reading, qpos, qvel, carry), noise)
 
 
-def step(xp, spec: task.TaskSpec, carry: Carry, qpos, qvel, down, action, ctrl, finite, noise) -> Transition:
-    """Everything a control step does after the physics: references, reward, termination, observation.
+def step(xp, spec: task.TaskSpec, carry: Carry, sim: Simulated) -> Transition:
+    """Everything a control step does after the physics: references, termination, reward, observation.
 
-    (qpos, qvel) is the state after the step's substeps and events (pushes, command resamples:
-    they draw from each simulator's own random source, so the envs do them); `action` is what the
-    policy asked for and `ctrl` its actuator commands (task.action_to_ctrl, which the physics
-    already used), `finite` whether the physics stayed finite, `noise` a standard normal sample
-    [..., task.OBS_SIZE]. Both simulators call this, so MJX and C MuJoCo run one definition of the task.
+    Both simulators call this, so MJX and C MuJoCo run one definition of the task; the pushes and
+    command resamples draw from each simulator's own random source, so the envs make them.
     """
-    reading = task.read(xp, spec, qpos, qvel, down)
+    qpos, qvel = sim.qpos, sim.qvel
+    reading = task.read(xp, spec, qpos, qvel, sim.down)
     pos_ref, yaw_ref = task.references(xp, spec, reading, carry.pos_ref, carry.yaw_ref, carry.command)
     axle, travel_err = task.travel_error(
         xp, spec, reading, qpos, carry.axle_xy, carry.travel_error, carry.command
     )
-    fell = task.fallen(xp, spec, reading) | ~finite
-    terms = task.reward_terms(
-        xp, spec, reading, qpos, qvel, carry.command, travel_err, yaw_ref, action, carry.last_action, fell
-    )
-    scales = spec.cfg.reward_scales
-    scaled = {f"reward/{k}": scales[k] * v for k, v in terms.items()}
-    reward = xp.where(finite, sum(scaled.values()), -scales["fall"])
-    carry = carry._replace(
+    after = carry._replace(
         pos_ref=pos_ref,
         yaw_ref=yaw_ref,
         axle_xy=axle,
         travel_error=travel_err,
-        last_action=xp.clip(action, -1.0, 1.0),
-        ctrl_queue=xp.concatenate([ctrl[..., None, :], carry.ctrl_queue[..., :-1, :]], axis=-2),
+        last_action=xp.clip(sim.action, -1.0, 1.0),
+        ctrl_queue=xp.concatenate([sim.ctrl[..., None, :], carry.ctrl_queue[..., :-1, :]], axis=-2),
     )
-    return Transition(carry, _observe(xp, spec, reading, qpos, qvel, carry, noise), reward, fell, scaled)
+    speed = task.ground_speed(xp, spec, reading, qpos, qvel)
+    ctx = task.Step(xp, spec, reading, qpos, qvel, after, sim.action, carry.last_action, speed)
+    this = tasks.get(spec.cfg.task)
+    ctx = ctx._replace(fell=this.terminated(ctx) | ~sim.finite)
+    terms, scales = this.terms(ctx), spec.cfg.reward_scales
+    if terms.keys() != scales.keys():  # a task's file names its terms twice: in `terms` and its scales
+        raise ValueError(
+            f"task {this.name!r}: reward terms {sorted(terms)} are not its reward_scales' {sorted(scales)}"
+        )
+    scaled = {f"reward/{k}": scales[k] * v for k, v in terms.items()}
+    # a blown-up step earns the fall penalty alone: its other terms are of a state that is not finite
+    reward = xp.where(sim.finite, sum(scaled.values()), -scales.get("fall", 0.0))
+    return Transition(after, task.observe(ctx, sim.noise), reward, ctx.fell, scaled)
 
 
 # The critic's privileged view (MuJoCo Playground's `privileged_state`): the observation without
@@ -109,19 +125,15 @@ PRIVILEGED_SIZE = task.OBS_SIZE + 4 + randomize.UNIFORMS + 1 + 3
 def privileged(xp, spec: task.TaskSpec, carry: Carry, qpos, qvel, down, model_u, latency) -> Array:
     """[..., PRIVILEGED_SIZE] true state for an asymmetric critic; never an input of the policy."""
     reading = task.read(xp, spec, qpos, qvel, down)
-    exact = carry._replace(obs_offset=xp.zeros_like(carry.obs_offset))
-    clean = _observe(xp, spec, reading, qpos, qvel, exact, xp.zeros(qpos.shape[:-1] + (task.OBS_SIZE,)))
-    truth = xp.stack(
-        [reading.pitch, reading.roll, task.ground_speed(xp, spec, reading, qpos, qvel), carry.travel_error],
-        axis=-1,
-    )
+    exact = _held(xp, spec, reading, qpos, qvel, carry._replace(obs_offset=xp.zeros_like(carry.obs_offset)))
+    clean = task.observe(exact, xp.zeros(qpos.shape[:-1] + (task.OBS_SIZE,)))
+    truth = xp.stack([reading.pitch, reading.roll, exact.ground_speed, carry.travel_error], axis=-1)
     late = (latency / max(spec.cfg.latency_substeps_max, 1))[..., None]
     return xp.concatenate([clean, truth, model_u, late, down], axis=-1)
 
 
-def _observe(xp, spec: task.TaskSpec, reading: sensors.Reading, qpos, qvel, carry: Carry, noise) -> Array:
-    """observe() from a carry."""
-    return task.observe(
-        xp, spec, reading, qpos, qvel, carry.command, carry.pos_ref, carry.yaw_ref, carry.last_action, noise,
-        carry.noise_scale, carry.obs_offset,
-    )  # fmt: skip
+def _held(xp, spec: task.TaskSpec, reading: sensors.Reading, qpos, qvel, carry: Carry) -> task.Step:
+    """The step context of a state and its carry outside a step (a reset, the critic's view): the
+    carry's last action stands for the step's."""
+    speed = task.ground_speed(xp, spec, reading, qpos, qvel)
+    return task.Step(xp, spec, reading, qpos, qvel, carry, carry.last_action, carry.last_action, speed)

@@ -21,9 +21,9 @@ from twowheel.train.runs.metrics import read_metrics
 from twowheel.train.runs.run_dir import RunDir
 
 
-def score(task_name: str, scenarios, act, sim: str) -> Figures:
+def score(scenarios, act, sim: str) -> Figures:
     """The parity figures of one controller."""
-    return summarize(task_name, scenarios, run_suite(scenarios, act, sim, seed=0))
+    return summarize(scenarios, run_suite(scenarios, act, sim, seed=0))
 
 
 def shown(f: Figures) -> str:
@@ -42,14 +42,14 @@ def main() -> None:
     scenarios = parity_scenarios(cfg.task, args.episodes)
     wall = {int(r["step"]): r.get("wall_s") for r in read_metrics(run.path)}
     lqr = controllers.load("lqr")
-    base = score(cfg.task, scenarios, lqr.act, args.sim)
+    base = score(scenarios, lqr.act, args.sim)
     names = " / ".join(sc.name for sc in scenarios)
     print(f"| checkpoint step | wall_s | success ({names}) | tracking error | parity |")
     print("| --- | --- | --- | --- | --- |")
     print(f"| lqr | | {shown(base)} | |")
     metric, first = f"ppo_{cfg.task}_seconds_to_lqr_parity", None
     for ck in run.checkpoints():
-        mine = score(cfg.task, scenarios, controllers.checkpoint_policy(run, ck).act, args.sim)
+        mine = score(scenarios, controllers.checkpoint_policy(run, ck).act, args.sim)
         parity = mine.at_parity_with(base)
         t = wall.get(ck.step)
         clock = "?" if t is None else f"{t:.1f}"

@@ -79,7 +79,7 @@ def scored(task_name: str, act, episodes: int, sim: str = "mjx") -> tuple[Figure
         row = metrics(standing[0], traces[standing[0].name])
         nan = float("nan")  # every episode fell
         drift = f"{row.get('drift_m', nan):.2f} / {row.get('sway_m', nan):.2f}"
-    return summarize(task_name, scenarios, traces), drift
+    return summarize(scenarios, traces), drift
 
 
 def variant_row(

@@ -230,7 +230,7 @@ def test_round_trip(write, tmp_path):
 @pytest.mark.parametrize("path", CONFIGS, ids=[p.name for p in CONFIGS])
 def test_shipped_configs_load(path):
     cfg = load_config(path)
-    assert cfg.task in C.TASKS and cfg.algo in C.ALGOS
+    assert cfg.task in envs.tasks.names() and cfg.algo in C.ALGOS
 
 
 def test_shipped_configs_expected():

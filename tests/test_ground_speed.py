@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from twowheel import envs
-from twowheel.envs import task
+from twowheel.envs import task, tasks, transition
 from twowheel.envs.robot import load_model
 from twowheel.train.control.lqr import LQRPolicy
 
@@ -41,6 +41,15 @@ def test_ground_speed_is_mujocos_axle_velocity_along_the_heading(seed):
     assert batch.shape == (3,) and np.allclose(batch, want)  # leading batch dims, as the envs use
 
 
+def _drive_terms(reading, qpos, qvel, command) -> dict:
+    """Drive's reward terms of a state, its actions and references at zero, with `command`."""
+    still, queue = np.zeros(4), np.zeros((1, MODEL.nu))
+    carry = transition.Carry(command, 0.0, 0.0, np.zeros(2), 0.0, still, queue, 1.0, np.zeros(task.OBS_SIZE))
+    speed = task.ground_speed(np, SPEC, reading, qpos, qvel)
+    ctx = task.Step(np, SPEC, reading, qpos, qvel, carry, still, still, speed, fell=False)
+    return tasks.get("drive").terms(ctx)
+
+
 def test_a_wheel_spinning_in_the_air_is_no_speed():
     """Held still with the left wheel spinning: the encoders say 0.8 m/s, the reward must not."""
     qpos, qvel = MODEL.qpos0.copy(), np.zeros(MODEL.nv)
@@ -50,9 +59,7 @@ def test_a_wheel_spinning_in_the_air_is_no_speed():
     reading = task.read(np, SPEC, qpos, qvel, down)
     assert reading.speed == pytest.approx(0.8)  # the estimate is fooled (r = 0.08 m, mean of two)
     assert task.ground_speed(np, SPEC, reading, qpos, qvel) == pytest.approx(0.0, abs=1e-12)
-    terms = task.reward_terms(
-        np, SPEC, reading, qpos, qvel, np.array([0.8, 0.0, 0.08]), 0.0, 0.0, np.zeros(4), np.zeros(4), False
-    )
+    terms = _drive_terms(reading, qpos, qvel, np.array([0.8, 0.0, 0.08]))
     assert terms["speed"] < 1e-4  # commanded 0.8 m/s and standing: no speed reward (the estimate: 1)
     assert terms["slip"] == pytest.approx(-(0.8**2))  # and the spin itself costs: encoders minus truth
 
@@ -64,9 +71,7 @@ def test_rolling_without_slip_costs_nothing():
         np.array([0.0, 0.0, -1.0]),
     )  # fmt: skip
     reading = task.read(np, SPEC, qpos, qvel, np.array([0.0, 0.0, -1.0]))
-    terms = task.reward_terms(
-        np, SPEC, reading, qpos, qvel, np.zeros(3), 0.0, 0.0, np.zeros(4), np.zeros(4), False
-    )
+    terms = _drive_terms(reading, qpos, qvel, np.zeros(3))
     assert abs(reading.speed) > 0.1 and terms["slip"] == pytest.approx(0.0, abs=1e-9)
 
 

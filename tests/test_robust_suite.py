@@ -11,9 +11,10 @@ import pytest
 
 from twowheel.envs import randomize, task
 from twowheel.envs.cpu_batch import CpuBatch
+from twowheel.envs.scenario import Episode
 from twowheel.train.eval.evaluate import in_training_range
 from twowheel.train.eval.rollout import MujocoSim
-from twowheel.train.eval.scenarios import NOMINAL, ROBUST, SUITE_ENV, Episode, _start, suite, suite_env
+from twowheel.train.eval.scenarios import NOMINAL, ROBUST, SUITE_ENV, suite, suite_env
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -42,7 +43,7 @@ def test_every_mismatch_runs_alone_from_both_tilts_with_a_kick_along_the_heading
 
 def test_a_kick_goes_along_the_robot_heading_in_c_mujoco():
     """A robot facing +y (heading 90 deg) kicked 'forward' moves along +y, kicked 'sideways' along -x."""
-    start = _start(0.0, 0.0, 0.08, 0.75)  # heading pi (2 * 0.75 - 1) = 90 deg
+    start = NOMINAL.draws(1, 0).start(seed_u=0.75, latency_u=0.0)  # heading pi (2 * 0.75 - 1) = 90 deg
     commands = np.tile([0.0, 0.0, 0.08], (2, 1))
     eps = [Episode(0.0, start, NOMINAL.model_u(), commands) for _ in range(2)]
     sim = MujocoSim(SUITE_ENV, eps, seed=0)
@@ -64,7 +65,7 @@ def test_latency_past_a_control_period_waits_in_the_delay_line():
     speeds = []
     for steps in (0, 6):
         b = CpuBatch(cfg, 1)
-        start = _start(0.0, 0.0, 0.08, 0.5, NOMINAL.latency_u(steps))
+        start = NOMINAL.draws(1, 0).start(latency_u=NOMINAL.latency_u(steps))
         b.reset([0], [{"start": start, "model": NOMINAL.model_u(), "command": np.array([0.0, 0.0, 0.08])}])
         b.step(np.array([[1.0, 1.0, 0.0, 0.0]]))
         speeds.append(b.qvel[0, spec.layout.wheel_qvel].mean())

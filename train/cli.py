@@ -23,7 +23,7 @@ from .agents import memory
 from .config import ConfigError, env_overrides, load_config, registry
 from .controllers import ControllerError, load
 from .eval import evaluate
-from .eval.scenarios import SUITE_ENV, SUITES
+from .eval.scenarios import SUITE_ENV, suite_names
 from .runs.atomic import DiskFull, disk_full
 from .runs.lock import LOCK, LockError, owning
 from .runs.run_dir import RunDir, RunDirError, default_run_dir, latest_run_dir
@@ -51,7 +51,7 @@ def _import_mjx_quietly() -> None:
 
 def _model(args: argparse.Namespace) -> None:
     # lazy: sympy's derivation and scipy's Riccati solvers load for `model` only
-    from ..envs import default_config, dynamics, full_dynamics, robot
+    from ..envs import default_config, dynamics, full_dynamics, robot, tasks
     from .control import full_lqr, kalman, lqr
 
     model = robot.load_model()
@@ -64,7 +64,7 @@ def _model(args: argparse.Namespace) -> None:
     dt = robot.CONTROL_DT
     k = lqr.lqr_gain(a, b, dt)
     poles = lqr.closed_loop_poles(a, b, k, dt)
-    est = kalman.design_at(model, leg, dt, default_config("balance"))
+    est = kalman.design_at(model, leg, dt, default_config(tasks.DEFAULT))
     est_poles = kalman.estimator_poles(est["ad"], est["c"], est["gain"])
     out = {
         "mjcf": str(robot.MJCF_PATH),
@@ -286,7 +286,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="CONTROLLER",
         help="run directory, policy.pt2, lqr, lqr-planar or lqr-raw",
     )
-    p.add_argument("--suite", choices=SUITES, default="balance")
+    p.add_argument("--suite", choices=suite_names(), default=suite_names()[0])
     p.add_argument("--sim", choices=("mjx", "mujoco"), default="mjx")
     p.add_argument("--episodes", type=int, default=8, help="episodes per swept value (default 8)")
     p.add_argument(

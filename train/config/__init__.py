@@ -34,6 +34,7 @@ from .validate import (
     ConfigError,
     Context,
     check_field,
+    choices_of,
     dotted,
     is_int,
     is_number,
@@ -46,10 +47,14 @@ from .validate import (
     show,
 )
 
-TASKS = ("balance", "drive")
 ALGOS = tuple(registry.ALGOS)
-SUITES = ("balance", "drive", "terrain", "all")
+ALL_SUITES = "all"  # the suite of every suite (`twowheel eval --suite all`)
 LENGTH_KEYS = tuple(f"train.{a.length_key}" for a in registry.ALGOS.values())  # the keys --resume may change
+
+
+def eval_suites() -> tuple[str, ...]:
+    """The suites a run's final evaluation may run: the registered tasks' (envs/tasks/), or all."""
+    return (*envs.tasks.suites(), ALL_SUITES)
 
 
 @dataclass(frozen=True)
@@ -57,7 +62,8 @@ class Eval:
     """The evaluation run at the end of training."""
 
     episodes: int = positive(16)  # episodes per scenario
-    suite: str = one_of("balance", *SUITES)
+    # a registered task's suite, or all; where a config names none, its task's own (the first it gives)
+    suite: str = one_of(envs.tasks.get(envs.tasks.DEFAULT).suites[0].name, eval_suites)
     sim: str = one_of("mjx", "mjx", "mujoco")  # mjx compiles, then runs fast; mujoco (C) needs no compile
 
 
@@ -65,7 +71,7 @@ class Eval:
 class Config:
     """One training run: task, algorithm and its settings, env overrides, evaluation, checkpoints."""
 
-    task: str = required_one_of(*TASKS)  # env task name
+    task: str = required_one_of(envs.tasks.names)  # a registered task (envs/tasks/)
     algo: str = required_one_of(*ALGOS)  # which trainer; picks the `train` schema
     seed: int = nonneg(0)
     env: envs.EnvConfig  # the task's env config, resolved: defaults merged with the file's overrides
@@ -183,12 +189,14 @@ def _build_config(raw: dict, ctx: Context) -> Config:
     _refuse_unknown(raw, top, (), ctx)
     for key in ("task", "algo"):
         if key not in raw:
-            ctx.fail((key,), f"missing; one of {', '.join(top[key].metadata['choices'])}")
+            ctx.fail((key,), f"missing; one of {', '.join(choices_of(top[key]))}")
     scalars = ("task", "algo", "seed", "checkpoint_every", "keep_checkpoints")
     values = {k: check_field(Config, top[k], raw[k], (k,), ctx) for k in scalars if k in raw}
     train = _section(registry.algo(values["algo"]).schema, raw.get("train"), ("train",), ctx)
     train.check(ctx)  # what the trainer asserts or would ignore: refused in a second, not a compile
     evaluation = _section(Eval, raw.get("eval"), ("eval",), ctx)
+    if "suite" not in (raw.get("eval") or {}):  # a run is judged on its task's own suite
+        evaluation = dataclasses.replace(evaluation, suite=envs.tasks.get(values["task"]).suites[0].name)
     env = _resolve_env(values["task"], raw.get("env"), ctx)
     return Config(**values, env=env, train=train, eval=evaluation)
 

@@ -12,7 +12,7 @@ import functools
 import json
 import math
 import typing
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, NoReturn
 
 
@@ -30,11 +30,24 @@ def unit(default):
 
 
 def one_of(default, *choices):
-    return dataclasses.field(default=default, metadata={"choices": choices})
+    """A default that must be one of `choices`, or of what `choices`' one function returns when a
+    value is checked (a registry's names: what is registered by then)."""
+    return dataclasses.field(default=default, metadata={"choices": _choices(choices)})
 
 
 def required_one_of(*choices):
-    return dataclasses.field(metadata={"choices": choices})
+    """No default, and one of `choices` (or of what their one function returns), as one_of."""
+    return dataclasses.field(metadata={"choices": _choices(choices)})
+
+
+def _choices(choices: tuple) -> tuple | Callable[[], Sequence[str]]:
+    return choices[0] if len(choices) == 1 and callable(choices[0]) else choices
+
+
+def choices_of(f: dataclasses.Field) -> tuple[str, ...]:
+    """The values a one_of field takes now (empty: any)."""
+    choices = f.metadata.get("choices", ())
+    return tuple(choices() if callable(choices) else choices)
 
 
 class ConfigError(Exception):
@@ -79,7 +92,7 @@ def show(value: Any) -> str:
 def check_field(cls, f: dataclasses.Field, value: Any, path: tuple[str, ...], ctx: Context) -> Any:
     """Type- and range-check one schema field; return the value in its canonical type."""
     kind = _hints(cls)[f.name]
-    check, choices = f.metadata.get("check"), f.metadata.get("choices")
+    check, choices = f.metadata.get("check"), choices_of(f)
     adjective = {"positive": "positive ", "nonneg": "non-negative "}.get(check, "")
     if kind is bool:
         if not isinstance(value, bool):

@@ -68,7 +68,7 @@ class LQR(Controller):
         if isinstance(self.law, FullLQR):
             network["leg_lqr"] = np.asarray(self.law.table).tolist()  # per height: K [2, 5], feedforward (4)
         state = self.law.state_size if self.filtered else 0
-        return self._description(envs.default_config("balance"), network, state)
+        return self._description(envs.default_config(envs.tasks.DEFAULT), network, state)
 
     def to_torch(self) -> nn.Module:
         # lazy: torch loads for export only, not for `twowheel eval lqr`

@@ -9,8 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ...envs import randomize, robot
+from ...envs import randomize, robot, tasks
 from ...envs.config import EnvConfig
+from ...envs.scenario import Scenario
 from ..config import registry
 from ..controllers.base import Controller
 from ..runs import atomic
@@ -22,9 +23,9 @@ from .scenarios import (
     ROBUST_STEP_S,
     SUITE_OVERRIDES,
     Plant,
-    Scenario,
     suite,
     suite_env,
+    suite_task,
 )
 
 SETTLE_DEG = 2.0  # settled once |pitch| stays below this
@@ -175,7 +176,8 @@ def evaluate(
 
     Args:
         controllers: Controllers (controllers.load), each run in turn; names must be distinct.
-        suite_name: "balance", "drive", "terrain", "robust" or "all" (scenarios.SUITES).
+        suite_name: one of scenarios.suite_names(): a registered task's suite (balance, drive,
+            terrain, ...), robust or all. It runs on its task's plant (scenarios.suite_task).
         sim: "mjx" (MJX, jit) or "mujoco" (C MuJoCo over a numpy batch).
         episodes: episodes per swept value of each scenario.
         out: the report directory, created if missing; existing files in it are replaced.
@@ -190,10 +192,13 @@ def evaluate(
         report.json holds them beside the run's meta.
     """
     out = Path(out)
-    plant = suite_env(env_overrides or {})
-    # the robust suite's speed step is for drive controllers: any of them gives it to every one
-    drive = any(env.task == "drive" for env in map(_trained_on, controllers) if env is not None)
-    scenarios = suite(suite_name, episodes, seed, plant, drive)
+    trained = [env.task for env in map(_trained_on, controllers) if env is not None]
+    task = suite_task(suite_name, trained)
+    plant = suite_env(env_overrides or {}, task.name)
+    # the robust suite's speed step is for the controllers of a task that asks for one (drive's):
+    # any of them gives it to every one
+    speed_step = max((tasks.get(name).robust_speed_step for name in trained), default=0.0)
+    scenarios = suite(suite_name, episodes, seed, plant, speed_step)
     results, traces, seconds, caps = {}, {}, {}, {}
     out.mkdir(parents=True, exist_ok=True)  # before the rollouts: C MuJoCo's warnings go in it
     with mujoco_warnings(out / MUJOCO_LOG) as warned, atomic.naming(out):  # a full disk: DiskFull names out
@@ -208,13 +213,14 @@ def evaluate(
             )
         meta = {
             "suite": suite_name,
+            "task": task.name,  # whose plant and termination the episodes ran on
             "sim": sim,
             "device": _device(sim),
             "episodes": episodes,
             "seed": seed,
             "env": SUITE_OVERRIDES,
             "env_overrides": env_overrides or {},  # the user's plant (--env), on top of "env"
-            "speed_step": drive,  # the robust suite's speed step (a drive controller among them)
+            "speed_step": speed_step > 0,  # the robust suite's speed step (Task.robust_speed_step)
             "controllers": {c.name: c.kind for c in controllers},
             "torque_caps": caps,  # N m each one's "time saturated" counts from
             "seconds": seconds,  # per controller, compiles included

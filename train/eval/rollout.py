@@ -17,8 +17,9 @@ from ... import envs
 from ...envs import randomize, sensors, task
 from ...envs.config import EnvConfig
 from ...envs.cpu_batch import CpuBatch
+from ...envs.scenario import Episode, Scenario
 from ..runs.metrics import HEARTBEAT_S
-from .scenarios import SUITE_ENV, Episode, Scenario
+from .scenarios import SUITE_ENV
 
 Act = Callable[[np.ndarray], np.ndarray]  # obs [B, OBS_SIZE] -> action [B, 4]
 Reset = Callable[[int], None]  # batch size -> None: a controller's episodes start

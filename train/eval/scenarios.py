@@ -1,11 +1,11 @@
-"""The scenario suite: every controller meets the same episodes, seeds and noise.
+"""The suites: every controller meets the same episodes, seeds and noise.
 
-A scenario is a list of episodes, each fixed by its start (task.reset_state's uniforms), its model
-draw (randomize's uniforms over the scenario's ranges), a command schedule [T, 3] and an optional
-push (a velocity kick to the base at one step). Both simulators take the same episodes through
+The tasks give their suites (envs/tasks/, as envs/scenario.py data); this module adds the robust
+suite (each plant mismatch alone, over whichever task) and `all`, and builds them on a plant: the
+suite's env config, on which every controller runs. Both simulators take the same episodes through
 `reset_with` / `reset(options=...)` (train/eval/rollout.py), so the comparison is exact: same torque
 limits, control rate, sensor noise and latency for the LQR and every policy (the env config is the
-scenario's, not the controller's).
+plant's, not the controller's).
 """
 
 from __future__ import annotations
@@ -15,15 +15,19 @@ import dataclasses
 import numpy as np
 
 from ... import envs
-from ...envs import randomize
+from ...envs import randomize, tasks
+from ...envs.scenario import Draws, Episode, Scenario
+from ...envs.task import Task
+from ..config import ALL_SUITES
 
 # One env config for the whole suite, so it compiles once: default sensor noise; no random pushes
 # (scenarios push on purpose); randomization ranges wide enough for every plant the suites run,
 # each episode picking its point in them (randomize.uniforms of the values it names); commands as
-# given (tracking). SUITE_OVERRIDES is what the suite changes in balance's defaults (reports show
-# it), SUITE_ENV the config every rollout of the suite runs (suite_env: with a user's plant).
+# given (tracking), never resampled. SUITE_OVERRIDES is what a suite changes in its task's defaults
+# (reports show it), SUITE_ENV the config of the default task's plant (suite_env: with a user's).
 SUITE_OVERRIDES = {
     "push_interval_s": 0.0,
+    "command_resample_s": 0.0,
     "randomize": True,
     "mass_scale": 0.3,
     "com_shift": 0.04,
@@ -45,7 +49,8 @@ SUITE_OVERRIDES = {
     "bump_height": 0.04,
     "bump_spacing": 1.5,
 }
-SUITE_ENV = envs.resolve_config("balance", SUITE_OVERRIDES)
+SUITE_ENV = envs.resolve_config(tasks.DEFAULT, SUITE_OVERRIDES)
+ROBUST_SUITE = "robust"
 # The robust suite's plant mismatches, each alone: (draw, values); the first values lie at the
 # edge of the GPU configs' training ranges, the others up to about twice beyond. "latency" is in
 # physics steps (5 ms), past one control period (4) as a delay line.
@@ -61,28 +66,8 @@ ROBUST = (
 )
 ROBUST_TILT_DEG = 10.0  # each case starts at +-this, alternating
 ROBUST_KICK_M_S = 0.5  # along the heading, at ROBUST_KICK_S
-ROBUST_KICK_S, ROBUST_STEP_S, ROBUST_S = 8.0, 10.0, 14.0  # kick; speed step (drive); episode end
-ROBUST_STEP_M_S = 0.5
+ROBUST_KICK_S, ROBUST_STEP_S, ROBUST_S = 8.0, 10.0, 14.0  # kick; speed step (Task.robust_speed_step); end
 DRIFT_FROM_S = 2.0  # drift is measured from here (the start's tilt caught) to the kick
-
-
-@dataclasses.dataclass
-class Episode:
-    label: float  # the swept value: tilt [deg], push [m/s], ...
-    start: np.ndarray  # [RESET_UNIFORMS]
-    model_u: np.ndarray  # [randomize.UNIFORMS]
-    commands: np.ndarray  # [T, 3] speed, yaw rate, leg height
-    push_step: int = -1
-    push: tuple[float, float] = (0.0, 0.0)  # forward (along the heading), sideways (along the axle) [m/s]
-
-
-@dataclasses.dataclass
-class Scenario:
-    name: str
-    kind: str  # tilt | push | tracking | robust | standing | terrain
-    episodes: list[Episode]
-    # robust: the plant mismatch (draw, value) this scenario runs; None for the nominal plant
-    mismatch: tuple[str, float] | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -108,196 +93,99 @@ class Plant:
         steps = self.latency if steps is None else steps
         return (steps + 0.5) / (self.env.latency_substeps_max + 1)
 
+    def draws(self, episodes: int, seed: int) -> Draws:
+        """What a suite's episodes on this plant draw from: its nominal draw and the seed's streams."""
+        streams = np.random.default_rng(seed), np.random.default_rng([seed, 1])
+        return Draws(self.env, episodes, *streams, self.model_u(), self.latency_u())
+
 
 NOMINAL = Plant(SUITE_ENV, {}, 0)
 
 
-def suite_env(user: dict) -> Plant:
-    """The plant of a user's env overrides (`--env`, already validated): SUITE_ENV with them.
+def suite_names() -> tuple[str, ...]:
+    """Every suite `twowheel eval --suite` runs: the tasks' own, then robust and all."""
+    return (*tasks.suites(), ROBUST_SUITE, ALL_SUITES)
+
+
+def suite_task(name: str, trained: list[str]) -> Task:
+    """The task whose plant (its config, its termination) a suite runs on: the task that gives it;
+    robust and all, every task's, run on the first learned controller's (`trained`: their tasks),
+    or on the default task for classical controllers alone."""
+    given = tasks.suites()
+    if name in given:
+        return given[name][0]
+    return tasks.get(trained[0] if trained else tasks.DEFAULT)
+
+
+def suite_env(user: dict, task: str = tasks.DEFAULT) -> Plant:
+    """The plant of `task` with a user's env overrides (`--env`, already validated): SUITE_OVERRIDES
+    on the task's defaults, then theirs.
 
     A randomization range the user sets is their robot: its midpoint is the nominal episodes'
     value, and the suite's range widens to cover it; `latency_substeps_max` is their latency.
     Every other field is set as given (sensor noise, control period, fall angle, ...).
     """
-    merged = SUITE_ENV.to_dict()
+    base = envs.resolve_config(task, SUITE_OVERRIDES)
+    merged = base.to_dict()
     for key, value in user.items():  # groups (obs_noise, reward_scales) merge key by key
         merged[key] = {**merged[key], **value} if isinstance(value, dict) else value
     values = {}
     for draw, key in randomize.RANGE_KEY.items():
         if key not in user:
             continue
-        lo, hi = randomize.value_range(envs.resolve_config("balance", {key: user[key]}), draw)
+        lo, hi = randomize.value_range(envs.resolve_config(task, {key: user[key]}), draw)
         values[draw] = (lo + hi) / 2
-        suite_lo, suite_hi = randomize.value_range(SUITE_ENV, draw)
+        suite_lo, suite_hi = randomize.value_range(base, draw)
         if isinstance(user[key], list):
             merged[key] = [min(lo, suite_lo), max(hi, suite_hi)]
         else:  # a symmetric spread: mass_scale, com_shift, gyro_bias
-            merged[key] = max(user[key], getattr(SUITE_ENV, key))
+            merged[key] = max(user[key], getattr(base, key))
     latency = int(user.get("latency_substeps_max", 0))
-    merged["latency_substeps_max"] = max(latency, SUITE_ENV.latency_substeps_max)
-    return Plant(envs.resolve_config("balance", merged), values, latency)
-
-
-def _start(pitch_deg=0.0, pitch_rate=0.0, leg=0.08, seed_u=0.5, latency_u=0.0) -> np.ndarray:
-    """Uniforms of task.reset_state for a start at this pitch (init_pitch_deg = 45) and leg."""
-    lo, hi = envs.default_config("balance").leg_range
-    return np.array(
-        [
-            (pitch_deg / 45 + 1) / 2,
-            (pitch_rate / 2 + 1) / 2,
-            0.5,
-            seed_u,
-            0.5,
-            (leg - lo) / (hi - lo),
-            latency_u,
-        ]
-    )
-
-
-SUITES = ("balance", "drive", "terrain", "robust", "all")
+    merged["latency_substeps_max"] = max(latency, base.latency_substeps_max)
+    return Plant(envs.resolve_config(task, merged), values, latency)
 
 
 def suite(
-    name: str, episodes: int, seed: int = 0, plant: Plant = NOMINAL, drive: bool = False
+    name: str, episodes: int, seed: int = 0, plant: Plant = NOMINAL, speed_step: float = 0.0
 ) -> list[Scenario]:
-    """The scenarios of `name` (SUITES; `all` is every other one), `episodes` per swept value.
+    """The scenarios of `name` (suite_names(); `all` is every other one), `episodes` per swept value.
 
-    `plant` is the robot they run on (suite_env); `drive` gives the robust suite's episodes a
-    speed step after the kick (for drive controllers).
+    `plant` is the robot they run on (suite_env); `speed_step` [m/s] gives the robust suite's
+    episodes a speed step after the kick (Task.robust_speed_step: for drive controllers). The suites
+    of `all` draw in registry order from one pair of streams, as each suite alone draws from its own.
+
+    Raises:
+        ValueError: an unknown suite, named with the known ones.
     """
-    rng = np.random.default_rng(seed)
-    # Scenarios added to a suite draw from a stream of their own, so every earlier scenario keeps
-    # its episodes and earlier reports stay comparable with new ones.
-    later = np.random.default_rng([seed, 1])
-    neutral = plant.model_u()
-    leg = 0.08
-    late = plant.latency_u()
-
-    def hold(seconds, cmd=(0.0, 0.0, leg)):
-        return np.tile(np.array(cmd, dtype=float), (round(seconds / 0.02), 1))
-
-    def eps(label, n, **kw):
-        return [
-            Episode(
-                label,
-                start=kw.pop("start", _start(leg=leg, seed_u=rng.uniform(), latency_u=late)),
-                model_u=kw.pop("model_u", neutral),
-                **kw,
-            )
-            for _ in range(n)
-        ]
-
+    if name not in suite_names():
+        raise ValueError(f"unknown suite {name!r}; known: {', '.join(suite_names())}")
+    draws = plant.draws(episodes, seed)
     out: list[Scenario] = []
-    if name in ("balance", "all"):
-        # The sweeps run to their ends so that their maxima tell controllers apart: tilts to 45 deg
-        # (the last step below the 50 deg fall limit), kicks to 2 m/s (where every controller falls).
-        tilt = []
-        for deg in range(5, 50, 5):
-            for i in range(episodes):
-                rate = rng.uniform(-0.5, 0.5)
-                tilt += eps(
-                    deg,
-                    1,
-                    start=_start(deg * (1 if i % 2 == 0 else -1), rate, leg, rng.uniform(), late),
-                    commands=hold(5),
-                )
-        out.append(Scenario("tilt_recovery", "tilt", tilt))
-        for direction, axis in (("forward", (1.0, 0.0)), ("sideways", (0.0, 1.0))):
-            push = []
-            for speed in np.arange(1, 9) * 0.25:
-                push += eps(
-                    speed, episodes, commands=hold(5), push_step=50, push=(speed * axis[0], speed * axis[1])
-                )
-            out.append(Scenario(f"push_{direction}", "push", push))
-        out.append(Scenario("standing_30s", "standing", eps(0.0, episodes, commands=hold(30))))
-    if name in ("drive", "all"):
-        out += _tracking(episodes, rng, later, leg, neutral, late)
-    if name in ("terrain", "all"):
-        out += _terrain(episodes, rng, later, leg, neutral, late)
-    if name in ("robust", "all"):
-        out += _robust(episodes, np.random.default_rng([seed, 2]), leg, plant, drive)
+    for given, (_, s) in tasks.suites().items():
+        if name in (given, ALL_SUITES):
+            out += s.scenarios(draws)
+    if name in (ROBUST_SUITE, ALL_SUITES):
+        robust = dataclasses.replace(draws, rng=np.random.default_rng([seed, 2]))
+        out += _robust(robust, plant, speed_step)
     return out
 
 
-def _robust(episodes: int, rng, leg: float, plant: Plant, drive: bool) -> list[Scenario]:
+def _robust(d: Draws, plant: Plant, speed_step: float) -> list[Scenario]:
     """Each plant mismatch alone: +-10 deg starts, standing, a kick along the heading (and a speed step)."""
-    t = np.arange(round(ROBUST_S / 0.02)) * 0.02
-    speed = np.where((t >= ROBUST_STEP_S) & drive, ROBUST_STEP_M_S, 0.0)
-    commands = np.stack([speed, 0 * t, leg + 0 * t], 1)
-    kick = round(ROBUST_KICK_S / 0.02)
+    t = d.times(ROBUST_S)
+    speed = np.where(t >= ROBUST_STEP_S, speed_step, 0.0)
+    commands = np.stack([speed, 0 * t, d.leg + 0 * t], 1)
+    kick = d.steps(ROBUST_KICK_S)
     cases = [("nominal", None)] + [(draw, v) for draw, values in ROBUST for v in values]
     out = []
     for draw, value in cases:
         model_u = plant.model_u() if draw in ("nominal", "latency") else plant.model_u(**{draw: value})
         late = plant.latency_u(value if draw == "latency" else None)
         eps = []
-        for i in range(episodes):
+        for i in range(d.episodes):
             tilt = ROBUST_TILT_DEG * (1 if i % 2 == 0 else -1)
-            start = _start(tilt, 0.0, leg, rng.uniform(), late)
+            start = d.start(tilt, 0.0, d.rng.uniform(), late)
             eps.append(Episode(tilt, start, model_u, commands, kick, (ROBUST_KICK_M_S, 0.0)))
         name = "robust_nominal" if value is None else f"robust_{draw}_{value:g}"
         out.append(Scenario(name, "robust", eps, None if value is None else (draw, float(value))))
     return out
-
-
-def _terrain(episodes: int, rng, later, leg: float, neutral: np.ndarray, late: float) -> list[Scenario]:
-    """Side slope, ramp up and down, a washboard of bumps: driving forward at `speed` over 8 s.
-
-    Slopes and bumps are laid out relative to each episode's random heading (start uniform 3).
-    """
-    t = np.arange(round(8 / 0.02)) * 0.02
-    out = []
-    for name, speed, turn, slope, downhill, bump in [
-        ("side_slope_10deg", 0.3, 0.0, 10.0, 0.5, 0.0),  # downhill to the left of the heading
-        ("side_slope_15deg", 0.3, 0.0, 15.0, -0.5, 0.0),  # ... to the right
-        ("ramp_up_10deg", 0.3, 0.0, 10.0, 1.0, 0.0),
-        ("ramp_down_10deg", 0.3, 0.0, 10.0, 0.0, 0.0),
-        ("bumps_2cm", 0.5, 0.0, 0.0, 0.0, 0.02),
-        ("bumps_4cm", 0.5, 0.0, 0.0, 0.0, 0.04),
-        # circles on a slope: the slope turns under the robot, once every 6.3 s
-        ("turn_on_slope_10deg", 0.5, 1.0, 10.0, 0.5, 0.0),
-    ]:
-        # speed ramps up in 1 s; a turn starts at 2 s
-        cmd = np.stack([np.clip(t - 0.5, 0, 1) * speed, np.where(t > 2, turn, 0.0), leg + 0 * t], 1)
-        eps = []
-        draw = later if turn else rng
-        for _ in range(episodes):
-            start = _start(0.0, 0.0, leg, draw.uniform(), late)
-            heading = np.pi * (2 * start[3] - 1)  # task.reset_state's yaw
-            model_u = neutral.copy()
-            k = (
-                randomize.ROBOT_UNIFORMS
-            )  # terrain.UNIFORMS: slope, its direction, bump heading, phase, height
-            model_u[k] = slope / SUITE_ENV.slope_deg
-            model_u[k + 1] = ((heading + np.pi * downhill) / (2 * np.pi)) % 1.0
-            model_u[k + 2] = (heading / (2 * np.pi)) % 1.0  # the bumps follow each other along the heading
-            model_u[k + 4] = bump / SUITE_ENV.bump_height
-            eps.append(Episode(slope or bump * 100, start, model_u, cmd))
-        out.append(Scenario(f"terrain_{name}", "terrain", eps))
-    return out
-
-
-def _tracking(episodes: int, rng, later, leg: float, neutral: np.ndarray, late: float) -> list[Scenario]:
-    t = np.arange(round(10 / 0.02)) * 0.02
-    lo, hi = envs.default_config("drive").leg_range
-    profiles = {
-        "speed_step": np.stack([np.where(t > 1, 0.5, 0.0), 0 * t, leg + 0 * t], 1),
-        "speed_ramp": np.stack([np.clip((t - 1) / 4, 0, 1) * 1.0, 0 * t, leg + 0 * t], 1),
-        "yaw_rate_step": np.stack([0 * t, np.where(t > 1, 1.0, 0.0), leg + 0 * t], 1),
-        "height_change": np.stack(
-            [np.where(t > 1, 0.3, 0.0), 0 * t, np.where(t > 3, hi, np.where(t > 1, lo, leg))], 1
-        ),
-    }
-    # a turn at speed (lateral acceleration 0.5 m/s^2): roll is scored against its lean
-    turn = np.stack([np.where(t > 1, 0.5, 0.0), np.where(t > 3, 1.0, 0.0), leg + 0 * t], 1)
-    return [
-        Scenario(
-            f"track_{name}",
-            "tracking",
-            [
-                Episode(0.0, _start(0.0, 0.0, leg, draw.uniform(), late), neutral, cmd)
-                for _ in range(episodes)
-            ],
-        )
-        for name, cmd, draw in [*((n, c, rng) for n, c in profiles.items()), ("turn_at_speed", turn, later)]
-    ]
