@@ -1,7 +1,9 @@
-"""train/config/registry.py: the one place that names the algorithms, the laws and the controller kinds.
+"""train/config/registry.py: the one place that names the algorithms, the laws and the controller kinds;
+envs/tasks/: the one place that names the tasks.
 
 - no product module outside it branches on those names (==, !=, in, a match case, a dict keyed by
   them), read with ast: a branch there would be a second place a new algorithm must be added to;
+- no product module outside envs/tasks/ branches on a task's name or lists two or more of them;
 - every "module:attribute" it names is defined where it says, in the layer it belongs to (read
   with ast too, so nothing heavy is imported);
 - the lists the other modules keep are derived from it.
@@ -14,11 +16,13 @@ from pathlib import Path
 
 import pytest
 
+from twowheel.envs import tasks
 from twowheel.train.config import registry
 
 ROOT = Path(__file__).resolve().parents[1]
 FOLDERS = ("envs", "train", "scripts")  # the product; tests/ may name what it tests
 REGISTRY = ROOT / "train" / "config" / "registry.py"
+TASKS = ROOT / "envs" / "tasks"
 
 
 def registered_names() -> set[str]:
@@ -89,6 +93,54 @@ def test_the_scan_finds_each_kind_of_branch(tmp_path):
     assert lines == ["2", "4", "7", "9"]
     (tmp_path / "clean.py").write_text("def g(s):\n    return s == 'mjx' or s in ('tilt', 'push')\n")
     assert dispatches(tmp_path / "clean.py", registered_names(), tmp_path) == []
+
+
+def task_dispatches(path: Path, names: set[str], root: Path = ROOT) -> list[str]:
+    """`file:line name` of each comparison or match case against a task name in `path`, and of each
+    literal naming two or more of them (a tuple, list, set or dict's keys): a second list of tasks.
+    A dict key naming one is no list (the LQR's table has a "balance" column)."""
+    tree = ast.parse(path.read_text(), str(path))
+    hits = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Compare):
+            found = [f for f in map(lambda n: _named(n, names), [node.left, *node.comparators]) if f]
+        elif isinstance(node, ast.MatchValue):
+            found = [f for f in [_named(node.value, names)] if f]
+        elif isinstance(node, ast.Tuple | ast.List | ast.Set | ast.Dict):
+            elts = node.keys if isinstance(node, ast.Dict) else node.elts
+            listed = [f for f in (_named(e, names) for e in elts if e is not None) if f]
+            found = listed if len(listed) > 1 else []
+        else:
+            continue
+        hits += [f"{path.relative_to(root)}:{node.lineno} {f!r}" for f in found]
+    return hits
+
+
+def test_no_module_outside_envs_tasks_branches_on_or_lists_the_tasks():
+    names = set(tasks.names())
+    hits = [h for p in product_files() if TASKS not in p.parents for h in task_dispatches(p, names)]
+    assert hits == [], (
+        "dispatch through envs/tasks (Task fields, tasks.names()), not on task names:\n" + "\n".join(hits)
+    )
+
+
+def test_the_task_scan_finds_each_kind_of_branch_and_list(tmp_path):
+    source = tmp_path / "branches.py"
+    source.write_text(
+        "TASKS = ('balance', 'drive')\n"
+        "def f(cfg, name):\n"
+        "    if cfg.task == 'drive':\n"
+        "        return 1\n"
+        "    match name:\n"
+        "        case 'balance':\n"
+        "            return 2\n"
+        "    return {'balance': 3, 'drive': 4}[name]\n"
+    )
+    lines = [h.split(" ")[0].split(":")[1] for h in task_dispatches(source, {"balance", "drive"}, tmp_path)]
+    assert lines == ["1", "1", "3", "6", "8", "8"]
+    clean = "def g(m, cfg):\n    return m['balance'], {'balance': 1}, cfg.default_config('balance')\n"
+    (tmp_path / "clean.py").write_text(clean)
+    assert task_dispatches(tmp_path / "clean.py", {"balance", "drive"}, tmp_path) == []
 
 
 def _defines(module: str, attr: str) -> bool:
