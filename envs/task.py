@@ -135,7 +135,8 @@ class TaskSpec:
 
 
 class Step(NamedTuple):
-    """One control step as a task's reward terms and termination read it (leading batch dims)."""
+    """One control step as the observation, a task's reward terms and its termination read it
+    (leading batch dims)."""
 
     xp: Any  # numpy or jax.numpy: the namespace of every array here
     spec: TaskSpec
@@ -156,7 +157,8 @@ class Task:
     config: EnvConfig  # its default env config: `config.task` names it, `config.reward_scales` weigh `terms`
     terms: Callable[[Step], dict[str, Array]]  # its unscaled reward terms by name, one per scale
     terminated: Callable[[Step], Array]  # [...] bool: its episode ends (a blown-up physics ends it too)
-    # (xp, spec, u [..., COMMAND_UNIFORMS]) -> [..., 3] command; resets and resamples draw with it
+    # (xp, spec, u [..., COMMAND_UNIFORMS]) -> [..., 3] command, for resets and resamples (an
+    # episode's first keeps the start's leg height where the config commands no motion: first_command)
     sample_command: Callable[[Any, TaskSpec, Array], Array]
     suites: tuple[Suite, ...]  # its eval suites; the first is its own: what its runs are evaluated on
     parity: tuple[str, ...] = ()  # the kinds of its own suite's scenarios a policy must match the LQR on
@@ -165,6 +167,11 @@ class Task:
     @property
     def name(self) -> str:
         return self.config.task
+
+    @property
+    def own_suite(self) -> str:
+        """The name of its own suite (its first): a run's final eval and the parity check run it."""
+        return self.suites[0].name
 
 
 def _lerp(lo, hi, u):

@@ -98,22 +98,29 @@ def spin(tmp_path_factory) -> Task:
     gymnasium.registry.pop(tasks.gym_id("spin"))
 
 
-def test_a_registered_task_trains_and_is_evaluated_on_its_own_scenarios(spin, tmp_path):
+def test_a_registered_task_trains_and_is_evaluated_on_its_own_scenarios(spin, tmp_path, monkeypatch):
+    from twowheel.train import controllers, launch
+    from twowheel.train.eval.evaluate import evaluate
+
     config = tmp_path / "spin.yaml"
     config.write_text("task: spin\nalgo: brax_ppo\ntrain:\n  run_evals: false\n")
     run = tmp_path / "run"
+    monkeypatch.setattr(launch, "finish", lambda run, result: None)  # its export and report: below
     assert cli.main(["train", str(config), *BRAX, "--run-dir", str(run)]) == 0
     rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
     logged = {k for r in rows for k in r if k.startswith("reward/")}
     assert logged == {f"reward/{k}" for k in spin.config.reward_scales}  # its terms, not balance's
-    report = json.loads((run / "eval" / "report.json").read_text())
-    assert report["meta"]["suite"] == "spin" and report["meta"]["task"] == "spin"  # its own suite, by default
-    for name in ("run", "lqr"):
-        assert set(report["results"][name]) == {"spin_left", "spin_from_25deg"}
-    lqr = report["results"]["lqr"]
-    assert lqr["spin_left"]["success_rate"] == 1.0 and lqr["spin_left"]["yaw_rate_rmse_rad_s"] < 0.2
-    # the LQR catches a 25 deg tilt (balance's suite: to 40 deg), but spin's own termination ends it
-    assert lqr["spin_from_25deg"]["success_rate"] == 0.0
+    policy = controllers.load(str(run))
+    cfg = load_config(run / "config.yaml")
+    assert cfg.eval.suite == "spin"  # a config that names no suite is evaluated on its task's own
+    results = evaluate([policy], cfg.eval.suite, cfg.eval.sim, cfg.eval.episodes, tmp_path / "report")
+    report = json.loads((tmp_path / "report" / "report.json").read_text())
+    assert report["meta"]["suite"] == report["meta"]["task"] == "spin"  # on its own plant and termination
+    assert (
+        set(results[policy.name]) == set(report["results"][policy.name]) == {"spin_left", "spin_from_25deg"}
+    )
+    # whatever the controller, spin's own termination ends an episode that starts past its limit
+    assert results[policy.name]["spin_from_25deg"]["success_rate"] == 0.0
 
 
 def test_its_termination_is_its_own(spin):

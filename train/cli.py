@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..envs import tasks
 from .agents import memory
 from .config import ConfigError, env_overrides, load_config, registry
 from .controllers import ControllerError, load
@@ -51,7 +52,7 @@ def _import_mjx_quietly() -> None:
 
 def _model(args: argparse.Namespace) -> None:
     # lazy: sympy's derivation and scipy's Riccati solvers load for `model` only
-    from ..envs import default_config, dynamics, full_dynamics, robot, tasks
+    from ..envs import default_config, dynamics, full_dynamics, robot
     from .control import full_lqr, kalman, lqr
 
     model = robot.load_model()
@@ -286,7 +287,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="CONTROLLER",
         help="run directory, policy.pt2, lqr, lqr-planar or lqr-raw",
     )
-    p.add_argument("--suite", choices=suite_names(), default=suite_names()[0])
+    p.add_argument("--suite", choices=suite_names(), default=tasks.get(tasks.DEFAULT).own_suite)
     p.add_argument("--sim", choices=("mjx", "mujoco"), default="mjx")
     p.add_argument("--episodes", type=int, default=8, help="episodes per swept value (default 8)")
     p.add_argument(

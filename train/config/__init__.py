@@ -63,7 +63,7 @@ class Eval:
 
     episodes: int = positive(16)  # episodes per scenario
     # a registered task's suite, or all; where a config names none, its task's own (the first it gives)
-    suite: str = one_of(envs.tasks.get(envs.tasks.DEFAULT).suites[0].name, eval_suites)
+    suite: str = one_of(envs.tasks.get(envs.tasks.DEFAULT).own_suite, eval_suites)
     sim: str = one_of("mjx", "mjx", "mujoco")  # mjx compiles, then runs fast; mujoco (C) needs no compile
 
 
@@ -196,7 +196,7 @@ def _build_config(raw: dict, ctx: Context) -> Config:
     train.check(ctx)  # what the trainer asserts or would ignore: refused in a second, not a compile
     evaluation = _section(Eval, raw.get("eval"), ("eval",), ctx)
     if "suite" not in (raw.get("eval") or {}):  # a run is judged on its task's own suite
-        evaluation = dataclasses.replace(evaluation, suite=envs.tasks.get(values["task"]).suites[0].name)
+        evaluation = dataclasses.replace(evaluation, suite=envs.tasks.get(values["task"]).own_suite)
     env = _resolve_env(values["task"], raw.get("env"), ctx)
     return Config(**values, env=env, train=train, eval=evaluation)
 

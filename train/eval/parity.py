@@ -40,7 +40,7 @@ class Figures(NamedTuple):
 def parity_scenarios(task_name: str, episodes: int) -> list[Scenario]:
     """The scenarios of the task's own suite (its first) of the kinds its parity counts."""
     task = tasks.get(task_name)
-    return [s for s in suite(task.suites[0].name, episodes) if s.kind in task.parity]
+    return [s for s in suite(task.own_suite, episodes) if s.kind in task.parity]
 
 
 def summarize(scenarios: list[Scenario], traces: dict) -> Figures:
