@@ -103,15 +103,15 @@ def step(xp, spec: task.TaskSpec, carry: Carry, sim: Simulated) -> Transition:
     )
     speed = task.ground_speed(xp, spec, reading, qpos, qvel)
     ctx = task.Step(xp, spec, reading, qpos, qvel, after, sim.action, carry.last_action, speed)
-    this = tasks.get(spec.cfg.task)
-    ctx = ctx._replace(fell=this.terminated(ctx) | ~sim.finite)
-    terms, scales = this.terms(ctx), spec.cfg.reward_scales
+    definition = tasks.get(spec.cfg.task)  # its termination and reward terms
+    ctx = ctx._replace(fell=definition.terminated(ctx) | ~sim.finite)
+    terms, scales = definition.terms(ctx), spec.cfg.reward_scales
     if terms.keys() != scales.keys():  # a task's file names its terms twice: in `terms` and its scales
-        raise ValueError(
-            f"task {this.name!r}: reward terms {sorted(terms)} are not its reward_scales' {sorted(scales)}"
-        )
+        named = f"reward terms {sorted(terms)} are not its reward_scales' {sorted(scales)}"
+        raise ValueError(f"task {definition.name!r}: {named}")
     scaled = {f"reward/{k}": scales[k] * v for k, v in terms.items()}
-    # a blown-up step earns the fall penalty alone: its other terms are of a state that is not finite
+    # A blown-up step earns the fall penalty alone (its `fall` scale; none for a task without that
+    # term): the other terms are of a state that is not finite.
     reward = xp.where(sim.finite, sum(scaled.values()), -scales.get("fall", 0.0))
     return Transition(after, task.observe(ctx, sim.noise), reward, ctx.fell, scaled)
 
