@@ -48,21 +48,33 @@ def _named(node: ast.AST, names: set[str]) -> str | None:
     return None
 
 
+def _compared(node: ast.AST, names: set[str]) -> list[str]:
+    """The names a comparison or a match case tests against."""
+    if isinstance(node, ast.Compare):
+        return [f for f in (_named(n, names) for n in [node.left, *node.comparators]) if f]
+    if isinstance(node, ast.MatchValue):
+        return [f for f in [_named(node.value, names)] if f]
+    return []
+
+
+def _listed(node: ast.AST, names: set[str]) -> list[str]:
+    """The names a dict's keys, or a tuple's, list's or set's items, hold."""
+    if isinstance(node, ast.Dict):
+        return [f for f in (_named(k, names) for k in node.keys if k is not None) if f]
+    if isinstance(node, ast.Tuple | ast.List | ast.Set):
+        return [f for f in (_named(e, names) for e in node.elts) if f]
+    return []
+
+
+def _hits(path: Path, root: Path, found) -> list[str]:
+    """`file:line name` of each name `found(node)` gives for the nodes of `path`."""
+    tree = ast.parse(path.read_text(), str(path))
+    return [f"{path.relative_to(root)}:{node.lineno} {f!r}" for node in ast.walk(tree) for f in found(node)]
+
+
 def dispatches(path: Path, names: set[str], root: Path = ROOT) -> list[str]:
     """`file:line name` of each comparison, match case or dict key against one of `names` in `path`."""
-    tree = ast.parse(path.read_text(), str(path))
-    hits = []
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Compare):
-            found = [f for f in map(lambda n: _named(n, names), [node.left, *node.comparators]) if f]
-        elif isinstance(node, ast.MatchValue):
-            found = [f for f in [_named(node.value, names)] if f]
-        elif isinstance(node, ast.Dict):
-            found = [f for f in (_named(k, names) for k in node.keys if k is not None) if f]
-        else:
-            continue
-        hits += [f"{path.relative_to(root)}:{node.lineno} {f!r}" for f in found]
-    return hits
+    return _hits(path, root, lambda n: _listed(n, names) if isinstance(n, ast.Dict) else _compared(n, names))
 
 
 def product_files(root: Path = ROOT) -> list[Path]:
@@ -97,23 +109,14 @@ def test_the_scan_finds_each_kind_of_branch(tmp_path):
 
 def task_dispatches(path: Path, names: set[str], root: Path = ROOT) -> list[str]:
     """`file:line name` of each comparison or match case against a task name in `path`, and of each
-    literal naming two or more of them (a tuple, list, set or dict's keys): a second list of tasks.
+    literal naming two or more of them (a dict's keys, a tuple, list or set): a second list of tasks.
     A dict key naming one is no list (the LQR's table has a "balance" column)."""
-    tree = ast.parse(path.read_text(), str(path))
-    hits = []
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Compare):
-            found = [f for f in map(lambda n: _named(n, names), [node.left, *node.comparators]) if f]
-        elif isinstance(node, ast.MatchValue):
-            found = [f for f in [_named(node.value, names)] if f]
-        elif isinstance(node, ast.Tuple | ast.List | ast.Set | ast.Dict):
-            elts = node.keys if isinstance(node, ast.Dict) else node.elts
-            listed = [f for f in (_named(e, names) for e in elts if e is not None) if f]
-            found = listed if len(listed) > 1 else []
-        else:
-            continue
-        hits += [f"{path.relative_to(root)}:{node.lineno} {f!r}" for f in found]
-    return hits
+
+    def found(node: ast.AST) -> list[str]:
+        listed = _listed(node, names)
+        return [*_compared(node, names), *(listed if len(listed) > 1 else [])]
+
+    return _hits(path, root, found)
 
 
 def test_no_module_outside_envs_tasks_branches_on_or_lists_the_tasks():
