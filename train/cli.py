@@ -24,7 +24,7 @@ from .agents import memory
 from .config import ConfigError, env_overrides, load_config, registry
 from .controllers import ControllerError, load
 from .eval import evaluate
-from .eval.scenarios import SUITE_ENV, suite_names
+from .eval.scenarios import suite_env, suite_names, suite_task
 from .runs.atomic import DiskFull, disk_full
 from .runs.lock import LOCK, LockError, owning
 from .runs.run_dir import RunDir, RunDirError, default_run_dir, latest_run_dir
@@ -209,7 +209,10 @@ def _eval(args: argparse.Namespace) -> None:
     if args.seed < 0:
         raise UsageError(f"--seed {args.seed}: must be at least 0")
     try:
-        _, plant = env_overrides(SUITE_ENV, args.env)  # checked before anything loads or is written
+        # checked before anything loads or is written, on the plant of the suite's task (robust's
+        # and all's: the default task's, as the controllers that pick theirs are not loaded yet)
+        base = suite_env({}, suite_task(args.suite, []).name).env
+        _, plant = env_overrides(base, args.env)
     except ConfigError as e:
         raise UsageError(str(e)) from None
     out = Path(args.out or f"reports/eval-{time.strftime('%Y%m%d-%H%M%S')}")
