@@ -19,11 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ..envs import tasks
 from .agents import memory
 from .config import ConfigError, env_overrides, load_config, registry
 from .controllers import ControllerError, load
 from .eval import evaluate
-from .eval.scenarios import SUITE_ENV, SUITES
+from .eval.scenarios import suite_env, suite_names, suite_task
 from .runs.atomic import DiskFull, disk_full
 from .runs.lock import LOCK, LockError, owning
 from .runs.run_dir import RunDir, RunDirError, default_run_dir, latest_run_dir
@@ -65,7 +66,7 @@ def _model(args: argparse.Namespace) -> None:
     dt = robot.CONTROL_DT
     k = lqr.lqr_gain(a, b, dt)
     poles = lqr.closed_loop_poles(a, b, k, dt)
-    est = kalman.design_at(model, leg, dt, default_config("balance"))
+    est = kalman.design_at(model, leg, dt, default_config(tasks.DEFAULT))
     est_poles = kalman.estimator_poles(est["ad"], est["c"], est["gain"])
     out = {
         "mjcf": str(robot.MJCF_PATH),
@@ -209,7 +210,10 @@ def _eval(args: argparse.Namespace) -> None:
     if args.seed < 0:
         raise UsageError(f"--seed {args.seed}: must be at least 0")
     try:
-        _, plant = env_overrides(SUITE_ENV, args.env)  # checked before anything loads or is written
+        # checked before anything loads or is written, on the plant of the suite's task (robust's
+        # and all's: the default task's, as the controllers that pick theirs are not loaded yet)
+        base = suite_env({}, suite_task(args.suite, []).name).env
+        _, plant = env_overrides(base, args.env)
     except ConfigError as e:
         raise UsageError(str(e)) from None
     out = Path(args.out or f"reports/eval-{time.strftime('%Y%m%d-%H%M%S')}")
@@ -287,7 +291,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="CONTROLLER",
         help="run directory, policy.pt2, lqr, lqr-planar or lqr-raw",
     )
-    p.add_argument("--suite", choices=SUITES, default="balance")
+    p.add_argument("--suite", choices=suite_names(), default=tasks.get(tasks.DEFAULT).own_suite)
     p.add_argument("--sim", choices=("mjx", "mujoco"), default="mjx")
     p.add_argument("--episodes", type=int, default=8, help="episodes per swept value (default 8)")
     p.add_argument(
