@@ -28,7 +28,6 @@ from .robot import Layout, leg_range, params_at
 
 if TYPE_CHECKING:
     from .scenario import Suite
-    from .transition import Carry
 
 Array = Any
 
@@ -143,7 +142,9 @@ class Step(NamedTuple):
     reading: sensors.Reading  # the sensors after the step's physics
     qpos: Array
     qvel: Array
-    carry: Carry  # after the step: references advanced, the step's action applied (clipped)
+    # a transition.Carry (transition imports this module), after the step: references advanced,
+    # the step's action applied (clipped)
+    carry: Any
     action: Array  # [..., 4] the step's action as the policy gave it (ACTIONS order, unclipped)
     previous_action: Array  # [..., 4] the step before's, as applied
     ground_speed: Array  # [...] the axle's true forward speed over the floor [m/s] (ground_speed)
