@@ -8,15 +8,15 @@ import jax
 import numpy as np
 import pytest
 from brax.training.agents.ppo import train as ppo
-from test_brax_ppo import HP, Pendulum
+from test_brax_ppo import EPISODE, HP, Pendulum
 
 from twowheel.train.agents import brax_ppo
 from twowheel.train.agents.brax_loop import Loop
 
-EPISODE = 16
-# two epochs of two training steps (episodes end inside them), two SGD passes: every key split of
-# brax's loop (epoch, step, unroll, minibatch) is taken more than once
-SMALL = dataclasses.replace(HP, num_timesteps=256, num_evals=3, num_updates_per_batch=2, run_evals=False)
+# test_brax_ppo's shapes (so its compiled step serves here too), two epochs of two training steps
+# with episodes ending inside them: every key split of brax's loop (epoch, step, unroll, minibatch)
+# is taken more than once
+SMALL = dataclasses.replace(HP, num_timesteps=256, num_evals=3, run_evals=False)
 
 
 @pytest.mark.slow
