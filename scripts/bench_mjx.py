@@ -6,8 +6,9 @@ Prints `| metric | value | unit |` rows (metric names as in BENCHMARKS.md). Usag
 BATCH defaults to 256 on CPU, 4096 32768 on GPU. `--opt` overrides a solver option of the compiled
 model (mjOption field: iterations=2, ls_iterations=4, cone=pyramidal, ...) to measure what it pays.
 
-`--ppo` trains the config's Brax PPO (no checkpoints, no report) first, so its JIT meets the
-compilation cache as a launch would, then measures the raw physics and the env step at the
+`--ppo` trains the config's Brax PPO (no checkpoints, no report) on the env training builds
+(agents/brax_run.make_env: the config's policy stack around it) first, so its JIT meets the
+compilation cache as a launch would, then measures the raw physics and that env's step at the
 config's `num_envs` and `unroll_length` in the same process: the ratio of PPO's env steps/s to the
 raw physics' (`ppo_physics_ceiling_ratio`) is never taken across machines.
 """
@@ -25,7 +26,7 @@ from twowheel import envs
 from twowheel.envs import terrain
 from twowheel.envs.mjx_env import TwoWheelEnv
 from twowheel.envs.wrappers import wrap_for_training
-from twowheel.train.agents import brax_ppo
+from twowheel.train.agents import brax_ppo, brax_run
 from twowheel.train.config import ConfigError, load_config
 
 
@@ -87,7 +88,7 @@ def ppo(config: str, overrides: list[str], ceiling: bool = True) -> None:
     except ConfigError as e:
         raise SystemExit(f"bench_mjx: {e}") from None
     hp = cfg.train
-    env = envs.make(cfg.env)
+    env = brax_run.make_env(cfg)
     print(f"backend {jax.default_backend()} {jax.devices()[0].device_kind}, jax {jax.__version__}; {config}")
     t0 = time.perf_counter()
     result = brax_ppo.train(

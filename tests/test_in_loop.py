@@ -16,6 +16,7 @@ from twowheel.envs.gym_env import TwoWheelGymEnv
 from twowheel.envs.task import OBS_SIZE
 from twowheel.train.agents import brax_ppo, sb3_ppo
 from twowheel.train.agents.brax_in_loop import LQRInLoop
+from twowheel.train.agents.stack import PolicyStack
 from twowheel.train.config import IN_LOOP_LAWS, SB3PPO, BraxPPO
 from twowheel.train.control import estimator, full_lqr, kalman
 from twowheel.train.control.in_loop import ESTIMATE_SIZE, InLoop
@@ -94,7 +95,7 @@ def test_the_config_names_the_filtered_laws():
 
 def test_the_untrained_residual_policy_is_lqr(residual, lqr_episode):
     """Its output layer starts at zero: action = lqr + 0.3 * tanh(0), the classical controller exactly."""
-    obs = np.random.default_rng(0).normal(size=(8, residual.frames * residual.frame_size))
+    obs = np.random.default_rng(0).normal(size=(8, residual.stack.input_size))
     assert np.all(np.asarray(residual._act(jnp.asarray(obs, jnp.float32))) == 0.0)
     np.testing.assert_allclose(c_mujoco_episode(residual)[1], lqr_episode, rtol=0, atol=1e-6)
 
@@ -158,7 +159,7 @@ def test_sb3_residual_is_lqr_untrained_trains_and_exports(tmp_path):
     lqr_episode = law_episode("lqr-planar")
     hp = SB3PPO(n_envs=4, n_steps=32, batch_size=64, n_epochs=2, net_arch=(16, 16), total_timesteps=128)
     hp = dataclasses.replace(hp, estimate_obs=True, residual_scale=0.3)
-    venv = sb3_ppo.make_vec_env(cfg, hp.n_envs, InLoop.build(cfg, hp))
+    venv = sb3_ppo.make_vec_env(cfg, hp.n_envs, PolicyStack.build(cfg, hp))
     assert venv.observation_space.shape == (OBS_SIZE + ESTIMATE_SIZE,)
     untrained = SB3Policy("untrained", sb3_ppo.new_model(venv, hp, seed=0), cfg, hp)
     np.testing.assert_allclose(c_mujoco_episode(untrained)[1], lqr_episode, rtol=0, atol=1e-6)
@@ -175,7 +176,7 @@ def test_sb3_env_restarts_the_filter_with_each_episode():
     still = dict(init_pitch_deg=0.0, init_pitch_rate=0.0, init_speed=0.0, init_yaw_rate=0.0)  # no gate
     cfg = dataclasses.replace(default_config("balance"), episode_s=0.1, **still)  # 5 steps an episode
     hp = SB3PPO(estimate_obs=True, residual_scale=0.3)  # zero actions: `lqr` drives
-    venv = sb3_ppo.make_vec_env(cfg, 2, InLoop.build(cfg, hp))
+    venv = sb3_ppo.make_vec_env(cfg, 2, PolicyStack.build(cfg, hp))
     venv.seed(0)  # unseeded, the innovation gate restarts 5-8% of filters early (docs/experiments.md E135)
     venv.reset()
     looped = venv.venv.looped

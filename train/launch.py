@@ -14,8 +14,8 @@ import sys
 import time
 from typing import Any
 
-from ..envs import task
 from . import controllers
+from .agents.stack import frame_size
 from .config import Config, registry
 from .config.validate import show
 from .controllers.export import export
@@ -102,11 +102,8 @@ def restore_point(cfg: Config, run: RunDir) -> dict | None:
 def _config_mismatch(cfg: Config, payload: bytes) -> tuple[str, Any, Any] | None:
     """(key, the checkpoint's value, the config's) where the networks of `cfg` cannot take the
     checkpoint's parameters, or None; read off the payload, nothing built or compiled."""
-    from .control.in_loop import ESTIMATE_SIZE  # lazy, as the backend's check below
-
-    frame = task.OBS_SIZE + (ESTIMATE_SIZE if cfg.train.estimate_obs else 0)
     check = registry.resolve(registry.algo(cfg.algo).resume_check)  # its backend's libraries load now
-    return check(payload, cfg.train, frame)
+    return check(payload, cfg.train, frame_size(cfg.train))
 
 
 def train(cfg: Config, run: RunDir, restore: dict | None = None) -> int:

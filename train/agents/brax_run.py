@@ -9,11 +9,11 @@ from typing import TYPE_CHECKING, Any
 import jax
 
 from ... import envs
-from ...envs.wrappers import ObsHistory, PrivilegedObs, wrap_for_training
-from ..control.in_loop import ESTIMATE_SIZE, InLoop
+from ...envs.wrappers import wrap_for_training
+from ..control.in_loop import ESTIMATE_SIZE
 from ..runs import stop
 from . import brax_ppo
-from .brax_in_loop import LQRInLoop
+from .stack import PolicyStack
 
 if TYPE_CHECKING:
     from ..config import Config
@@ -21,16 +21,8 @@ if TYPE_CHECKING:
 
 
 def make_env(cfg: Config) -> Any:
-    """The MJX env of a run's config, wrapped as its policy trains on it."""
-    env = envs.make(cfg.env)
-    loop = InLoop.build(cfg.env, cfg.train)
-    if loop is not None:  # inside the history: each frame holds its estimate
-        env = LQRInLoop(env, loop)
-    if cfg.train.obs_history > 1:  # the policy's frames; the critic's privileged obs is not stacked
-        env = ObsHistory(env, cfg.train.obs_history)
-    if cfg.train.privileged_critic:
-        env = PrivilegedObs(env)
-    return env
+    """The MJX env of a run's config, wrapped as its policy trains on it (its PolicyStack)."""
+    return PolicyStack.build(cfg.env, cfg.train).wrap_mjx(envs.make(cfg.env))
 
 
 def train_run(

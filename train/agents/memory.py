@@ -18,7 +18,6 @@ where a backend does not say); otherwise host RAM (physical, or the cgroup's lim
 
 from __future__ import annotations
 
-import functools
 import os
 from collections.abc import Sequence
 from pathlib import Path
@@ -28,6 +27,7 @@ import mujoco
 
 from ...envs import task, terrain, transition
 from ..config import Config, ConfigError, registry
+from .stack import frame_size
 
 F32 = 4  # bytes
 ADAM_COPIES = 4  # parameters, gradients, first and second moments
@@ -71,8 +71,7 @@ def needs(cfg: Config) -> dict[str, tuple[int, str, str]]:
     """part -> (bytes, the key that sizes it most, how it was counted), for the three parts above."""
     hp, model = cfg.train, terrain.model_for(cfg.env)
     data = mujoco.MjData(model).nbuffer  # the arrays MjData holds (its arena is scratch, not counted)
-    frame = task.OBS_SIZE + (_estimate_size() if hp.estimate_obs else 0)
-    s = registry.resolve(registry.algo(cfg.algo).memory)(hp, frame, model, data)
+    s = registry.resolve(registry.algo(cfg.algo).memory)(hp, frame_size(hp), model, data)
     return {
         "env state": (s.envs * s.per_env, s.env_key, f"{s.envs:,d} envs x {_bytes(s.per_env)}"),
         "rollout buffer": (
@@ -155,13 +154,6 @@ def _mlp(inputs: int, hidden: Sequence[int], outputs: int) -> int:
     """Parameters (weights and biases) of a dense net of these widths."""
     sizes = [inputs, *hidden, outputs]
     return sum(a * b + b for a, b in zip(sizes, sizes[1:]))
-
-
-@functools.cache
-def _estimate_size() -> int:
-    from ..control.in_loop import ESTIMATE_SIZE  # lazy: the laws load for estimate_obs only
-
-    return ESTIMATE_SIZE
 
 
 def _bytes(n: float) -> str:

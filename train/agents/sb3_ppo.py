@@ -36,9 +36,9 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecMonitor
 
 from ...envs.config import EnvConfig
-from ..control.in_loop import InLoop
 from ..runs import stop
-from .vec_env import BatchVecEnv, InLoopVecEnv
+from .stack import PolicyStack
+from .vec_env import BatchVecEnv
 
 if TYPE_CHECKING:
     from ..config import Config
@@ -61,11 +61,12 @@ class TrainResult:
     wall_s: float  # seconds of the whole call, env start-up included
 
 
-def make_vec_env(env_cfg: EnvConfig, n_envs: int, loop: InLoop | None = None) -> VecMonitor:
+def make_vec_env(env_cfg: EnvConfig, n_envs: int, stack: PolicyStack | None = None) -> VecMonitor:
     """`n_envs` envs of a resolved env config in a VecMonitor: one train.agents.vec_env.BatchVecEnv
-    (see above), with `lqr` in the loop (InLoopVecEnv) when `loop` is given."""
+    (see above), wrapped as the policy of `stack` trains on it (the env's own observation and action
+    without one)."""
     venv = BatchVecEnv(env_cfg, n_envs)
-    return VecMonitor(venv if loop is None else InLoopVecEnv(venv, loop))
+    return VecMonitor(venv if stack is None else stack.wrap_vec_env(venv))
 
 
 class _Callback(BaseCallback):
@@ -241,7 +242,7 @@ def train(
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # a 64x64 MLP gains nothing from a pool that fights the env for cores
     t0 = time.time()
-    venv = make_vec_env(env_cfg, int(hp.n_envs), InLoop.build(env_cfg, hp))
+    venv = make_vec_env(env_cfg, int(hp.n_envs), PolicyStack.build(env_cfg, hp))
     try:
         if restore is None:
             model = new_model(venv, hp, seed)

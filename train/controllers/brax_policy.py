@@ -9,9 +9,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from ...envs.config import EnvConfig
-from ...envs.task import ACTIONS, OBS_SIZE
+from ...envs.task import ACTIONS
 from ..agents import brax_ppo
-from ..control.in_loop import InLoop, Looped
+from ..agents.stack import PolicyStack
 from .base import Controller, ControllerError
 
 if TYPE_CHECKING:
@@ -21,29 +21,26 @@ if TYPE_CHECKING:
 
 
 class BraxPolicy(Controller):
-    """tanh(loc) of brax's policy network on numpy params (train.agents.brax_ppo.Params).
-
-    A run with `obs_history` > 1 acts on its last frames, oldest first, kept here per episode as
-    envs.wrappers.ObsHistory keeps them in training: `reset(B)`, or a batch of another size, fills
-    every frame with the next observation.
-    """
+    """tanh(loc) of brax's policy network on numpy params (train.agents.brax_ppo.Params), inside the
+    run's policy stack (agents/stack.py): its in-loop law and its last `obs_history` frames."""
 
     def __init__(
         self, name: str, params: brax_ppo.Params, hp: Any, env: EnvConfig, step: int | None = None
     ) -> None:
         super().__init__(name, "brax_ppo")
         self.params, self.hp, self.env, self.step = params, hp, env, step
-        self.frames = int(hp.obs_history)
-        self.loop = InLoop.build(env, hp)  # a classical law in the loop: estimate_obs, residual_scale
-        self.frame_size = OBS_SIZE + (self.loop.extra_obs if self.loop else 0)
-        width = np.shape(params["normalizer"]["mean"])[-1]
-        if width != self.frames * self.frame_size:  # a config.yaml edited after training, say
-            raise ControllerError(
-                f"{name}: the policy reads {width} inputs, not obs_history={self.frames} x {self.frame_size}"
-            )
-        self._act = brax_ppo.make_inference_fn(self.frames * self.frame_size, len(ACTIONS), hp, params)
-        self._history: np.ndarray | None = None  # [B, frames, frame_size], oldest first
-        self._looped = Looped(self.loop) if self.loop is not None else None
+        self.stack = PolicyStack.build(env, hp)
+        width, stack = np.shape(params["normalizer"]["mean"])[-1], self.stack
+        if width != stack.input_size:  # a config.yaml edited after training, say
+            frames = f"obs_history={stack.frames} x {stack.frame_size}"
+            raise ControllerError(f"{name}: the policy reads {width} inputs, not {frames}")
+        self._act = brax_ppo.make_inference_fn(stack.input_size, len(ACTIONS), hp, params)
+        self._runner = stack.runner()
+
+    @property
+    def frames(self) -> int:
+        """The observation frames the policy reads."""
+        return self.stack.frames
 
     @classmethod
     def from_checkpoint(cls, name: str, payload: bytes, cfg: Config, step: int) -> BraxPolicy:
@@ -56,22 +53,11 @@ class BraxPolicy(Controller):
         return cls(name, result.params, cfg.train, cfg.env, result.step)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        obs = np.asarray(obs, np.float32)
-        if self._looped is not None:
-            obs = self._looped.observe(obs)
-        if self.frames > 1:
-            if self._history is None or self._history.shape[0] != obs.shape[0]:
-                self._history = np.repeat(obs[:, None], self.frames, axis=1)
-            else:
-                self._history = np.concatenate([self._history[:, 1:], obs[:, None]], axis=1)
-            obs = self._history.reshape(obs.shape[0], -1)
-        action = np.asarray(self._act(jnp.asarray(obs)))
-        return action if self._looped is None else self._looped.command(action)
+        seen = self._runner.observe(obs)
+        return self._runner.command(np.asarray(self._act(jnp.asarray(seen))))
 
     def reset(self, batch_size: int) -> None:
-        self._history = None
-        if self._looped is not None:
-            self._looped.reset()
+        self._runner.reset()
 
     def describe(self) -> dict[str, Any]:
         network = {
@@ -79,22 +65,10 @@ class BraxPolicy(Controller):
             "activation": "swish",
             "normalize_observations": bool(self.hp.normalize_observations),
         }
-        # mlp_torch.HistoryMLP's state, after the filter's (lqr_torch.InLoopModule)
-        state_size = (1 + (self.frames - 1) * self.frame_size if self.frames > 1 else 0) + (
-            self.loop.state_size if self.loop is not None else 0
-        )
-        desc = self._description(self.env, network, state_size, self.step)
-        if self.loop is not None:
-            desc["in_loop"] = self.loop.describe()
-        return desc if self.frames == 1 else {**desc, "obs_history": self.frames}
+        return {**self._description(self.env, network, step=self.step), **self.stack.describe()}
 
     def to_torch(self) -> nn.Module:
         # lazy: torch loads for export only, not for `twowheel eval RUN_DIR`
-        from ..control.lqr_torch import InLoopModule
-        from ..control.mlp_torch import BraxMLP, HistoryMLP
+        from ..control.mlp_torch import BraxMLP
 
-        mlp = BraxMLP(self.params, bool(self.hp.normalize_observations))
-        policy = mlp if self.frames == 1 else HistoryMLP(mlp, self.frames, self.frame_size)
-        if self.loop is None:
-            return policy
-        return InLoopModule(self.loop, policy)
+        return self.stack.to_torch(BraxMLP(self.params, bool(self.hp.normalize_observations)))

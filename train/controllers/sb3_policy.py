@@ -10,8 +10,7 @@ from torch import nn
 
 from ...envs.config import EnvConfig
 from ..agents import sb3_ppo
-from ..control.in_loop import InLoop, Looped
-from ..control.lqr_torch import InLoopModule
+from ..agents.stack import PolicyStack
 from ..control.mlp_torch import SB3Actor
 from .base import Controller
 
@@ -20,14 +19,14 @@ if TYPE_CHECKING:
 
 
 class SB3Policy(Controller):
-    """An SB3 PPO model's deterministic action (predict clips it to [-1, 1]), with a classical law in its
-    loop as it trained (`hp`'s estimate_obs, residual_scale; control/in_loop.py)."""
+    """An SB3 PPO model's deterministic action (predict clips it to [-1, 1]), inside the policy stack it
+    trained in (agents/stack.py: `hp`'s estimate_obs, residual_scale)."""
 
     def __init__(self, name: str, model: PPO, env: EnvConfig, hp: Any, step: int | None = None) -> None:
         super().__init__(name, "sb3_ppo")
         self.model, self.env, self.step = model, env, step
-        self.loop = InLoop.build(env, hp)
-        self._looped = Looped(self.loop) if self.loop is not None else None
+        self.stack = PolicyStack.build(env, hp)
+        self._runner = self.stack.runner()
 
     @classmethod
     def from_checkpoint(cls, name: str, payload: bytes, cfg: Config, step: int) -> SB3Policy:
@@ -40,23 +39,17 @@ class SB3Policy(Controller):
         return cls(name, result.model, cfg.env, cfg.train, result.step)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        if self._looped is None:
-            return sb3_ppo.deterministic_action(self.model, obs)
-        return self._looped.command(sb3_ppo.deterministic_action(self.model, self._looped.observe(obs)))
+        seen = self._runner.observe(obs)
+        return self._runner.command(sb3_ppo.deterministic_action(self.model, seen))
 
     def reset(self, batch_size: int) -> None:
-        if self._looped is not None:
-            self._looped.reset()
+        self._runner.reset()
 
     def describe(self) -> dict[str, Any]:
         actor = SB3Actor(self.model.policy)
         activations = {type(m).__name__ for m in actor.policy_net.modules()} - {"Linear", "Sequential"}
         network = {"hidden": actor.hidden(), "activation": sorted(activations)}
-        if self.loop is None:
-            return self._description(self.env, network, step=self.step)
-        desc = self._description(self.env, network, self.loop.state_size, self.step)
-        return {**desc, "in_loop": self.loop.describe()}
+        return {**self._description(self.env, network, step=self.step), **self.stack.describe()}
 
     def to_torch(self) -> nn.Module:
-        actor = SB3Actor(self.model.policy)
-        return actor if self.loop is None else InLoopModule(self.loop, actor)
+        return self.stack.to_torch(SB3Actor(self.model.policy))
