@@ -13,9 +13,10 @@ Three config keys use it (registry.BraxPPO and registry.SB3PPO):
   the law on the same observation. A policy whose output is 0 is the law itself.
 
 Both backends train with it: brax PPO inside the MJX step (agents/brax_in_loop.py), SB3 over the
-C MuJoCo batch (agents/vec_env.py). The law is written once over an array namespace, as the task
-and the filter are: jax in the MJX step, numpy over a C MuJoCo batch (those two and the run's
-controller, `Looped`), torch in the export (lqr_torch.InLoopModule).
+C MuJoCo batch (agents/vec_env.py); agents/stack.py puts it in the policy stack of each. The law
+is written once over an array namespace, as the task and the filter are: jax in the MJX step, numpy
+over a C MuJoCo batch (those two and the run's controller, `Looped`), torch in the export
+(lqr_torch.InLoopModule).
 """
 
 from __future__ import annotations
