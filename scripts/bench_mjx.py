@@ -106,7 +106,7 @@ def ppo(config: str, overrides: list[str], ceiling: bool = True) -> None:
     raw, env_sps = bench(env, n, unroll=hp.unroll_length)
     ceiling, substeps = raw / env.spec.substeps, env.spec.substeps
     print(f"| mjx_raw_env_steps_per_s_b{n} | {ceiling:,.0f} | env steps/s of raw mjx.step |")
-    print(f"| mjx_env_steps_per_s_b{n} | {env_sps:,.0f} | env steps/s ({substeps} substeps) |")
+    print(f"| mjx_env_steps_per_s_b{n} | {env_sps:,.0f} | env steps/s as PPO's env ({substeps} substeps) |")
     print(f"| ppo_physics_ceiling_ratio | {ppo_sps / ceiling:.3f} | PPO over raw physics, same batch |")
 
 
