@@ -272,16 +272,26 @@ def lqr_episodes(steps: int, batch: int) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def whole_episodes() -> np.ndarray:
-    """[500, 4, OBS]: four whole 10 s episodes, past the filters' 25-step restart into their steady gain."""
-    return lqr_episodes(steps=500, batch=4)
+    """[500, 2, OBS]: two whole 10 s episodes, past the filters' 25-step restart into their steady gain
+    (steps 26-499 of each: a fault that acts from the steady state on shows in every one of them)."""
+    return lqr_episodes(steps=500, batch=2)
+
+
+@pytest.fixture(scope="module")
+def shipped_commands(whole_episodes, tmp_path_factory) -> dict[str, np.ndarray]:
+    """Every shipped file's commands over whole_episodes, from one torch-only process that loads and
+    runs each file in turn (a process per file would start torch once per file)."""
+    return run_torch_only(SHIPPED, whole_episodes, tmp_path_factory.mktemp("shipped"))
 
 
 @pytest.mark.parametrize("policy", SHIPPED, ids=[p.parent.name for p in SHIPPED])
-def test_shipped_policy_loads_with_torch_alone_and_matches_its_run(spec, policy, whole_episodes, tmp_path):
+def test_shipped_policy_loads_with_torch_alone_and_matches_its_run(
+    spec, policy, whole_episodes, shipped_commands, tmp_path
+):
     from twowheel.train import controllers
 
     obs = whole_episodes  # [T, B, OBS]: what a policy with a filter or history follows
-    commands = run_torch_only([policy], obs, tmp_path)[str(policy)]
+    commands = shipped_commands[str(policy)]
     run = controllers.load(str(policy.parent))
     meta = export.load(policy)[1]
     assert meta["kind"] == run.kind and meta["checkpoint_step"] == run.step
