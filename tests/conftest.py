@@ -57,3 +57,26 @@ def training():
     inner = ObsHistory(envs.make("balance", obs_noise=quiet), 3)
     env = wrap_for_training(PrivilegedObs(inner), episode_length=TRAINING_EPISODE)
     return env, jax.jit(env.reset), jax.jit(env.step)
+
+
+@pytest.fixture(scope="session")
+def pendulum_run() -> dict:
+    """brax_ppo.train on tests/pendulum.py's pendulum at LEARNING, seed 0, every callback recorded:
+    {'result', 'ckpts': [(step, numpy params)], 'progress': [dict]}. test_brax_learning checks that it
+    learns; test_brax_ppo its reports, checkpoints, resume and inference, which any run's show (one
+    run for both: a learning budget trains in seconds, its compiles take tens of seconds)."""
+    from pendulum import LEARNING, LEARNING_EPISODE, Pendulum
+
+    from twowheel.train.agents import brax_ppo
+
+    ckpts: list[tuple[int, dict]] = []
+    progress: list[dict] = []
+    result = brax_ppo.train(
+        Pendulum(),
+        LEARNING,
+        seed=0,
+        episode_length=LEARNING_EPISODE,
+        checkpoint_cb=lambda step, p: ckpts.append((step, p)),
+        progress_cb=progress.append,
+    )
+    return {"result": result, "ckpts": ckpts, "progress": progress}

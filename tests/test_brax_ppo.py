@@ -12,112 +12,27 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
-import mujoco
 import numpy as np
 import pytest
-from brax.envs.base import Env, State, Wrapper
-from mujoco import mjx
+from brax.envs.base import State, Wrapper
+from pendulum import EPISODE, HP, LEARNING, LEARNING_EPISODE, Pendulum
 
 from twowheel.train.agents import brax_ppo, brax_progress
-from twowheel.train.config import BraxPPO
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# One hinge, one motor, no contacts: real MJX physics that compiles in seconds.
-PENDULUM_XML = """
-<mujoco model="pendulum">
-  <option timestep="0.02"/>
-  <worldbody>
-    <body name="pole">
-      <joint name="hinge" type="hinge" axis="0 1 0" damping="0.05"/>
-      <geom type="capsule" fromto="0 0 0 0 0 0.5" size="0.04" mass="1"/>
-    </body>
-  </worldbody>
-  <actuator><motor joint="hinge" gear="2" ctrlrange="-1 1" ctrllimited="true"/></actuator>
-</mujoco>
-"""
-
-
-class Pendulum(Env):
-    """Inverted pendulum on brax's Env API over MJX, with `reward/<term>` metrics like the real envs."""
-
-    def __init__(self) -> None:
-        self._model = mjx.put_model(mujoco.MjModel.from_xml_string(PENDULUM_XML))
-
-    @property
-    def observation_size(self) -> int:
-        return 3
-
-    @property
-    def action_size(self) -> int:
-        return 1
-
-    @property
-    def backend(self) -> str:
-        return "mjx"
-
-    def _obs(self, d: mjx.Data) -> jax.Array:
-        return jnp.concatenate([jnp.cos(d.qpos), jnp.sin(d.qpos), d.qvel])
-
-    def reset(self, rng: jax.Array) -> State:
-        d = mjx.make_data(self._model)
-        d = d.replace(qpos=jax.random.uniform(rng, (1,), minval=-0.3, maxval=0.3))
-        d = mjx.forward(self._model, d)
-        zero = jnp.zeros((), jnp.float32)
-        metrics = {"reward/upright": zero, "reward/effort": zero}
-        return State(d, self._obs(d), zero, zero, metrics, {})
-
-    def step(self, state: State, action: jax.Array) -> State:
-        d = mjx.step(self._model, state.pipeline_state.replace(ctrl=action))
-        terms = {"reward/upright": jnp.cos(d.qpos[0]), "reward/effort": -0.01 * jnp.sum(action**2)}
-        done = (jnp.abs(d.qpos[0]) > 1.0).astype(jnp.float32)
-        # keep keys added by wrappers (brax's EvalWrapper puts 'reward' into metrics)
-        metrics = {**state.metrics, **terms}
-        return state.replace(
-            pipeline_state=d, obs=self._obs(d), reward=sum(terms.values()), done=done, metrics=metrics
-        )
-
-
-EPISODE = 20
-# 2 training epochs of 8 envs x unroll 4 x (8*2/8) scans = 64 env steps each, evals on 4 envs.
-HP = BraxPPO(
-    num_timesteps=128,
-    num_envs=8,
-    batch_size=8,
-    num_minibatches=2,
-    unroll_length=4,
-    num_updates_per_batch=1,
-    num_evals=3,
-    policy_hidden=(8, 8),
-    value_hidden=(8,),
-    num_eval_envs=4,
-)
-
-
-@pytest.fixture(scope="module")
-def run() -> dict:
-    """One tiny training run, with every callback recorded."""
-    ckpts: list[tuple[int, dict]] = []
-    progress: list[dict] = []
-    result = brax_ppo.train(
-        Pendulum(),
-        HP,
-        seed=0,
-        episode_length=EPISODE,
-        checkpoint_cb=lambda step, p: ckpts.append((step, p)),
-        progress_cb=progress.append,
-    )
-    return {"result": result, "ckpts": ckpts, "progress": progress}
+# conftest.py's pendulum_run: LEARNING's two epochs of 20,480 env steps, evals on (the learning run).
+HALF, ALL = 20_480, 40_960
 
 
 @pytest.mark.slow
-def test_train_reports_and_checkpoints(run: dict) -> None:
-    result, ckpts, progress = run["result"], run["ckpts"], run["progress"]
-    assert result.step >= HP.num_timesteps
-    assert [s for s, _ in ckpts] == [64, 128]
+def test_train_reports_and_checkpoints(pendulum_run: dict) -> None:
+    result, ckpts, progress = pendulum_run["result"], pendulum_run["ckpts"], pendulum_run["progress"]
+    assert result.step >= LEARNING.num_timesteps == ALL
+    assert [s for s, _ in ckpts] == [HALF, ALL]
     leaves = jax.tree.leaves(ckpts[-1][1])
     assert leaves and all(isinstance(x, np.ndarray) for x in leaves)
-    assert [p["step"] for p in progress] == [0, 64, 128]
+    assert [p["step"] for p in progress] == [0, HALF, ALL]
     last = progress[-1]
     for key in (
         "wall_s",
@@ -204,42 +119,42 @@ def test_brax_is_the_version_these_notes_describe():
 
 
 @pytest.mark.slow
-def test_resume_continues_step_count(run: dict) -> None:
-    step, params = run["ckpts"][0]
+def test_resume_continues_step_count(pendulum_run: dict) -> None:
+    step, params = pendulum_run["ckpts"][0]
     ckpts: list[int] = []
     progress: list[dict] = []
     result = brax_ppo.train(
         Pendulum(),
-        HP,
+        LEARNING,
         seed=0,
-        episode_length=EPISODE,
+        episode_length=LEARNING_EPISODE,
         restore={"step": step, "params": params},
         checkpoint_cb=lambda s, _: ckpts.append(s),
         progress_cb=progress.append,
     )
-    assert ckpts == [128] and result.step == 128
-    assert [p["step"] for p in progress] == [64, 128]
+    assert ckpts == [ALL] and result.step == ALL
+    assert [p["step"] for p in progress] == [HALF, ALL]
     # the resumed run starts from the saved normalizer, not a fresh one
     assert int(result.params["normalizer"]["count"]) > int(params["normalizer"]["count"])
     # resuming a finished run trains nothing and hands the params back
     done = brax_ppo.train(
         Pendulum(),
-        HP,
+        LEARNING,
         seed=0,
-        episode_length=EPISODE,
-        restore={"step": 128, "params": result.params},
+        episode_length=LEARNING_EPISODE,
+        restore={"step": ALL, "params": result.params},
         checkpoint_cb=lambda s, _: ckpts.append(s),
         progress_cb=progress.append,
     )
-    assert done.step == 128 and ckpts == [128] and len(progress) == 2
+    assert done.step == ALL and ckpts == [ALL] and len(progress) == 2
     np.testing.assert_array_equal(done.params["normalizer"]["mean"], result.params["normalizer"]["mean"])
 
 
 @pytest.mark.slow
-def test_inference_matches_brax(run: dict) -> None:
-    result = run["result"]
+def test_inference_matches_brax(pendulum_run: dict) -> None:
+    result = pendulum_run["result"]
     obs = np.random.default_rng(0).normal(size=(16, 3)).astype(np.float32) * 2.0
-    act = brax_ppo.make_inference_fn(3, 1, HP, result.params)
+    act = brax_ppo.make_inference_fn(3, 1, LEARNING, result.params)
     ours = np.asarray(act(jnp.asarray(obs)))
     brax_policy = result.make_policy(brax_ppo.params_to_brax(result.params), deterministic=True)
     theirs = np.asarray(brax_policy(jnp.asarray(obs), jax.random.PRNGKey(0))[0])
@@ -376,7 +291,7 @@ def test_train_on_two_host_devices() -> None:
     out = _python(
         """
         import jax
-        from tests.test_brax_ppo import HP, EPISODE, Pendulum
+        from tests.pendulum import HP, EPISODE, Pendulum
         from twowheel.train.agents import brax_ppo
         import dataclasses
         assert jax.local_device_count() == 2
