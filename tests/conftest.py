@@ -1,9 +1,15 @@
-"""Shared fixtures: compiled MJX functions are built once per test run (compiles cost 10-60 s)."""
+"""Shared fixtures: compiled MJX functions and training runs are built once per test run (compiles
+cost 10-60 s), for every test that reads them."""
 
+import contextlib
+import io
 import os
+from pathlib import Path
 
 import pytest
+from tiny import BRAX
 
+ROOT = Path(__file__).resolve().parents[1]
 TRAINING_EPISODE = 4  # steps of the `training` fixture's episodes: its tests end one
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
@@ -57,6 +63,39 @@ def training():
     inner = ObsHistory(envs.make("balance", obs_noise=quiet), 3)
     env = wrap_for_training(PrivilegedObs(inner), episode_length=TRAINING_EPISODE)
     return env, jax.jit(env.reset), jax.jit(env.step)
+
+
+@pytest.fixture(scope="session")
+def poisoned_brax_run(tmp_path_factory) -> tuple[int, str, Path]:
+    """`twowheel train configs/balance_quick.yaml` at tiny.BRAX in this process, whose second
+    checkpoint's policy weights come out of the update as NaN: (exit status, stdout, run dir).
+
+    test_faults checks that it stops there and keeps the first; test_cli_train that its first epoch
+    (the same config and seed as its tiny run's, trained again) logs the tiny run's numbers. One
+    run for both: each brax run compiles its training epoch anew (its training-metrics callback
+    keeps it out of the persistent compile cache).
+    """
+    import jax
+    import numpy as np
+
+    from twowheel.train import cli
+    from twowheel.train.agents import brax_ppo
+
+    to_numpy, calls = brax_ppo.params_to_numpy, []
+
+    def poisoned(params):
+        out = to_numpy(params)
+        calls.append(1)
+        if len(calls) == 2:
+            out["policy"] = jax.tree.map(lambda a: np.full_like(a, np.nan), out["policy"])
+        return out
+
+    run = tmp_path_factory.mktemp("poisoned") / "run"
+    printed = io.StringIO()
+    with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stdout(printed):
+        mp.setattr(brax_ppo, "params_to_numpy", poisoned)
+        code = cli.main(["train", str(ROOT / "configs/balance_quick.yaml"), *BRAX, "--run-dir", str(run)])
+    return code, printed.getvalue(), run
 
 
 @pytest.fixture(scope="session")

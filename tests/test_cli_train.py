@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from tiny import BRAX
+from tiny import BRAX, EVAL
 
 from twowheel.train import cli
 from twowheel.train.runs.metrics import read_metrics
@@ -23,8 +23,7 @@ TINY = {
         "train.log_every=256",
         "checkpoint_every=256",
         "train.net_arch=[16,16]",
-        "eval.episodes=1",
-        "eval.sim=mujoco",
+        *EVAL,
     ],
 }
 CONFIG = {"brax_ppo": "configs/balance_quick.yaml", "sb3_ppo": "configs/balance_sb3.yaml"}
@@ -65,7 +64,8 @@ def test_tiny_run_leaves_the_full_run_directory(tiny_run):
     assert any("reward/alive" in r for r in rows)  # every reward term is logged
     report = json.loads((run / "eval/report.json").read_text())
     assert set(report["results"]) == {"run", "lqr"}
-    assert report["meta"]["sim"] == "mujoco"  # the config's eval.sim (balance_quick's default: mjx)
+    # the config's eval.sim and eval.suite (balance_quick's defaults: mjx, balance)
+    assert report["meta"]["sim"] == "mujoco" and report["meta"]["suite"] == "drive"
 
 
 def test_the_brax_runs_history_policy_exports_with_its_frames(tiny_run, tmp_path):
@@ -115,12 +115,21 @@ def train_in_process(monkeypatch, *args: str) -> int:
     return cli.main(["train", *args])
 
 
-def test_same_config_and_seed_give_the_same_metrics(tiny_run, tmp_path, monkeypatch):
-    """Determinism on the CPU: a second run of the same config and seed logs the same numbers."""
+def test_same_config_and_seed_give_the_same_metrics(tiny_run, tmp_path, monkeypatch, request):
+    """Determinism on the CPU: a second run of the same config and seed logs the same numbers.
+
+    brax_ppo's second run is conftest.py's poisoned_brax_run (test_faults' NaN run): tiny.BRAX at the
+    same seed, trained in this process as the SB3 one here; it stops at its second checkpoint, whose
+    weights it spoils, before that epoch's row, so its first epoch's row is what it logs and must match.
+    """
     algo, run, _ = tiny_run
-    assert train_in_process(monkeypatch, CONFIG[algo], *TINY[algo], "--run-dir", str(tmp_path / "again")) == 0
+    if algo == "brax_ppo":
+        again = request.getfixturevalue("poisoned_brax_run")[2]
+    else:
+        again = tmp_path / "again"
+        assert train_in_process(monkeypatch, CONFIG[algo], *TINY[algo], "--run-dir", str(again)) == 0
     first = {r["step"]: r for r in read_metrics(run)}
-    again = read_metrics(tmp_path / "again")
+    again = read_metrics(again)
     assert again and all(r["step"] in first for r in again)
     for r in again:
         assert {k: v for k, v in r.items() if k not in TIMING} == {
@@ -130,7 +139,7 @@ def test_same_config_and_seed_give_the_same_metrics(tiny_run, tmp_path, monkeypa
 
 def test_resume_continues_from_the_newest_checkpoint(tiny_run, monkeypatch, capsys):
     algo, run, _ = tiny_run
-    key = "train.num_timesteps=4096" if algo == "brax_ppo" else "train.total_timesteps=1024"
+    key = "train.num_timesteps=6144" if algo == "brax_ppo" else "train.total_timesteps=1024"
     before = max(int(p.name) for p in (run / "ckpt").iterdir())
     args = [CONFIG[algo], *TINY[algo], key, "--run-dir", str(run), "--resume"]
     assert train_in_process(monkeypatch, *args) == 0
@@ -150,9 +159,8 @@ def test_a_second_run_into_the_same_directory_is_refused(tiny_run):
 def test_exported_policy_evaluates(tiny_run, tmp_path):
     """`twowheel eval policy.pt2` (MJX's rollout of an exported history policy: tests/test_export.py)."""
     _, run, _ = tiny_run
-    out = twowheel(
-        "eval", str(run / "policy.pt2"), "--episodes", "1", "--sim", "mujoco", "--out", str(tmp_path / "r")
-    )
+    args = ["eval", str(run / "policy.pt2"), "--suite", "drive", "--episodes", "1", "--sim", "mujoco"]
+    out = twowheel(*args, "--out", str(tmp_path / "r"))
     assert out.returncode == 0, out.stderr[-3000:]
     assert (tmp_path / "r" / "report.md").is_file()
 

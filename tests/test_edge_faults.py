@@ -306,7 +306,7 @@ def test_the_brax_check_names_each_key_a_checkpoint_does_not_fit():
 SIZES = {  # name: (overrides of tiny.BRAX, words the one line must hold)
     "more evaluations than updates": (
         ["train.num_evals=1000000000"],
-        ["override train.num_evals=1000000000: must be at most 5: 2,048 env steps make 4 updates of 512"],
+        ["override train.num_evals=1000000000: must be at most 9: 4,096 env steps make 8 updates of 512"],
     ),
     "a billion envs": (
         ["train.num_envs=1000000000", "train.batch_size=250000000", "train.num_evals=2"],

@@ -11,11 +11,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import torch
-from tiny import BRAX, SB3_STEPPING
+from tiny import SB3_STEPPING
 
 from twowheel.envs.gym_env import TwoWheelGymEnv
 from twowheel.train import cli
-from twowheel.train.agents import brax_ppo, sb3_ppo
+from twowheel.train.agents import sb3_ppo
 from twowheel.train.runs.metrics import read_metrics
 from twowheel.train.runs.run_dir import RunDir
 
@@ -68,21 +68,9 @@ def test_nan_parameters_stop_the_run_and_keep_the_last_good_checkpoint(tmp_path,
     assert all(torch.isfinite(p).all() for p in model.policy.parameters())
 
 
-def test_nan_parameters_stop_a_brax_run_too(tmp_path, monkeypatch, capsys):
-    to_numpy, calls = brax_ppo.params_to_numpy, []
-
-    def poisoned(params):  # the second checkpoint's policy weights come out of the update as NaN
-        out = to_numpy(params)
-        calls.append(1)
-        if len(calls) == 2:
-            out["policy"] = jax.tree.map(lambda a: np.full_like(a, np.nan), out["policy"])
-        return out
-
-    monkeypatch.setattr(brax_ppo, "params_to_numpy", poisoned)
-    run = tmp_path / "run"
-    tiny = [*BRAX, "train.num_timesteps=3072", "train.num_evals=3"]  # three evals: two checkpoints
-    code = cli.main(["train", str(ROOT / "configs/balance_quick.yaml"), *tiny, "--run-dir", str(run)])
-    assert code == 1 and "non-finite parameter values" in capsys.readouterr().out
+def test_nan_parameters_stop_a_brax_run_too(poisoned_brax_run):
+    code, out, run = poisoned_brax_run  # conftest.py: tiny.BRAX, its second checkpoint's weights NaN
+    assert code == 1 and "non-finite parameter values" in out
     assert len(RunDir.open(run).checkpoints()) == 1 and not (run / "policy.pt2").exists()
 
 

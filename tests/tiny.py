@@ -1,17 +1,19 @@
 """Tiny training budgets shared by the tests that launch `twowheel train` (seconds, not minutes)."""
 
-BRAX = [  # overrides of configs/balance_quick.yaml
-    "train.num_timesteps=2048",
+# The final report of a tiny run: one episode per swept value on C MuJoCo (no MJX eval to compile),
+# of the drive suite (5 episodes of 10 s; the balance suite's 26, one of them 30 s, take 3x the steps).
+EVAL = ["eval.episodes=1", "eval.sim=mujoco", "eval.suite=drive"]
+BRAX = [  # overrides of configs/balance_quick.yaml: two epochs of 4 updates of 512 env steps
+    "train.num_timesteps=4096",
     "train.num_envs=16",
     "train.batch_size=16",
     "train.num_minibatches=4",
     "train.unroll_length=8",
-    "train.num_evals=2",
+    "train.num_evals=3",  # two checkpoints: conftest.py's poisoned_brax_run spoils the second
     "train.episode_length=64",
     "train.policy_hidden=[16,16]",
     "train.value_hidden=[16,16]",
-    "eval.episodes=1",
-    "eval.sim=mujoco",  # the final report on C MuJoCo: no MJX eval to compile
+    *EVAL,
 ]
 SB3_STEPPING = [  # overrides of configs/balance_sb3.yaml: short rollouts, for runs that get interrupted
     "train.n_envs=2",
@@ -19,8 +21,7 @@ SB3_STEPPING = [  # overrides of configs/balance_sb3.yaml: short rollouts, for r
     "train.batch_size=64",
     "train.log_every=128",
     "train.net_arch=[16,16]",
-    "eval.episodes=1",
-    "eval.sim=mujoco",  # the final report on C MuJoCo: no MJX eval to compile
+    *EVAL,
 ]
 SB3_CHECKPOINTED = [  # configs/balance_sb3.yaml for 512 env steps, a checkpoint every 128 (3 kept)
     *SB3_STEPPING,
