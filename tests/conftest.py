@@ -7,7 +7,7 @@ import os
 from pathlib import Path
 
 import pytest
-from tiny import BRAX
+from tiny import BRAX, train_sb3_run
 
 ROOT = Path(__file__).resolve().parents[1]
 TRAINING_EPISODE = 4  # steps of the `training` fixture's episodes: its tests end one
@@ -96,6 +96,15 @@ def poisoned_brax_run(tmp_path_factory) -> tuple[int, str, Path]:
         mp.setattr(brax_ppo, "params_to_numpy", poisoned)
         code = cli.main(["train", str(ROOT / "configs/balance_quick.yaml"), *BRAX, "--run-dir", str(run)])
     return code, printed.getvalue(), run
+
+
+@pytest.fixture(scope="session")
+def sb3_run(tmp_path_factory) -> Path:
+    """tiny.SB3_CHECKPOINTED trained once in this process (tiny.train_sb3_run): its run directory.
+    Tests copy it before they change it (test_damaged_checkpoints, test_run_lock)."""
+    run = tmp_path_factory.mktemp("sb3_run") / "run"
+    train_sb3_run(run)
+    return run
 
 
 @pytest.fixture(scope="session")

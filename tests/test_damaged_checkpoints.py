@@ -5,7 +5,7 @@ import shutil
 from pathlib import Path
 
 import pytest
-from tiny import SB3_CHECKPOINTED, train_sb3_run
+from tiny import SB3_CHECKPOINTED
 
 from twowheel.train import cli, launch
 from twowheel.train.runs.metrics import read_metrics
@@ -14,17 +14,11 @@ ROOT = Path(__file__).resolve().parents[1]
 SHA = "payload.bin does not match the sha256 in meta.json"
 
 
-@pytest.fixture(scope="module")
-def trained(tmp_path_factory):
-    run = tmp_path_factory.mktemp("trained") / "run"
-    train_sb3_run(run)
-    return run
-
-
 @pytest.fixture
-def run(trained, tmp_path):
+def run(sb3_run, tmp_path):
+    """A copy of conftest.py's sb3_run (tiny.SB3_CHECKPOINTED: 3 checkpoints kept), to damage."""
     copy = tmp_path / "run"
-    shutil.copytree(trained, copy)
+    shutil.copytree(sb3_run, copy)
     return copy
 
 
@@ -85,7 +79,8 @@ def test_newest_damaged_eval_and_export_use_the_one_before(run, tmp_path, capsys
     flip_byte(run / "ckpt" / f"{newest:012d}")
     note = f"skipped damaged checkpoints {newest:012d} ({SHA}); using the one at step {previous:,d}"
     report = tmp_path / "report"
-    assert cli.main(["eval", str(run), "--sim", "mujoco", "--episodes", "1", "--out", str(report)]) == 0
+    args = ["eval", str(run), "--suite", "drive", "--sim", "mujoco", "--episodes", "1", "--out", str(report)]
+    assert cli.main(args) == 0
     assert note in capsys.readouterr().err and (report / "report.json").is_file()
     out = tmp_path / "policy.pt2"
     assert cli.main(["export", str(run), "--out", str(out)]) == 0

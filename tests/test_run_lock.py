@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 import pytest
-from tiny import SB3_CHECKPOINTED, train_sb3_run
+from tiny import SB3_CHECKPOINTED
 
 from twowheel.train.runs.lock import LOCK, LockError, owning
 from twowheel.train.runs.metrics import read_metrics
@@ -38,16 +38,9 @@ def test_a_run_dir_under_a_file_is_refused(tmp_path):
     assert "cannot create the run directory" in str(e.value)
 
 
-@pytest.fixture(scope="module")
-def trained(tmp_path_factory):
-    run = tmp_path_factory.mktemp("trained") / "run"
-    train_sb3_run(run)
-    return run
-
-
-def test_two_concurrent_resumes_one_runs_the_other_exits_2_at_once(trained, tmp_path):
+def test_two_concurrent_resumes_one_runs_the_other_exits_2_at_once(sb3_run, tmp_path):
     run = tmp_path / "run"
-    shutil.copytree(trained, run)
+    shutil.copytree(sb3_run, run)  # conftest.py: tiny.SB3_CHECKPOINTED, trained once
     cmd = [sys.executable, "-m", "twowheel", "train", "configs/balance_sb3.yaml", *SB3_CHECKPOINTED]
     cmd += ["train.total_timesteps=1000000", "--run-dir", str(run), "--resume"]
     first = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
