@@ -1,9 +1,15 @@
-"""Shared fixtures: compiled MJX functions are built once per test run (compiles cost 10-60 s)."""
+"""Shared fixtures: compiled MJX functions and training runs are built once per test run (compiles
+cost 10-60 s), for every test that reads them."""
 
+import contextlib
+import io
 import os
+from pathlib import Path
 
 import pytest
+from tiny import BRAX, train_sb3_run
 
+ROOT = Path(__file__).resolve().parents[1]
 TRAINING_EPISODE = 4  # steps of the `training` fixture's episodes: its tests end one
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
@@ -57,3 +63,68 @@ def training():
     inner = ObsHistory(envs.make("balance", obs_noise=quiet), 3)
     env = wrap_for_training(PrivilegedObs(inner), episode_length=TRAINING_EPISODE)
     return env, jax.jit(env.reset), jax.jit(env.step)
+
+
+@pytest.fixture(scope="session")
+def poisoned_brax_run(tmp_path_factory) -> tuple[int, str, Path]:
+    """`twowheel train configs/balance_quick.yaml` at tiny.BRAX in this process, whose second
+    checkpoint's policy weights come out of the update as NaN: (exit status, stdout, run dir).
+
+    test_faults checks that it stops there and keeps the first; test_cli_train that its first epoch
+    (the same config and seed as its tiny run's, trained again) logs the tiny run's numbers. One
+    run for both: each brax run compiles its training epoch anew (its training-metrics callback
+    keeps it out of the persistent compile cache).
+    """
+    import jax
+    import numpy as np
+
+    from twowheel.train import cli
+    from twowheel.train.agents import brax_ppo
+
+    to_numpy, calls = brax_ppo.params_to_numpy, []
+
+    def poisoned(params):
+        out = to_numpy(params)
+        calls.append(1)
+        if len(calls) == 2:
+            out["policy"] = jax.tree.map(lambda a: np.full_like(a, np.nan), out["policy"])
+        return out
+
+    run = tmp_path_factory.mktemp("poisoned") / "run"
+    printed = io.StringIO()
+    with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stdout(printed):
+        mp.setattr(brax_ppo, "params_to_numpy", poisoned)
+        code = cli.main(["train", str(ROOT / "configs/balance_quick.yaml"), *BRAX, "--run-dir", str(run)])
+    return code, printed.getvalue(), run
+
+
+@pytest.fixture(scope="session")
+def sb3_run(tmp_path_factory) -> Path:
+    """tiny.SB3_CHECKPOINTED trained once in this process (tiny.train_sb3_run): its run directory.
+    Tests copy it before they change it (test_damaged_checkpoints, test_run_lock)."""
+    run = tmp_path_factory.mktemp("sb3_run") / "run"
+    train_sb3_run(run)
+    return run
+
+
+@pytest.fixture(scope="session")
+def pendulum_run() -> dict:
+    """brax_ppo.train on tests/pendulum.py's pendulum at LEARNING, seed 0, every callback recorded:
+    {'result', 'ckpts': [(step, numpy params)], 'progress': [dict]}. test_brax_learning checks that it
+    learns; test_brax_ppo its reports, checkpoints, resume and inference, which any run's show (one
+    run for both: a learning budget trains in seconds, its compiles take tens of seconds)."""
+    from pendulum import LEARNING, LEARNING_EPISODE, Pendulum
+
+    from twowheel.train.agents import brax_ppo
+
+    ckpts: list[tuple[int, dict]] = []
+    progress: list[dict] = []
+    result = brax_ppo.train(
+        Pendulum(),
+        LEARNING,
+        seed=0,
+        episode_length=LEARNING_EPISODE,
+        checkpoint_cb=lambda step, p: ckpts.append((step, p)),
+        progress_cb=progress.append,
+    )
+    return {"result": result, "ckpts": ckpts, "progress": progress}

@@ -8,7 +8,7 @@ import jax
 import numpy as np
 import pytest
 from brax.training.agents.ppo import train as ppo
-from test_brax_ppo import EPISODE, HP, Pendulum
+from pendulum import EPISODE, HP, Pendulum
 
 from twowheel.train.agents import brax_ppo
 from twowheel.train.agents.brax_loop import Loop
