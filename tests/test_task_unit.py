@@ -106,7 +106,9 @@ def test_a_registered_task_trains_and_is_evaluated_on_its_own_scenarios(spin, tm
     config.write_text("task: spin\nalgo: brax_ppo\ntrain:\n  run_evals: false\n")
     run = tmp_path / "run"
     monkeypatch.setattr(launch, "finish", lambda run, result: None)  # its export and report: below
-    assert cli.main(["train", str(config), *BRAX, "--run-dir", str(run)]) == 0
+    # tiny.BRAX's sizes, without its eval.suite: a config that names none gets the task's own
+    sizes = [o for o in BRAX if not o.startswith("eval.suite=")]
+    assert cli.main(["train", str(config), *sizes, "--run-dir", str(run)]) == 0
     rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
     logged = {k for r in rows for k in r if k.startswith("reward/")}
     assert logged == {f"reward/{k}" for k in spin.config.reward_scales}  # its terms, not balance's
