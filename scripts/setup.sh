@@ -4,7 +4,7 @@
 # .venv/install.log; it is printed only if the install fails.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import twowheel.envs, twowheel.train, pytest" 2>/dev/null; then
+if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import twowheel.envs, twowheel.train, pytest, xdist" 2>/dev/null; then
   echo "setup: installing twowheel and its dependencies into .venv (first run only, a few minutes)"
   python3 -m venv .venv
   if ! { .venv/bin/python -m pip install -q --upgrade pip && .venv/bin/python -m pip install -q -e '.[dev]'; } \

@@ -2,8 +2,10 @@
 cost 10-60 s), for every test that reads them."""
 
 import contextlib
+import inspect
 import io
 import os
+import re
 from pathlib import Path
 
 import pytest
@@ -128,3 +130,29 @@ def pendulum_run() -> dict:
         progress_cb=progress.append,
     )
     return {"result": result, "ckpts": ckpts, "progress": progress}
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    """Groups the tests for pytest-xdist (`--dist loadgroup`, scripts/test.sh): one group per file,
+    and the files that name one of this file's session fixtures (as an argument or through
+    `request.getfixturevalue`) in one group, so each shared run and each module's compiled
+    functions are built by one worker, once."""
+    parent: dict[str, str] = {}
+
+    def root(name: str) -> str:
+        while parent.setdefault(name, name) != name:
+            name = parent[name]
+        return name
+
+    def join(module: str, fixture: str) -> None:
+        parent[root(module)] = root("fixture " + fixture)
+
+    for item in items:
+        for name, defs in item._fixtureinfo.name2fixturedefs.items():
+            if defs[-1].scope == "session" and defs[-1].func.__module__ == __name__:
+                join(item.module.__name__, name)
+    for module in {item.module for item in items}:
+        for name in re.findall(r"getfixturevalue\(\"(\w+)\"\)", inspect.getsource(module)):
+            join(module.__name__, name)
+    for item in items:
+        item.add_marker(pytest.mark.xdist_group(root(item.module.__name__)))
