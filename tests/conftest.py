@@ -6,6 +6,9 @@ import inspect
 import io
 import os
 import re
+import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -98,6 +101,43 @@ def poisoned_brax_run(tmp_path_factory) -> tuple[int, str, Path]:
         mp.setattr(brax_ppo, "params_to_numpy", poisoned)
         code = cli.main(["train", str(ROOT / "configs/balance_quick.yaml"), *BRAX, "--run-dir", str(run)])
     return code, printed.getvalue(), run
+
+
+@pytest.fixture(scope="session")
+def cold_brax_run(tmp_path_factory) -> tuple[Path, subprocess.CompletedProcess, Path]:
+    """`twowheel train configs/balance_quick.yaml` at tiny.BRAX, its final export and report
+    included, in a fresh process on an empty compilation cache of its own: (run dir, the finished
+    process, that cache folder).
+
+    test_cli_train reads the run; test_compile_cache launches again on its cache, so the suite pays
+    one cold compile for both. The programs are then copied into the suite's cache, where the
+    in-process runs of the same shapes (poisoned_brax_run) load them as they would from this run.
+    """
+    from twowheel.train import cli
+
+    base = tmp_path_factory.mktemp("cold_brax")
+    run, cache = base / "run", base / "cache"
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "twowheel",
+            "train",
+            "configs/balance_quick.yaml",
+            *BRAX,
+            "--run-dir",
+            str(run),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env={**os.environ, cli.CACHE_ENV: str(cache)},
+        timeout=900,
+    )
+    assert out.returncode == 0, out.stderr[-3000:]
+    if suite_cache := os.environ.get(cli.CACHE_ENV):
+        shutil.copytree(cache, suite_cache, dirs_exist_ok=True)
+    return run, out, cache
 
 
 @pytest.fixture(scope="session")

@@ -1,10 +1,10 @@
 """A second launch of one config loads its training step from JAX's persistent cache.
 
-Two tiny `twowheel train` launches, each its own process, on one empty cache folder: the first
-compiles the training step (brax_loop's `jit(_training_step)`, which holds no host callback, so
-JAX writes it to the cache), the second loads it. Both train the same numbers: the cached program
-is the compiled one. The launches skip the final export and eval (their own programs and
-seconds, tested in tests/test_cli_train.py).
+Two tiny `twowheel train` launches of one config, each its own process, on one cache folder that
+starts empty. The first is conftest.py's cold_brax_run (test_cli_train's run): it compiles the
+training step (brax_loop's `jit(_training_step)`, which holds no host callback, so JAX writes it
+to the cache). The second, here, loads it, and skips the final export and eval. Both train the
+same numbers: the cached program is the compiled one.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ LAUNCH = """
 
 
 def launch(run_dir: Path, cache: Path) -> None:
-    """One `twowheel train` of the tiny config in a fresh process, on the cache folder `cache`."""
+    """`twowheel train` of cold_brax_run's config in a fresh process, on the cache folder `cache`."""
     env = {**os.environ, "JAX_COMPILATION_CACHE_DIR": str(cache)}
     out = subprocess.run(
         [sys.executable, "-c", textwrap.dedent(LAUNCH), *BRAX, "--run-dir", str(run_dir)],
@@ -45,11 +45,10 @@ def launch(run_dir: Path, cache: Path) -> None:
 
 
 @pytest.mark.slow
-def test_a_second_launch_loads_the_training_step_and_trains_the_same(tmp_path: Path) -> None:
-    cache = tmp_path / "cache"
-    launch(tmp_path / "first", cache)
+def test_a_second_launch_loads_the_training_step_and_trains_the_same(cold_brax_run, tmp_path: Path) -> None:
+    run, _, cache = cold_brax_run
     launch(tmp_path / "second", cache)
-    first, second = read_metrics(tmp_path / "first"), read_metrics(tmp_path / "second")
+    first, second = read_metrics(run), read_metrics(tmp_path / "second")
     cold, warm = first[-1]["step_compile_s"], second[-1]["step_compile_s"]
     # measured on 2 CPU cores: 20-70 s cold, about 1 s to load (the target: at most a fifth)
     assert warm <= 0.2 * cold, (cold, warm)
