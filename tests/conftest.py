@@ -10,6 +10,7 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
+from typing import NamedTuple
 
 import pytest
 from tiny import BRAX, train_sb3_run
@@ -19,6 +20,10 @@ TRAINING_EPISODE = 4  # steps of the `training` fixture's episodes: its tests en
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 os.environ.setdefault("MUJOCO_GL", "egl")
+# JAX's XLA caches (GPU autotuning) put their folder's path into every program's cache key, so a
+# program compiled into one cache folder would not load from a copy of it in another
+# (cold_brax_run's). On the CPU they hold nothing.
+os.environ.setdefault("JAX_PERSISTENT_CACHE_ENABLE_XLA_CACHES", "none")
 
 
 @pytest.fixture(scope="module")
@@ -103,31 +108,32 @@ def poisoned_brax_run(tmp_path_factory) -> tuple[int, str, Path]:
     return code, printed.getvalue(), run
 
 
+class ColdRun(NamedTuple):
+    """conftest.py's cold_brax_run."""
+
+    run: Path  # the run directory (test_cli_train resumes it in place)
+    out: subprocess.CompletedProcess
+    cache: Path  # the compilation cache folder it started empty
+    metrics: list[dict]  # metrics.jsonl as the training left it
+
+
 @pytest.fixture(scope="session")
-def cold_brax_run(tmp_path_factory) -> tuple[Path, subprocess.CompletedProcess, Path]:
+def cold_brax_run(tmp_path_factory) -> ColdRun:
     """`twowheel train configs/balance_quick.yaml` at tiny.BRAX, its final export and report
-    included, in a fresh process on an empty compilation cache of its own: (run dir, the finished
-    process, that cache folder).
+    included, in a fresh process on an empty compilation cache of its own.
 
     test_cli_train reads the run; test_compile_cache launches again on its cache, so the suite pays
     one cold compile for both. The programs are then copied into the suite's cache, where the
     in-process runs of the same shapes (poisoned_brax_run) load them as they would from this run.
     """
     from twowheel.train import cli
+    from twowheel.train.runs.metrics import read_metrics
 
     base = tmp_path_factory.mktemp("cold_brax")
     run, cache = base / "run", base / "cache"
+    args = ["train", "configs/balance_quick.yaml", *BRAX, "--run-dir", str(run)]
     out = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "twowheel",
-            "train",
-            "configs/balance_quick.yaml",
-            *BRAX,
-            "--run-dir",
-            str(run),
-        ],
+        [sys.executable, "-m", "twowheel", *args],
         capture_output=True,
         text=True,
         cwd=ROOT,
@@ -137,7 +143,7 @@ def cold_brax_run(tmp_path_factory) -> tuple[Path, subprocess.CompletedProcess, 
     assert out.returncode == 0, out.stderr[-3000:]
     if suite_cache := os.environ.get(cli.CACHE_ENV):
         shutil.copytree(cache, suite_cache, dirs_exist_ok=True)
-    return run, out, cache
+    return ColdRun(run, out, cache, read_metrics(run))
 
 
 @pytest.fixture(scope="session")

@@ -40,8 +40,8 @@ def tiny_run(request, tmp_path_factory):
     """(algorithm, run dir, the finished `twowheel train`): brax_ppo's is conftest.py's cold_brax_run."""
     algo = request.param
     if algo == "brax_ppo":
-        run, out, _ = request.getfixturevalue("cold_brax_run")
-        return algo, run, out
+        cold = request.getfixturevalue("cold_brax_run")
+        return algo, cold.run, cold.out
     run = tmp_path_factory.mktemp(algo) / "run"
     out = twowheel("train", CONFIG[algo], *TINY[algo], "--run-dir", str(run))
     assert out.returncode == 0, out.stderr[-3000:]

@@ -46,9 +46,8 @@ def launch(run_dir: Path, cache: Path) -> None:
 
 @pytest.mark.slow
 def test_a_second_launch_loads_the_training_step_and_trains_the_same(cold_brax_run, tmp_path: Path) -> None:
-    run, _, cache = cold_brax_run
-    launch(tmp_path / "second", cache)
-    first, second = read_metrics(run), read_metrics(tmp_path / "second")
+    launch(tmp_path / "second", cold_brax_run.cache)
+    first, second = cold_brax_run.metrics, read_metrics(tmp_path / "second")
     cold, warm = first[-1]["step_compile_s"], second[-1]["step_compile_s"]
     # measured on 2 CPU cores: 20-70 s cold, about 1 s to load (the target: at most a fifth)
     assert warm <= 0.2 * cold, (cold, warm)

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import os
+import warnings
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -261,7 +262,11 @@ def load(path: str | os.PathLike, *, check_task: bool = True) -> tuple[nn.Module
         raise ExportError(f"{p}: not a torch.export file (no pt2 archive in it)")
     extra = {META_FILE: ""}
     try:
-        with open(p, "rb") as f:  # a file object: an older export named .pt loads too, without torch warning
+        # A file object: an older export named .pt loads too, without torch warning. Some torch
+        # builds (the GPU hosts') read the weights with torch.frombuffer over read-only bytes and
+        # warn about it at every load; nothing writes to them, so the warning says nothing.
+        with open(p, "rb") as f, warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="The given buffer is not writable")
             module = torch.export.load(f, extra_files=extra).module()
     except Exception as e:
         raise ExportError(f"{p}: not a torch.export file ({_first_line(e)})") from None
