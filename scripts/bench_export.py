@@ -27,11 +27,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from twowheel.envs import default_config  # noqa: E402
 from twowheel.envs.robot import load_model  # noqa: E402
 from twowheel.envs.task import ACTIONS, OBS_SIZE, TaskSpec  # noqa: E402
-from twowheel.train.control.laws import LAWS  # noqa: E402
-from twowheel.train.control.mlp_torch import BraxMLP  # noqa: E402
 from twowheel.train.controllers.export import export  # noqa: E402
 from twowheel.train.controllers.lqr import LQR  # noqa: E402
 from twowheel.train.controllers.sb3_policy import SB3Policy  # noqa: E402
+from twowheel.train.laws.by_name import LAWS  # noqa: E402
+from twowheel.train.laws.mlp_torch import BraxMLP  # noqa: E402
 from twowheel.train.runs import policy_file  # noqa: E402
 
 

@@ -25,7 +25,7 @@ from twowheel.envs.cpu_batch import CpuBatch
 from twowheel.envs.robot import CONTROL_DT, load_model
 from twowheel.train.agents.vec_env import BatchVecEnv
 from twowheel.train.config import SB3PPO
-from twowheel.train.control.lqr import LQRPolicy
+from twowheel.train.laws.lqr import LQRPolicy
 
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 

@@ -19,7 +19,7 @@ from twowheel import envs
 from twowheel.envs.gym_env import TwoWheelGymEnv
 from twowheel.envs.robot import CONTROL_DT, load_model
 from twowheel.envs.sim_parity import UPRIGHT_START, turn_and_pump
-from twowheel.train.control.lqr import LQRPolicy
+from twowheel.train.laws.lqr import LQRPolicy
 
 CLEAN = {"randomize": False, "push_interval_s": 0.0, "latency_substeps_max": 0, "command_resample_s": 0.0}
 

@@ -4,7 +4,7 @@
 
 Prints `| leg | unstable pole | design | perfect model |`: the raw speed reading's error (wheel speeds
 plus gyro pitch rate, the sensor noise itself) over the steady-state filter's speed error, from the
-Riccati solution of train/control/estimator.py's design (its Q) and of the same filter with no process noise
+Riccati solution of train/laws/estimator.py's design (its Q) and of the same filter with no process noise
 at all (a model exact to the last bit). The second is a ceiling, not a tuning target: the pendulum's
 unstable pole (|z| > 1) amplifies each step's estimation error faster than the noisy pitch, gyro and
 wheel readings can average it away, so its mode keeps a variance of (|z|^2 - 1) times the noise on
@@ -19,8 +19,8 @@ import dataclasses
 import numpy as np
 
 from twowheel.envs import default_config, robot
-from twowheel.train.control import kalman
-from twowheel.train.control.lqr import LQRPolicy
+from twowheel.train.laws import kalman
+from twowheel.train.laws.lqr import LQRPolicy
 
 
 def main() -> None:

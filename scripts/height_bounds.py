@@ -2,7 +2,7 @@
 
     .venv/bin/python scripts/height_bounds.py --episodes 64 4/15/0.8 5/20/0.9 6/20/0.9
 
-Each DOWN/UP/MARGIN sets train.control.full_lqr's HEIGHT_ACCEL_DOWN, HEIGHT_ACCEL_UP [m/s^2] and
+Each DOWN/UP/MARGIN sets train.laws.full_lqr's HEIGHT_ACCEL_DOWN, HEIGHT_ACCEL_UP [m/s^2] and
 BRAKE_MARGIN, then runs the suite's track_height_change episodes on C MuJoCo (those of
 `twowheel eval --suite all --episodes N`, noise seeds included) and prints one row per setting.
 A diagnostic of how far the bounds can go before the unloaded wheels lose episodes
@@ -14,10 +14,10 @@ from __future__ import annotations
 import argparse
 
 from twowheel.train import controllers
-from twowheel.train.control import full_lqr
 from twowheel.train.eval.evaluate import metrics
 from twowheel.train.eval.rollout import run_suite
 from twowheel.train.eval.scenarios import suite
+from twowheel.train.laws import full_lqr
 
 SCENARIO = "track_height_change"
 

@@ -50,9 +50,9 @@ def lqr_case(tmp_path_factory):
     """The raw LQR (LQRPolicy) exported to a policy file: (path, the law) (test_export, test_policy_file)."""
     from twowheel.envs import default_config
     from twowheel.envs.robot import load_model
-    from twowheel.train.control.lqr import LQRPolicy
     from twowheel.train.controllers.export import export
     from twowheel.train.controllers.lqr import LQR
+    from twowheel.train.laws.lqr import LQRPolicy
 
     policy = LQRPolicy.build(load_model(), default_config("balance").ctrl_dt)
     path = tmp_path_factory.mktemp("lqr") / "lqr.pt2"

@@ -211,7 +211,7 @@ def test_train_is_folders_by_layer():
     assert all(layer >= 0 for layer in TRAIN_LAYERS.values()), TRAIN_LAYERS
     assert set(TRAIN_LAYERS.values()) == set(range(6))
     assert {n for n, layer in TRAIN_LAYERS.items() if layer <= 2} == {
-        "config", "runs", "agents", "control", "controllers"
+        "config", "runs", "agents", "laws", "controllers"
     }  # fmt: skip
 
 

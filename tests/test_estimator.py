@@ -11,13 +11,13 @@ from torch_only import run_torch_only
 from twowheel import envs  # noqa: F401  (registers the envs)
 from twowheel.envs import robot, task
 from twowheel.envs.cpu_batch import CpuBatch
-from twowheel.train.control import estimator, full_lqr, kalman
-from twowheel.train.control.estimator import FilteredLQR, StatefulController
-from twowheel.train.control.full_lqr import FullLQR
-from twowheel.train.control.kalman import ESTIMATE
-from twowheel.train.control.lqr import measured_state
 from twowheel.train.controllers.export import export as write
 from twowheel.train.controllers.lqr import LQR
+from twowheel.train.laws import estimator, full_lqr, kalman
+from twowheel.train.laws.estimator import FilteredLQR, StatefulController
+from twowheel.train.laws.full_lqr import FullLQR
+from twowheel.train.laws.kalman import ESTIMATE
+from twowheel.train.laws.lqr import measured_state
 from twowheel.train.runs import policy_file
 
 MODEL = robot.load_model()

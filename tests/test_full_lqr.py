@@ -9,10 +9,10 @@ from torch_only import run_torch_only
 
 from twowheel.envs import robot
 from twowheel.train import controllers
-from twowheel.train.control import full_lqr
 from twowheel.train.controllers.export import export as write
 from twowheel.train.eval.rollout import run_suite
 from twowheel.train.eval.scenarios import suite
+from twowheel.train.laws import full_lqr
 from twowheel.train.runs import policy_file
 
 SCENARIOS = {s.name: s for s in suite("all", 1)}

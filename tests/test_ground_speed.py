@@ -8,7 +8,7 @@ import pytest
 from twowheel import envs
 from twowheel.envs import task, tasks, transition
 from twowheel.envs.robot import load_model
-from twowheel.train.control.lqr import LQRPolicy
+from twowheel.train.laws.lqr import LQRPolicy
 
 MODEL = load_model()
 SPEC = task.TaskSpec.build(envs.default_config("drive"), MODEL)

@@ -18,14 +18,14 @@ from twowheel.train.agents import brax_ppo, sb3_ppo
 from twowheel.train.agents.brax_in_loop import LQRInLoop
 from twowheel.train.agents.stack import PolicyStack
 from twowheel.train.config import IN_LOOP_LAWS, SB3PPO, BraxPPO
-from twowheel.train.control import estimator, full_lqr, kalman
-from twowheel.train.control.in_loop import ESTIMATE_SIZE, InLoop
-from twowheel.train.control.laws import LAWS
 from twowheel.train.controllers.brax_policy import BraxPolicy
 from twowheel.train.controllers.export import export
 from twowheel.train.controllers.exported import ExportedPolicy
 from twowheel.train.controllers.lqr import LQR
 from twowheel.train.controllers.sb3_policy import SB3Policy
+from twowheel.train.laws import estimator, full_lqr, kalman
+from twowheel.train.laws.by_name import LAWS
+from twowheel.train.laws.in_loop import ESTIMATE_SIZE, InLoop
 from twowheel.train.runs import policy_file
 
 HP = BraxPPO(policy_hidden=(16, 16), value_hidden=(8,), estimate_obs=True, residual_scale=0.3)

@@ -6,7 +6,7 @@ import pytest
 from mujoco_linearization import standing_state
 
 from twowheel.envs import robot, sensors
-from twowheel.train.control.lqr import GainSchedule, closed_loop_poles, discretize, weights
+from twowheel.train.laws.lqr import GainSchedule, closed_loop_poles, discretize, weights
 
 MODEL = robot.load_model()
 LAYOUT = robot.Layout.of(MODEL)

@@ -8,7 +8,7 @@ import pytest
 
 from twowheel import envs
 from twowheel.envs import sensors, sim_parity, task, transition
-from twowheel.train.control.lqr import LQRPolicy
+from twowheel.train.laws.lqr import LQRPolicy
 
 CLEAN = {  # no randomization, pushes, latency or noise: the two sims must then agree
     "randomize": False,

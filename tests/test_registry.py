@@ -173,7 +173,7 @@ REFERENCES = [
             ("controller", "twowheel.train.controllers."),
         )
     ),
-    *((f"{n}.law", law.law, "twowheel.train.control.") for n, law in registry.LAWS.items()),
+    *((f"{n}.law", law.law, "twowheel.train.laws.") for n, law in registry.LAWS.items()),
 ]
 
 
@@ -193,9 +193,7 @@ def test_each_algorithm_is_complete():
         fields = {f.name for f in dataclasses.fields(a.schema)}
         assert a.length_key in fields and callable(a.schema.check), name
         assert a.sim in ("mjx", "mujoco"), name
-        assert {"estimate_obs", "residual_scale", "in_loop_law"} <= fields, (
-            name
-        )  # control/in_loop.py reads them
+        assert {"estimate_obs", "residual_scale", "in_loop_law"} <= fields, name  # laws/in_loop.py reads them
     assert len({a.checkpoint_format for a in registry.ALGOS.values()}) == len(registry.ALGOS)
 
 
@@ -206,7 +204,7 @@ def test_an_unknown_algorithm_is_an_error_naming_the_known_ones():
 
 def test_the_other_lists_are_the_registrys():
     from twowheel.train import config, controllers
-    from twowheel.train.control.laws import LAWS
+    from twowheel.train.laws.by_name import LAWS
     from twowheel.train.runs import policy_file
 
     assert tuple(LAWS) == controllers.CLASSICAL == tuple(registry.LAWS) == ("lqr", "lqr-planar", "lqr-raw")

@@ -13,7 +13,7 @@ from twowheel.envs.transition import PRIVILEGED_SIZE
 from twowheel.train.agents import sb3_ppo
 from twowheel.train.agents.stack import PolicyStack, frame_size
 from twowheel.train.config import SB3PPO, BraxPPO
-from twowheel.train.control.in_loop import ESTIMATE_SIZE
+from twowheel.train.laws.in_loop import ESTIMATE_SIZE
 
 FULL = BraxPPO(obs_history=3, estimate_obs=True, residual_scale=0.3, privileged_critic=True)
 

@@ -11,7 +11,7 @@ from twowheel import envs
 from twowheel.envs import randomize, task
 from twowheel.envs.gym_env import TwoWheelGymEnv
 from twowheel.envs.robot import CONTROL_DT, load_model
-from twowheel.train.control.lqr import LQRPolicy
+from twowheel.train.laws.lqr import LQRPolicy
 
 CLEAN = {
     "randomize": False,

@@ -54,7 +54,7 @@ def _import_mjx_quietly() -> None:
 def _model(args: argparse.Namespace) -> None:
     # lazy: sympy's derivation and scipy's Riccati solvers load for `model` only
     from ..envs import default_config, dynamics, full_dynamics, robot
-    from .control import full_lqr, kalman, lqr
+    from .laws import full_lqr, kalman, lqr
 
     model = robot.load_model()
     lo, hi = robot.leg_range(model)

@@ -1,4 +1,4 @@
-"""InLoop (control/in_loop.py) inside the MJX step: the brax env wrapper that brax PPO trains on."""
+"""InLoop (laws/in_loop.py) inside the MJX step: the brax env wrapper that brax PPO trains on."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import jax.numpy as jnp
 from brax.envs.base import Env, State, Wrapper
 
 from ...envs.mjx_env import restart_episode
-from ..control.in_loop import InLoop
+from ..laws.in_loop import InLoop
 
 
 class LQRInLoop(Wrapper):

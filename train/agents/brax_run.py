@@ -10,7 +10,7 @@ import jax
 
 from ... import envs
 from ...envs.wrappers import wrap_for_training
-from ..control.in_loop import ESTIMATE_SIZE
+from ..laws.in_loop import ESTIMATE_SIZE
 from ..runs import stop
 from . import brax_ppo
 from .stack import PolicyStack

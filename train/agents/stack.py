@@ -1,6 +1,6 @@
 """The policy stack: what a trained policy sees and what its action drives, read once from a run's config.
 
-From the env's observation out: the in-loop law (control/in_loop.py, `in_loop_law`) appends its
+From the env's observation out: the in-loop law (laws/in_loop.py, `in_loop_law`) appends its
 Kalman estimate (`estimate_obs`) and takes the policy's action as a residual on its own
 (`residual_scale`); the policy reads the last `obs_history` of those frames, oldest first; a
 privileged critic (`privileged_critic`) learns values from the true state beside them.
@@ -30,14 +30,14 @@ if TYPE_CHECKING:
     from stable_baselines3.common.vec_env.base_vec_env import VecEnv
     from torch import nn
 
-    from ..control.in_loop import InLoop
+    from ..laws.in_loop import InLoop
 
 
 def frame_size(hp: Any) -> int:
     """One observation frame's width for training hyperparameters `hp`: the env's, and the estimate's."""
     if not hp.estimate_obs:
         return OBS_SIZE
-    from ..control.in_loop import ESTIMATE_SIZE  # lazy: the laws (scipy) load for estimate_obs only
+    from ..laws.in_loop import ESTIMATE_SIZE  # lazy: the laws (scipy) load for estimate_obs only
 
     return OBS_SIZE + ESTIMATE_SIZE
 
@@ -54,7 +54,7 @@ class PolicyStack:
     @classmethod
     def build(cls, env_cfg: EnvConfig, hp: Any) -> PolicyStack:
         """For a run's env config and training hyperparameters (registry.BraxPPO, registry.SB3PPO)."""
-        from ..control.in_loop import InLoop  # lazy: a budget check reads frame_size alone
+        from ..laws.in_loop import InLoop  # lazy: a budget check reads frame_size alone
 
         # SB3PPO has no obs_history or privileged_critic: one frame, a critic on the policy's input
         frames, privileged = int(getattr(hp, "obs_history", 1)), bool(getattr(hp, "privileged_critic", False))
@@ -105,8 +105,8 @@ class PolicyStack:
 
     def to_torch(self, network: nn.Module) -> nn.Module:
         """The exported module: `network` (policy input -> action) inside the stack."""
-        from ..control.lqr_torch import InLoopModule
-        from ..control.mlp_torch import HistoryMLP
+        from ..laws.lqr_torch import InLoopModule
+        from ..laws.mlp_torch import HistoryMLP
 
         policy = network if self.frames == 1 else HistoryMLP(network, self.frames, self.frame_size)
         return policy if self.loop is None else InLoopModule(self.loop, policy)
@@ -119,7 +119,7 @@ class StackRunner:
     observation and restarts the filter."""
 
     def __init__(self, stack: PolicyStack) -> None:
-        from ..control.in_loop import Looped  # lazy, as PolicyStack.build's
+        from ..laws.in_loop import Looped  # lazy, as PolicyStack.build's
 
         self.frames = stack.frames
         self.looped = Looped(stack.loop) if stack.loop is not None else None

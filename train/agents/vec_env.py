@@ -3,7 +3,7 @@
 SB3's semantics, as DummyVecEnv over `TimeLimit(TwoWheelGymEnv)` has them: finished envs reset
 themselves (their last observation in info['terminal_observation']), episodes are cut at the
 config's episode length (info['TimeLimit.truncated'] when the cut, not a fall, ended them), seeds
-and options apply at the next reset(). InLoopVecEnv puts `lqr` in the loop (control/in_loop.py).
+and options apply at the next reset(). InLoopVecEnv puts `lqr` in the loop (laws/in_loop.py).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 
 from ...envs.config import EnvConfig
 from ...envs.cpu_batch import PER_ENV, CpuBatch, spaces, split_info
-from ..control.in_loop import InLoop, Looped
+from ..laws.in_loop import InLoop, Looped
 
 
 class BatchVecEnv(VecEnv):

@@ -31,18 +31,18 @@ class Law:
     """One classical controller: its law's class, and whether a policy can train with it in its loop."""
 
     name: str  # the controller's name on the command line and in reports
-    law: str  # "module:Class" of train/control/: Class.build(mjcf model, ctrl_dt[, env config])
+    law: str  # "module:Class" of train/laws/: Class.build(mjcf model, ctrl_dt[, env config])
     in_loop: bool = False  # a filtered law (state between steps): a value of train.in_loop_law
     in_loop_default: bool = False  # train.in_loop_law where a config names none
 
 
 _LAWS = (
     # the planar law's wheels and the full model's LQR on the legs (they hold roll and height)
-    Law("lqr", "twowheel.train.control.full_lqr:FullLQR", in_loop=True),
+    Law("lqr", "twowheel.train.laws.full_lqr:FullLQR", in_loop=True),
     # a Kalman filter and the gain-scheduled LQR of the planar model, the legs held at the command
-    Law("lqr-planar", "twowheel.train.control.estimator:FilteredLQR", in_loop=True, in_loop_default=True),
+    Law("lqr-planar", "twowheel.train.laws.estimator:FilteredLQR", in_loop=True, in_loop_default=True),
     # that LQR on the raw readings: no filter, no state
-    Law("lqr-raw", "twowheel.train.control.lqr:LQRPolicy"),
+    Law("lqr-raw", "twowheel.train.laws.lqr:LQRPolicy"),
 )
 LAWS: dict[str, Law] = {law.name: law for law in _LAWS}
 # the filtered laws, the default first: the schemas' in_loop_law choices
@@ -87,9 +87,9 @@ class BraxPPO:
     privileged_critic: bool = False
     # observation frames the policy sees, the current one included (1: the current alone). The env's
     # observation holds the last action, so the frames are an observation-and-action history; the
-    # exported policy keeps it as its state (train/control/mlp_torch.py HistoryMLP). SB3 PPO has no such key.
+    # exported policy keeps it as its state (train/laws/mlp_torch.py HistoryMLP). SB3 PPO has no such key.
     obs_history: int = positive(1)
-    # true: the policy also sees in_loop_law's Kalman estimate, filtered with the env (control/in_loop.py)
+    # true: the policy also sees in_loop_law's Kalman estimate, filtered with the env (laws/in_loop.py)
     estimate_obs: bool = False
     # > 0: residual PPO on in_loop_law: the env gets clip(law + residual_scale * policy, -1, 1), and
     # the policy's output layer starts at zero, so the untrained policy is the law (0: plain PPO)

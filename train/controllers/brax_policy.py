@@ -69,6 +69,6 @@ class BraxPolicy(Controller):
 
     def to_torch(self) -> nn.Module:
         # lazy: torch loads for export only, not for `twowheel eval RUN_DIR`
-        from ..control.mlp_torch import BraxMLP
+        from ..laws.mlp_torch import BraxMLP
 
         return self.stack.to_torch(BraxMLP(self.params, bool(self.hp.normalize_observations)))

@@ -10,10 +10,10 @@ import numpy as np
 from ... import envs
 from ...envs import robot
 from ..config import registry
-from ..control.estimator import StatefulController
-from ..control.full_lqr import FullLQR
-from ..control.laws import LAWS, Law, law_name
-from ..control.lqr import LQRPolicy
+from ..laws.by_name import LAWS, Law, law_name
+from ..laws.estimator import StatefulController
+from ..laws.full_lqr import FullLQR
+from ..laws.lqr import LQRPolicy
 from .base import Controller
 
 if TYPE_CHECKING:
@@ -72,7 +72,7 @@ class LQR(Controller):
 
     def to_torch(self) -> nn.Module:
         # lazy: torch loads for export only, not for `twowheel eval lqr`
-        from ..control import lqr_torch
+        from ..laws import lqr_torch
 
         if self.filtered:
             return lqr_torch.FilteredLQRModule(self.law)

@@ -11,7 +11,7 @@ from torch import nn
 from ...envs.config import EnvConfig
 from ..agents import sb3_ppo
 from ..agents.stack import PolicyStack
-from ..control.mlp_torch import SB3Actor
+from ..laws.mlp_torch import SB3Actor
 from .base import Controller
 
 if TYPE_CHECKING:

@@ -119,7 +119,7 @@ def check_meta(meta: Any, where: str = "meta") -> dict[str, Any]:
     frames = meta.get("obs_history", 1)
     if not isinstance(frames, int) or isinstance(frames, bool) or frames < 1:
         raise ExportError(f"{where}: obs_history must be a positive int, got {frames!r}")
-    # `lqr` in the loop (train/control/in_loop.py): its filter's state first, each frame with the estimate
+    # `lqr` in the loop (train/laws/in_loop.py): its filter's state first, each frame with the estimate
     loop = meta.get("in_loop") or {}
     filt, frame = int(loop.get("filter_state", 0)), meta["obs_size"] + int(loop.get("estimate_size", 0))
     if frames > 1 and meta["state_size"] != filt + 1 + (frames - 1) * frame:

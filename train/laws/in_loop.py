@@ -28,9 +28,9 @@ import numpy as np
 
 from ...envs import robot
 from ...envs.config import EnvConfig
+from .by_name import LAWS, law_name
 from .estimator import FilteredLQR
 from .full_lqr import FullLQR
-from .laws import LAWS, law_name
 
 # z in the env's observation units: position error x2, angles and speed as they are, rates x0.25
 # (envs.task's scales for pos_error and gyro).

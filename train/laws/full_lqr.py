@@ -5,7 +5,7 @@ torques move (x, pitch, yaw) and their rates, the leg targets move (height, roll
 neither pair reaches the other's accelerations (tests/test_full_dynamics.py: the leg-to-pitch
 entries vanish at rest by symmetry; the planar block is envs/dynamics.py's). One LQR on the ten
 states with block weights is therefore the two block designs: the wheels keep `lqr-planar`'s
-(train/control/estimator.py: Kalman filter, gain-scheduled LQR, damping feedforward), and the legs
+(train/laws/estimator.py: Kalman filter, gain-scheduled LQR, damping feedforward), and the legs
 get a discrete LQR with integral action on the legs' block, scheduled over height:
 
     leg targets = steady(h_ref) + feedforward(a_ref, h_ref', lateral acceleration)

@@ -1,20 +1,20 @@
 """`lqr-planar`, and the wheels of `lqr`: a Kalman filter and the gain-scheduled LQR with its own weights.
 
-FilteredLQR is `lqr-planar`, legs held; `lqr` (train/control/full_lqr.py) is its wheels with the full
+FilteredLQR is `lqr-planar`, legs held; `lqr` (train/laws/full_lqr.py) is its wheels with the full
 model's LQR on the legs.
 
-- Estimator: the Kalman filter of train/control/kalman.py (the robot's states, the gyro's biases,
+- Estimator: the Kalman filter of train/laws/kalman.py (the robot's states, the gyro's biases,
   two constant loads), gains scheduled over leg extension; the robot's states restart from the
   measurement on the first step and on a gated innovation (GATE, RESTART_STEPS), the biases and
   loads carried over.
-- Regulator: train/control/lqr.py's LQR with FILTERED_DEVIATION / FILTERED_MAX_TORQUE on the
+- Regulator: train/laws/lqr.py's LQR with FILTERED_DEVIATION / FILTERED_MAX_TORQUE on the
   estimate, about where the robot holds still under the estimated loads (`balance`: a pitch and
   wheel torques), a torque cap at FILTERED_TRACTION_MU, and the wheels' damping torque at the
   commanded speed and yaw rate (damping_feedforward).
 - Legs: the command plus the servos' sag under load (envs.robot.leg_sag).
 
 The law is written once over an array namespace: numpy for C MuJoCo, jax for MJX, torch for the
-export (train/control/lqr_torch.py). Design, tuning and the ablation: docs/lqr.md.
+export (train/laws/lqr_torch.py). Design, tuning and the ablation: docs/lqr.md.
 """
 
 from __future__ import annotations
@@ -54,7 +54,7 @@ from .lqr import (
 # far [1], the count [1] (0: an episode's first step).
 STATE_SIZE = N_EST + 4
 
-# The LQR of the full controller, Bryson maxima as train/control/lqr.py's. The raw LQR's weights are set by
+# The LQR of the full controller, Bryson maxima as train/laws/lqr.py's. The raw LQR's weights are set by
 # the measurement noise: high gains on speed and pitch pass the 0.2 rad/s wheel-speed noise straight
 # to the motors. On the estimate (on a driving episode pitch ~6x, speed ~2.3x less noisy than the
 # raw reading) the regulator can afford more bandwidth: speed held to 0.1 m/s and pitch to 0.1 rad

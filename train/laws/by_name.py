@@ -1,5 +1,5 @@
 """The classical laws by controller name, one mapping for the eval controllers (controllers/lqr.py)
-and the law in a policy's loop (control/in_loop.py, which takes the filtered ones:
+and the law in a policy's loop (laws/in_loop.py, which takes the filtered ones:
 registry.IN_LOOP_LAWS). The names, and which class each one builds, are train/config/registry.py's LAWS."""
 
 from __future__ import annotations

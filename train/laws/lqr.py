@@ -8,7 +8,7 @@ case v_cmd = yaw_rate_cmd = 0.
 
 Weights, by Bryson's rule (Q_ii = 1 / max_i^2, R_jj = 1 / max_j^2) from what a good balancer on the
 raw measurements (`lqr-raw`) does; the full controller `lqr`, on its filtered state, has its own
-(train/control/estimator.py, FILTERED_DEVIATION):
+(train/laws/estimator.py, FILTERED_DEVIATION):
 - pitch 0.05 rad (3 deg) and pitch rate 0.5 rad/s: the body is what must stay up; tight.
 - position 0.30 m, velocity 1.0 m/s: on a push it rolls with the push and comes back (at most the
   leash, 0.25 m), instead of fighting it. Measured on the eval suite (MJX, 2 episodes per value):
@@ -222,7 +222,7 @@ def grid_weights(xp, grid: np.ndarray, x):
 
     np.interp as hat functions: a table of values at the grid points ([n, k]) interpolates with one
     matmul, for every entry at once, in any array namespace (the gains here, the filter's matrices
-    in train/control/estimator.py).
+    in train/laws/estimator.py).
     """
     step = (grid[-1] - grid[0]) / (len(grid) - 1)
     x = xp.clip(x, grid[0], grid[-1])

@@ -1,4 +1,4 @@
-"""The Kalman filter of `lqr` and `lqr-planar` (train/control/estimator.py): its model, noise and gains.
+"""The Kalman filter of `lqr` and `lqr-planar` (train/laws/estimator.py): its model, noise and gains.
 
 State ESTIMATE: the robot's (pos_error, pitch, heading_error, v, pitch_rate, yaw_rate), the gyro's
 biases on pitch and yaw rate, and two constant loads (a COM offset, a slope); measurements
