@@ -24,10 +24,6 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 # program compiled into one cache folder would not load from a copy of it in another
 # (cold_brax_run's). On the CPU they hold nothing.
 os.environ.setdefault("JAX_PERSISTENT_CACHE_ENABLE_XLA_CACHES", "none")
-# The tests' programs are small and run for seconds: LLVM's optimizations cost them more compile
-# time than they save (a third of the suite's CPU time, measured on 2 cores). The numbers stay
-# within every tolerance; the comparisons of one program with itself are still bit for bit.
-os.environ.setdefault("XLA_FLAGS", "--xla_backend_optimization_level=0")
 
 
 @pytest.fixture(scope="module")
