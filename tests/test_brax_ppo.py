@@ -28,8 +28,9 @@ def test_train_reports_and_checkpoints(pendulum_run: dict) -> None:
     assert [s for s, _ in ckpts] == [HALF, ALL]
     leaves = jax.tree.leaves(ckpts[-1][1])
     assert leaves and all(isinstance(x, np.ndarray) for x in leaves)
-    assert [p["step"] for p in progress] == [0, HALF, ALL]
-    last = progress[-1]
+    reports = [p for p in progress if not p.get("heartbeat")]  # a slow machine adds 20 s heartbeats
+    assert [p["step"] for p in reports] == [0, HALF, ALL]
+    last = reports[-1]
     for key in (
         "wall_s",
         "compile_s",
@@ -134,6 +135,7 @@ def test_resume_continues_step_count(pendulum_run: dict) -> None:
         progress_cb=progress.append,
     )
     assert ckpts == [ALL] and result.step == ALL
+    progress = [p for p in progress if not p.get("heartbeat")]
     assert [p["step"] for p in progress] == [HALF, ALL]
     # the resumed run starts from the saved normalizer, not a fresh one
     assert int(result.params["normalizer"]["count"]) > int(params["normalizer"]["count"])
@@ -147,7 +149,7 @@ def test_resume_continues_step_count(pendulum_run: dict) -> None:
         checkpoint_cb=lambda s, _: ckpts.append(s),
         progress_cb=progress.append,
     )
-    assert done.step == ALL and ckpts == [ALL] and len(progress) == 2
+    assert done.step == ALL and ckpts == [ALL] and len(progress) == 2  # it reported nothing
     np.testing.assert_array_equal(done.params["normalizer"]["mean"], result.params["normalizer"]["mean"])
 
 
