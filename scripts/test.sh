@@ -7,6 +7,7 @@ export JAX_PLATFORMS=${JAX_PLATFORMS:-cpu} MUJOCO_GL=${MUJOCO_GL:-egl}
 export JAX_COMPILATION_CACHE_DIR=${JAX_COMPILATION_CACHE_DIR:-$PWD/.jax_cache}
 .venv/bin/ruff check .
 .venv/bin/ruff format --check .
-# Two workers (the CI host's 2 cores): compiles are single-threaded, so most of the suite runs
-# twice as fast; conftest.py groups the tests that share a run onto one worker.
+# Two workers, one per core of the CI host: a single process leaves a core idle through much of
+# XLA's compiling (750 s serial, 648 s on two workers: docs/experiments.md E149); conftest.py
+# groups the tests that share a run onto one worker.
 .venv/bin/python -m pytest -n "${TEST_WORKERS:-2}" --dist loadgroup "$@"

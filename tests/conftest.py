@@ -82,8 +82,8 @@ def poisoned_brax_run(tmp_path_factory) -> tuple[int, str, Path]:
 
     test_faults checks that it stops there and keeps the first; test_cli_train that its first epoch
     (the same config and seed as its tiny run's, trained again) logs the tiny run's numbers. One
-    run for both: each brax run compiles its training epoch anew (its training-metrics callback
-    keeps it out of the persistent compile cache).
+    run for both: its training step loads from the cache (cold_brax_run put it there), but the
+    tracing and the other programs still cost 10-15 s a run.
     """
     import jax
     import numpy as np
@@ -180,7 +180,7 @@ def pendulum_run() -> dict:
 
 def pytest_collection_modifyitems(config, items) -> None:
     """Groups the tests for pytest-xdist (`--dist loadgroup`, scripts/test.sh): one group per file,
-    and the files that name one of this file's session fixtures (as an argument or through
+    and the files that name one of this file's run-wide fixtures (as an argument or through
     `request.getfixturevalue`) in one group, so each shared run and each module's compiled
     functions are built by one worker, once."""
     parent: dict[str, str] = {}

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from tiny import BRAX, EVAL
+from tiny import BRAX, EVAL, TIMING
 
 from twowheel.train import cli
 from twowheel.train.runs.metrics import read_metrics
@@ -106,9 +106,6 @@ def test_the_exported_policy_is_the_newest_checkpoints(tiny_run):
     for c in (ctrl, exported):
         c.reset(4)
     np.testing.assert_allclose(exported.act(obs), np.clip(ctrl.act(obs), -1, 1), rtol=0, atol=1e-5)
-
-
-TIMING = {"wall_time", "wall_s", "steps_per_s", "compile_s", "train_jit_s", "step_compile_s", "train_s"}
 
 
 def train_in_process(monkeypatch, *args: str) -> int:

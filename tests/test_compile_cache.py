@@ -16,12 +16,11 @@ import textwrap
 from pathlib import Path
 
 import pytest
-from tiny import BRAX
+from tiny import BRAX, TIMING
 
 from twowheel.train.runs.metrics import read_metrics
 
 ROOT = Path(__file__).resolve().parents[1]
-TIMING = {"wall_time", "wall_s", "steps_per_s", "compile_s", "train_jit_s", "step_compile_s", "train_s"}
 LAUNCH = """
     import sys
     from twowheel.train import cli, launch

@@ -86,7 +86,7 @@ TASK = Task(
 @pytest.fixture(scope="module")
 def spin(tmp_path_factory) -> Task:
     """SPIN from its own file, registered for this module's tests; the registry is process-wide, so
-    the rest of the session goes on with the packaged tasks alone."""
+    the other tests of the run go on with the packaged tasks alone."""
     path = tmp_path_factory.mktemp("spin") / "spin.py"
     path.write_text(SPIN)
     spec = importlib.util.spec_from_file_location("spin", path)

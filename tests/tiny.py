@@ -2,6 +2,8 @@
 
 # The final report of a tiny run: one episode per swept value on C MuJoCo (no MJX eval to compile),
 # of the drive suite (5 episodes of 10 s; the balance suite's 26, one of them 30 s, take 3x the steps).
+# metrics.jsonl keys that are the clock's, not the training's: two runs of one seed differ in these alone
+TIMING = {"wall_time", "wall_s", "steps_per_s", "compile_s", "train_jit_s", "step_compile_s", "train_s"}
 EVAL = ["eval.episodes=1", "eval.sim=mujoco", "eval.suite=drive"]
 BRAX = [  # overrides of configs/balance_quick.yaml: two epochs of 4 updates of 512 env steps
     "train.num_timesteps=4096",
